@@ -1,0 +1,34 @@
+# Set-up and main jobs. Each target creates the local virtual environment .venv on first use.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test lint bench reproduce clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+## demo: plan the bundled tight-passage example, write results/demo-plan.json and a figure
+demo: $(STAMP)
+	@mkdir -p results
+	$(BIN)/busplan plan examples/tight_passage.toml -o results/demo-plan.json --plot results/demo-plan.png
+
+## lint: ruff and mypy
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/mypy
+
+## test: lint, type-check, then the whole test suite (fails if no test ran)
+test: lint
+	$(BIN)/pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_plan.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
