@@ -46,7 +46,7 @@ class PointSet:
     @staticmethod
     def concat(*sets: PointSet) -> PointSet:
         return PointSet(
-            *(np.concatenate([getattr(p, f.name) for p in sets]) for f in fields(PointSet))  # type: ignore[arg-type]
+            *(np.concatenate([getattr(p, f.name) for p in sets]) for f in fields(PointSet))
         )
 
 
@@ -97,7 +97,7 @@ class Bus:
         if unknown:
             raise VehicleError(f"unknown vehicle field(s): {', '.join(sorted(unknown))}")
         values.update(overrides)
-        return cls(**values)  # type: ignore[arg-type]
+        return cls(**values)
 
     # ------------------------------------------------------------------ derived dimensions
     @property
