@@ -33,6 +33,7 @@ from busplan.errors import GeometryError
 FloatArray = NDArray[np.float64]
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(5)
+_MAX_ITERATIONS = 60  # Newton iterations of to_road, in all (points that converge stop earlier)
 
 
 @dataclass(frozen=True)
@@ -59,8 +60,11 @@ class ReferencePath:
         self.length = float(table.knots[-1])
         self.waypoints = waypoints
         self.extension = extension
-        # coefficients as one contiguous (n, 8) block: x0..x3, y0..y3 (one gather per evaluation)
-        self._flat = np.ascontiguousarray(np.concatenate([table.coef[:, :, 0], table.coef[:, :, 1]], axis=1))
+        # coefficients and knots as one contiguous (9, n) block: rows x0..x3, y0..y3, knot (one gather
+        # per evaluation, and each gathered row is a contiguous array)
+        self._tab = np.ascontiguousarray(
+            np.concatenate([table.coef[:, :, 0].T, table.coef[:, :, 1].T, table.knots[None, :-1]], axis=0)
+        )
         c0 = table.coef[0]
         self._p0 = c0[0].copy()
         self._d0 = c0[1] / np.linalg.norm(c0[1])
@@ -85,12 +89,14 @@ class ReferencePath:
         extension: length of the straight extensions searched by :meth:`to_road` without a hint [m].
 
         Raises :class:`GeometryError` for fewer than 2 distinct points, NaN/inf, repeated
-        consecutive points, or curvature above ``max_curvature``.
+        consecutive points, waypoints that double back (a cusp), or curvature above ``max_curvature``.
         """
         try:
             pts = np.asarray(xy, dtype=float)
         except (TypeError, ValueError) as exc:
             raise GeometryError(f"reference points must be numbers: {exc}") from None
+        if pts.size == 0:
+            raise GeometryError("a reference path needs at least 2 points, got 0")
         if pts.ndim != 2 or pts.shape[1] != 2:
             raise GeometryError(f"reference points must be an N×2 array of [x, y], got shape {pts.shape}")
         if len(pts) < 2:
@@ -137,17 +143,27 @@ class ReferencePath:
         s_grid = np.linspace(0.0, length, n + 1)
         t_grid = np.interp(s_grid, s_fine, t_fine)
         seg = np.clip(np.searchsorted(s_fine, s_grid, side="right") - 1, 0, len(a) - 1)
-        for _ in range(4):
-            # s(t) = s_fine[seg] + ∫_{a[seg]}^{t} |γ'| dt, evaluated with Gauss-Legendre
-            lo = a[seg]
-            mid_t, half_t = 0.5 * (lo + t_grid), 0.5 * (t_grid - lo)
-            nd = mid_t[:, None] + half_t[:, None] * _GAUSS_X[None, :]
-            sp = np.linalg.norm(d1(nd.ravel()), axis=1).reshape(nd.shape)
-            s_now = s_fine[seg] + (sp * _GAUSS_W[None, :]).sum(axis=1) * half_t
-            t_grid = t_grid - (s_now - s_grid) / np.linalg.norm(d1(t_grid), axis=1)
-        xy_grid = spline(t_grid)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for _ in range(4):
+                # s(t) = s_fine[seg] + ∫_{a[seg]}^{t} |γ'| dt, evaluated with Gauss-Legendre
+                lo = a[seg]
+                mid_t, half_t = 0.5 * (lo + t_grid), 0.5 * (t_grid - lo)
+                nd = mid_t[:, None] + half_t[:, None] * _GAUSS_X[None, :]
+                sp = np.linalg.norm(d1(nd.ravel()), axis=1).reshape(nd.shape)
+                s_now = s_fine[seg] + (sp * _GAUSS_W[None, :]).sum(axis=1) * half_t
+                t_grid = t_grid - (s_now - s_grid) / np.linalg.norm(d1(t_grid), axis=1)
         tangent = d1(t_grid)
-        tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+        speed = np.linalg.norm(tangent, axis=1)
+        stalled = ~(np.isfinite(speed) & (speed > 1e-6))
+        if stalled.any():
+            # the interpolating spline stops (speed 0) where the waypoints turn back on themselves
+            i = int(np.flatnonzero(stalled)[0])
+            raise GeometryError(
+                f"the reference path reverses direction (a cusp) near s = {s_grid[i]:.2f} m: "
+                "the waypoints double back on themselves; a path must run one way"
+            )
+        xy_grid = spline(t_grid)
+        tangent /= speed[:, None]
         # Hermite-clamped cubic in s through the resampled points with exact unit tangents at the
         # ends, so the straight extensions join with continuous heading.
         spl_s = CubicSpline(s_grid, xy_grid, bc_type=((1, tangent[0]), (1, tangent[-1])))
@@ -166,6 +182,18 @@ class ReferencePath:
                 f"(limit {max_curvature:g} 1/m, radius {1 / max_curvature:.2g} m): the waypoints zig-zag "
                 "or turn sharply between two points; add or smooth waypoints there"
             )
+        # |ψ(s + h) − ψ(s)| ≤ h·max|κ|: a larger jump between neighbouring samples is a turn too sharp
+        # for the curvature samples above to see, e.g. collinear waypoints that fold back (κ = 0
+        # everywhere but at the fold).
+        jump = np.abs(np.diff(heading))
+        worst_jump = int(np.argmax(jump))
+        if jump[worst_jump] > 1.5 * max_curvature * h + 1e-9:
+            what = "reverses direction (a cusp)" if jump[worst_jump] > 0.5 * np.pi else "turns sharply"
+            raise GeometryError(
+                f"the reference path {what} near s = {s_grid[worst_jump]:.2f} m: its heading changes by "
+                f"{jump[worst_jump]:.3g} rad within {h:.3g} m (limit {max_curvature:g} 1/m); "
+                "the waypoints double back or zig-zag there; remove or smooth them"
+            )
         return path
 
     # ------------------------------------------------------------------ evaluation
@@ -175,9 +203,8 @@ class ReferencePath:
         Inside [0, length]: Horner on the uniform-grid cubic; outside: the straight extensions.
         """
         j = np.minimum((np.maximum(s, 0.0) * (1.0 / self._t.h)).astype(np.intp), self._n - 1)
-        c = self._flat[j]
-        t = s - self._t.knots[j]
-        x0, x1, x2, x3, y0, y1, y2, y3 = c.T
+        x0, x1, x2, x3, y0, y1, y2, y3, knot = np.take(self._tab, j, axis=1)
+        t = s - knot
         out = [x0 + t * (x1 + t * (x2 + t * x3)), y0 + t * (y1 + t * (y2 + t * y3))]
         if order >= 1:
             out += [x1 + t * (2.0 * x2 + 3.0 * t * x3), y1 + t * (2.0 * y2 + 3.0 * t * y3)]
@@ -262,49 +289,93 @@ class ReferencePath:
     ) -> tuple[FloatArray, FloatArray]:
         """T: exact normal projection of points ``xy`` (..., 2) onto the path → (s, e_y) [m].
 
-        Without ``s_hint``, each point starts from the nearest dense sample of the path (global
-        nearest point, including the straight extensions). With ``s_hint`` (same leading shape as
-        the points, or a scalar), the projection is the foot point found by Newton's method started
-        at the hint, i.e. the local projection nearest the hint: use it where the projection is
-        ambiguous (a point farther from the path than the local radius of curvature, or a path that
-        comes back near itself), e.g. the hint of a body point is the station of the rear axle plus
-        the point's longitudinal offset.
+        Without ``s_hint``, each point starts from a station near its global nearest point on the
+        path (including the straight extensions), read from a precomputed grid. With ``s_hint`` (same
+        leading shape as the points, or a scalar) [m], the projection is the foot point found by
+        Newton's method started at the hint, i.e. the local projection nearest the hint: use it where
+        the projection is ambiguous (a point farther from the path than the local radius of
+        curvature, or a path that comes back near itself), e.g. the hint of a body point is the
+        station of the rear axle plus the point's longitudinal offset.
 
         Newton iterates on f(s) = (γ(s) − p)·γ'(s) = 0, with f'(s) = |γ'|² + (γ − p)·γ''; the step is
-        limited to 2 m so that it cannot jump to a far branch. The residual |γ(s) + e_y n(s) − p| is
-        below 1e-6 m after convergence (checked by the tests).
+        limited to 2 m so that it cannot jump to a far branch (except along a straight extension,
+        where the step is exact). ``iterations`` steps are applied to all points; the few whose step
+        is still ≥ 1e-9 m (a hint far from the foot point) continue alone, up to
+        ``_MAX_ITERATIONS`` in all. The residual |γ(s) + e_y n(s) − p| is below 1e-6 m after
+        convergence (checked by the tests).
+
+        Raises :class:`GeometryError` for points of the wrong shape, non-finite points or hints, or
+        hints whose shape does not match the points.
         """
         p = np.asarray(xy, dtype=float)
-        if p.shape[-1] != 2:
+        if p.ndim == 0 or p.shape[-1] != 2:
             raise GeometryError(f"points must have shape (..., 2), got {p.shape}")
+        finite = np.isfinite(p).all(axis=-1)
+        if not finite.all():
+            where = tuple(int(i) for i in np.argwhere(~finite)[0])
+            raise GeometryError(f"point {where} is not finite: {p[where].tolist()}")
         shape = p.shape[:-1]
         px = np.ascontiguousarray(p[..., 0]).ravel()
         py = np.ascontiguousarray(p[..., 1]).ravel()
         if s_hint is None:
             s = self._lookup.start(px, py)
         else:
-            s = np.broadcast_to(np.asarray(s_hint, dtype=float), shape).ravel().copy()
+            try:
+                s = np.broadcast_to(np.asarray(s_hint, dtype=float), shape).ravel().copy()
+            except (TypeError, ValueError):
+                raise GeometryError(
+                    f"s_hint must be numbers broadcastable to the points' leading shape {shape}, "
+                    f"got {np.shape(s_hint)}"
+                ) from None
+            if not np.isfinite(s).all():
+                raise GeometryError("s_hint must be finite")
+        s, e_y = self._project(px, py, s, iterations, max(_MAX_ITERATIONS - iterations, 0))
+        return s.reshape(shape), e_y.reshape(shape)
+
+    def _project(
+        self, px: FloatArray, py: FloatArray, s: FloatArray, iterations: int, more: int = 0
+    ) -> tuple[FloatArray, FloatArray]:
+        """Newton's method for the foot points of (px, py) from stations s (updated in place) → (s, e_y).
+
+        ``iterations`` steps on all points, then up to ``more`` on the points not yet converged.
+        """
+        step = np.zeros_like(s)
         for _ in range(iterations):
             x, y, dx, dy, ddx, ddy = self._eval(s, 2)
             rx, ry = x - px, y - py
             f = rx * dx + ry * dy
             fp = dx * dx + dy * dy + rx * ddx + ry * ddy
             step = f / np.maximum(fp, 1e-3)
-            np.clip(step, -2.0, 2.0, out=step)
+            size = np.abs(step)
+            largest = size.max(initial=0.0)
+            if largest > 2.0:
+                # limit the step to 2 m, except along a straight extension where Newton is exact
+                ahead = s - step
+                free = ((s < 0.0) & (ahead < 0.0)) | ((s > self.length) & (ahead > self.length))
+                np.copyto(step, np.clip(step, -2.0, 2.0), where=(size > 2.0) & ~free)
             s -= step
-            if np.abs(step).max(initial=0.0) < 1e-9:
-                break
+            if largest < 1e-9:
+                # e_y is stationary in s at the foot point, so its value before this last step
+                # (< 1e-9 m) equals the value after it to round-off
+                return s, (rx * dy - ry * dx) / np.hypot(dx, dy)
+        busy = np.flatnonzero(np.abs(step) >= 1e-9)
+        if busy.size and more > 0:
+            s[busy] = self._project(px[busy], py[busy], s[busy], more)[0]
         x, y, dx, dy = self._eval(s, 1)
-        e_y = (dx * (py - y) - dy * (px - x)) / np.hypot(dx, dy)
-        return s.reshape(shape), e_y.reshape(shape)
+        return s, (dx * (py - y) - dy * (px - x)) / np.hypot(dx, dy)
 
 
 class _NearestLookup:
     """Start stations for hint-less projections: a uniform Cartesian grid over a band around the path.
 
-    Each cell (side c) of the band holds the station of the path sample nearest its centre, so a
-    lookup is one index computation instead of a tree search; points outside the band fall back to a
-    k-d tree over the samples. Newton's method in :meth:`ReferencePath.to_road` refines from there.
+    Each cell (side c) of the band holds the foot station s_c of its centre q (the projection nearest
+    the path sample closest to q) and the gradient ∇s = t(s_c)/(1 − κ(s_c) e_c) of the foot station
+    with respect to the point, so a point p in the cell starts at s_c + ∇s·(p − q), within a few
+    centimetres of its foot point: one index computation instead of a tree search, and two fewer
+    Newton steps. Cells whose centre is near a centre of curvature (1 − κ e_c < 0.25) or whose foot
+    point is not close to the nearest sample keep the nearest sample's station and no gradient.
+    Points outside the band fall back to a k-d tree over the samples. Newton's method in
+    :meth:`ReferencePath.to_road` refines from there.
     """
 
     def __init__(self, path: ReferencePath, extension: float) -> None:
@@ -328,16 +399,31 @@ class _NearestLookup:
         flat = np.unique(ij[:, 0] * self._ny + ij[:, 1])
         centres = lo + (np.stack([flat // self._ny, flat % self._ny], axis=1) + 0.5) * c
         _, idx = self._tree.query(centres)
-        self._grid = np.full(self._nx * self._ny, -1, dtype=np.int64)
-        self._grid[flat] = idx
+        s_near = s[idx]
+        qx, qy = np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1])
+        s_c, e_c = path._project(qx, qy, s_near.copy(), 4)
+        tan = path.tangent(s_c)
+        stretch = 1.0 - path.curvature(s_c) * e_c
+        ok = np.isfinite(s_c) & (np.abs(s_c - s_near) <= 2.0 * step) & (stretch >= 0.25)
+        gain = np.where(ok, 1.0 / np.where(ok, stretch, 1.0), 0.0)
+        # rows: start station, gradient x, gradient y, centre x, centre y
+        self._cell = np.ascontiguousarray(
+            np.stack([np.where(ok, s_c, s_near), gain * tan[:, 0], gain * tan[:, 1], qx, qy])
+        )
+        self._grid = np.full(self._nx * self._ny, -1, dtype=np.intp)
+        self._grid[flat] = np.arange(len(flat))
 
     def start(self, px: FloatArray, py: FloatArray) -> FloatArray:
-        """Station of a path sample near each point (px, py) [m]."""
-        i = np.floor((px - self._lo[0]) / self._c).astype(np.intp)
-        j = np.floor((py - self._lo[1]) / self._c).astype(np.intp)
+        """Start stations near the foot points of (px, py) [m] (finite points)."""
+        # clip before the integer cast so that far points cannot overflow it
+        i = np.clip(np.floor((px - self._lo[0]) / self._c), -1, self._nx).astype(np.intp)
+        j = np.clip(np.floor((py - self._lo[1]) / self._c), -1, self._ny).astype(np.intp)
         inside = (i >= 0) & (i < self._nx) & (j >= 0) & (j < self._ny)
-        idx = np.where(inside, self._grid[np.where(inside, i * self._ny + j, 0)], -1)
-        miss = idx < 0
+        k = np.where(inside, self._grid[np.where(inside, i * self._ny + j, 0)], -1)
+        s_c, gx, gy, qx, qy = np.take(self._cell, k, axis=1)
+        s0 = s_c + gx * (px - qx) + gy * (py - qy)
+        miss = k < 0
         if miss.any():
-            _, idx[miss] = self._tree.query(np.stack([px[miss], py[miss]], axis=1))
-        return self._s[idx]
+            _, idx = self._tree.query(np.stack([px[miss], py[miss]], axis=1))
+            s0[miss] = self._s[idx]
+        return s0

@@ -8,6 +8,7 @@ x ∈ [0, wheelbase]. Mirrors are not modelled (add them to ``width`` if they ma
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from enum import IntEnum
 
@@ -50,6 +51,11 @@ class PointSet:
         )
 
 
+def _is_real(v: object) -> bool:
+    """A real number (Python or numpy int/float), not a bool."""
+    return isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
+
+
 @dataclass(frozen=True)
 class Bus:
     """A rigid bus with a kinematic-bicycle steering model.
@@ -75,11 +81,11 @@ class Bus:
     def __post_init__(self) -> None:
         for f in ("wheelbase", "width", "max_curvature", "max_curvature_rate"):
             v = getattr(self, f)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            if not _is_real(v) or not math.isfinite(v) or v <= 0:
                 raise VehicleError(f"vehicle {f} must be a positive finite number, got {v!r}")
         for f in ("front_overhang", "rear_overhang"):
             v = getattr(self, f)
-            if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+            if not _is_real(v) or not math.isfinite(v) or v < 0:
                 raise VehicleError(f"vehicle {f} must be a finite number ≥ 0, got {v!r}")
 
     # ------------------------------------------------------------------ presets
@@ -182,8 +188,9 @@ class Bus:
 #: limits of that paper's experiments. ``citaro-12m``: Mercedes-Benz Citaro (O 530) 12 m solo bus,
 #: manufacturer's data sheet dimensions (wheelbase 5.845 m, front overhang 2.705 m, rear overhang
 #: 3.40 m, width 2.55 m). ``aashto-city-bus``: the CITY-BUS design vehicle of the AASHTO "Green Book"
-#: (A Policy on Geometric Design of Highways and Streets, 2018, Table 2-1b: wheelbase 25 ft,
-#: overhangs 7 ft front / 8 ft rear, width 8.5 ft). The last two use the citybus steering limits.
+#: (A Policy on Geometric Design of Highways and Streets, 2018, Table 2-1, design vehicle
+#: dimensions): its metric values, wheelbase 7.6 m, overhangs 2.1 m front / 2.4 m rear, width 2.6 m,
+#: rounded from the U.S. customary 25 ft, 7 ft / 8 ft, 8.5 ft. The last two use the citybus limits.
 PRESETS: dict[str, Bus] = {
     "citybus-12m": Bus(),
     "citaro-12m": Bus(

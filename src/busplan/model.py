@@ -1,0 +1,294 @@
+"""The space-based road-aligned kinematic bicycle model (Lima et al. 2017; DESIGN.md §3).
+
+State z = [e_y, e_ψ] of the rear-axle centre relative to the reference path at station s, input u =
+curvature of the rear axle's path (u = tan φ / L). With κ = κ_r(s):
+
+    de_y/ds = (1 − κ e_y) tan e_ψ
+    de_ψ/ds = (1 − κ e_y) u / cos e_ψ − κ
+
+Discretisation. :func:`linearize` gives the textbook Euler step A = I + Δs·A_c, B = Δs·B_c,
+G = Δs·g_c (DESIGN.md §3). The planner uses :func:`discretize` instead: the *exact* step map F_i of
+the model over [s_i, s_{i+1}] with u held constant — the rear axle drives a circular arc until it
+crosses the next station's normal line (see :func:`rollout_states`) — and its Jacobians. Linearised
+at the rollout of ū, z_{i+1} = A_i z_i + B_i u_i + G_i is exact at ū, so a converged SQP iterate *is*
+the rolled-out path, and the constraints the QP enforced hold for the path that is returned.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from busplan.errors import BusplanError
+from busplan.geometry import ReferencePath
+
+FloatArray = NDArray[np.float64]
+
+#: Below this value of 1 − κ·e_y the road-aligned frame is (close to) singular: the rear axle is at
+#: (or beyond) the centre of curvature of the reference.
+SINGULAR_LIMIT = 0.02
+
+
+class ModelError(BusplanError, ArithmeticError):
+    """The road-aligned model left its domain (|e_ψ| ≥ π/2 or 1 − κ e_y ≤ 0): the path turned away
+    from the reference or crossed its centre of curvature."""
+
+    def __init__(self, message: str, station: int) -> None:
+        super().__init__(message)
+        self.station = station
+
+
+def derivative(z: ArrayLike, u: ArrayLike, kappa_r: ArrayLike) -> FloatArray:
+    """dz/ds = f(z, u, κ_r) for states z (..., 2), inputs u (...) [1/m], curvatures κ_r (...) [1/m]."""
+    z = np.asarray(z, dtype=float)
+    u = np.asarray(u, dtype=float)
+    k = np.asarray(kappa_r, dtype=float)
+    ey, ep = z[..., 0], z[..., 1]
+    g = 1.0 - k * ey
+    return np.stack([g * np.tan(ep), g * u / np.cos(ep) - k], axis=-1)
+
+
+def jacobians(z: ArrayLike, u: ArrayLike, kappa_r: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Continuous Jacobians A_c = ∂f/∂z (..., 2, 2) and B_c = ∂f/∂u (..., 2)."""
+    z = np.asarray(z, dtype=float)
+    u = np.asarray(u, dtype=float)
+    k = np.asarray(kappa_r, dtype=float)
+    ey, ep = z[..., 0], z[..., 1]
+    g = 1.0 - k * ey
+    c, s = np.cos(ep), np.sin(ep)
+    Ac = np.empty((*ey.shape, 2, 2))
+    Ac[..., 0, 0] = -k * np.tan(ep)
+    Ac[..., 0, 1] = g / c**2
+    Ac[..., 1, 0] = -k * u / c
+    Ac[..., 1, 1] = g * u * s / c**2
+    Bc = np.zeros((*ey.shape, 2))
+    Bc[..., 1] = g / c
+    return Ac, Bc
+
+
+def linearize(
+    z_bar: ArrayLike, u_bar: ArrayLike, kappa_r: ArrayLike, step: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Euler-discretised linearisation at (z̄_i, ū_i) for all stations at once.
+
+    step: Δs [m]. Returns A (N, 2, 2), B (N, 2), G (N, 2) with z_{i+1} ≈ A_i z_i + B_i u_i + G_i,
+    A = I + Δs A_c, B = Δs B_c, G = Δs (f(z̄, ū) − A_c z̄ − B_c ū).
+    """
+    z_bar = np.asarray(z_bar, dtype=float)
+    u_bar = np.asarray(u_bar, dtype=float)
+    Ac, Bc = jacobians(z_bar, u_bar, kappa_r)
+    f = derivative(z_bar, u_bar, kappa_r)
+    A = np.eye(2) + step * Ac
+    B = step * Bc
+    G = step * (f - np.einsum("...ij,...j->...i", Ac, z_bar) - Bc * u_bar[..., None])
+    return A, B, G
+
+
+@dataclass(frozen=True)
+class StationGrid:
+    """Stations s_i = s0 + i·Δs (i = 0..N) with the reference position γ_i, unit tangent t_i and
+    heading ψ_i at each, precomputed once per plan.
+
+    step: Δs [m]; n: number of station intervals N.
+    """
+
+    path: ReferencePath
+    s0: float
+    step: float
+    n: int
+    gamma: FloatArray  # (N+1, 2) [m]
+    tangent: FloatArray  # (N+1, 2)
+    psi: FloatArray  # (N+1,) [rad]
+    kappa_at_stations: FloatArray  # (N+1,) [1/m]
+
+    @classmethod
+    def build(cls, path: ReferencePath, s0: float, step: float, n: int) -> StationGrid:
+        s = s0 + step * np.arange(n + 1)
+        return cls(path, s0, step, n, path.position(s), path.tangent(s), path.heading(s), path.curvature(s))
+
+    @property
+    def stations(self) -> FloatArray:
+        return self.s0 + self.step * np.arange(self.n + 1)
+
+
+# ---------------------------------------------------------------------- the exact step map
+# With u constant on [s_i, s_{i+1}] the rear axle drives a circular arc of curvature u (a straight
+# line if u = 0) from its pose at station i until it crosses the normal line of the reference at
+# s_{i+1}: solve (p(σ) − γ_{i+1})·t_{i+1} = 0 for the arc length σ by Newton's method, where
+# p(σ) = p_i + σ·sinc(uσ/2)·(cos(θ_i + uσ/2), sin(θ_i + uσ/2)) and the derivative of the left side is
+# cos(θ_i + uσ − ψ_{i+1}). Then e_y,i+1 = (p(σ) − γ_{i+1})·n_{i+1}, e_ψ,i+1 = θ_i + uσ − ψ_{i+1}.
+# This is exact for the planar kinematic bicycle (no integration error), costs a few trigonometric
+# evaluations per station, and is the map whose composition :func:`rollout` returns.
+_NEWTON = 6
+
+
+def _sinc(x: float) -> float:
+    return math.sin(x) / x if abs(x) > 1e-8 else 1.0 - x * x / 6.0
+
+
+def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Drive the bus over the grid with curvature u_i on [s_i, s_{i+1}] (exact arcs).
+
+    Returns z (N+1, 2) and the vehicle's own arc length σ (N+1,) [m], σ_0 = 0. Raises
+    :class:`ModelError` if the state leaves the road-aligned model's domain.
+    """
+    uu = np.asarray(u, dtype=float)
+    if uu.shape != (grid.n,):
+        raise ValueError(f"u must have shape ({grid.n},), got {uu.shape}")
+    ey, ep = (float(v) for v in np.asarray(z0, dtype=float))
+    g = grid.gamma.tolist()
+    t = grid.tangent.tolist()
+    psi = grid.psi.tolist()
+    kap = grid.kappa_at_stations.tolist()
+    out = np.empty((grid.n + 1, 3))
+    out[0] = ey, ep, 0.0
+    gx, gy = g[0]
+    tx, ty = t[0]
+    px, py = gx - ey * ty, gy + ey * tx
+    th = psi[0] + ep
+    sig_total = 0.0
+    for i, ui in enumerate(uu.tolist()):
+        gx, gy = g[i + 1]
+        tx, ty = t[i + 1]
+        cos_rel = math.cos(th - psi[i + 1])
+        if cos_rel < 0.17:
+            raise ModelError(
+                f"the path turns away from the reference at station {i} (heading error "
+                f"{th - psi[i + 1]:.2f} rad at the next station)",
+                i,
+            )
+        sig = ((gx - px) * tx + (gy - py) * ty) / cos_rel
+        for _ in range(_NEWTON):
+            half = 0.5 * ui * sig
+            chord = sig * _sinc(half)
+            f = (px + chord * math.cos(th + half) - gx) * tx + (py + chord * math.sin(th + half) - gy) * ty
+            fp = math.cos(th + ui * sig - psi[i + 1])
+            if fp < 0.05:
+                break
+            d = f / fp
+            sig -= d
+            if abs(d) < 1e-12:
+                break
+        half = 0.5 * ui * sig
+        chord = sig * _sinc(half)
+        px, py = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
+        th += ui * sig
+        ey = (py - gy) * tx - (px - gx) * ty
+        ep = th - psi[i + 1]
+        sig_total += sig
+        if not (sig > 0 and abs(ep) < 1.4 and 1.0 - kap[i + 1] * ey > SINGULAR_LIMIT and math.isfinite(ey)):
+            raise ModelError(
+                f"the rolled-out path leaves the road-aligned frame at station {i + 1} "
+                f"(e_y = {ey:.2f} m, e_psi = {ep:.2f} rad)",
+                i + 1,
+            )
+        out[i + 1] = ey, ep, sig_total
+    return out[:, :2], out[:, 2]
+
+
+def step_map(grid: StationGrid, z: FloatArray, u: FloatArray) -> FloatArray:
+    """F(z_i, u_i): the exact state at s_{i+1} from z_i at s_i with curvature u_i, for all i at once.
+
+    z: (N, 2), u: (N,). Vectorised form of one step of :func:`rollout_states` (no domain checks:
+    the caller linearises around a valid rollout).
+    """
+    g0, t0, g1, t1 = grid.gamma[:-1], grid.tangent[:-1], grid.gamma[1:], grid.tangent[1:]
+    psi1 = grid.psi[1:]
+    ey, ep = z[:, 0], z[:, 1]
+    px = g0[:, 0] - ey * t0[:, 1]
+    py = g0[:, 1] + ey * t0[:, 0]
+    th = grid.psi[:-1] + ep
+    cos_rel = np.maximum(np.cos(th - psi1), 0.05)
+    sig = ((g1[:, 0] - px) * t1[:, 0] + (g1[:, 1] - py) * t1[:, 1]) / cos_rel
+    for _ in range(_NEWTON):
+        half = 0.5 * u * sig
+        chord = sig * np.sinc(half / np.pi)
+        f = (px + chord * np.cos(th + half) - g1[:, 0]) * t1[:, 0] + (
+            py + chord * np.sin(th + half) - g1[:, 1]
+        ) * t1[:, 1]
+        fp = np.maximum(np.cos(th + u * sig - psi1), 0.05)
+        sig = sig - f / fp
+    half = 0.5 * u * sig
+    chord = sig * np.sinc(half / np.pi)
+    qx = px + chord * np.cos(th + half)
+    qy = py + chord * np.sin(th + half)
+    ey1 = (qy - g1[:, 1]) * t1[:, 0] - (qx - g1[:, 0]) * t1[:, 1]
+    ep1 = th + u * sig - psi1
+    return np.stack([ey1, ep1], axis=1)
+
+
+def discretize(
+    grid: StationGrid, z_bar: ArrayLike, u_bar: ArrayLike, h: float = 1e-6
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Linearisation of the exact step map at (z̄_i, ū_i), i = 0..N−1, vectorised over stations.
+
+    Returns A = ∂F/∂z (N, 2, 2), B = ∂F/∂u (N, 2) (central differences with step h, error ~1e-10),
+    G = F(z̄, ū) − A z̄ − B ū (N, 2) and F(z̄, ū) (N, 2): z_{i+1} = A_i z_i + B_i u_i + G_i is exact at
+    (z̄, ū) and first-order accurate around it.
+    """
+    zb = np.asarray(z_bar, dtype=float)[: grid.n]
+    ub = np.asarray(u_bar, dtype=float)[: grid.n]
+    F = step_map(grid, zb, ub)
+    A = np.empty((grid.n, 2, 2))
+    for j in range(2):
+        dz = np.zeros(2)
+        dz[j] = h
+        A[:, :, j] = (step_map(grid, zb + dz, ub) - step_map(grid, zb - dz, ub)) / (2 * h)
+    B = (step_map(grid, zb, ub + h) - step_map(grid, zb, ub - h)) / (2 * h)
+    G = F - np.einsum("nij,nj->ni", A, zb) - B * ub[:, None]
+    return A, B, G, F
+
+
+# ---------------------------------------------------------------------- Cartesian conversions
+def pose_from_road(
+    path: ReferencePath, s: ArrayLike, e_y: ArrayLike, e_psi: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Cartesian rear-axle pose (x, y [m], heading [rad]) of road states (s, e_y, e_ψ)."""
+    p = path.to_cartesian(s, e_y)
+    return p[..., 0], p[..., 1], path.heading(s) + np.asarray(e_psi, dtype=float)
+
+
+def road_from_pose(
+    path: ReferencePath, x: ArrayLike, y: ArrayLike, heading: ArrayLike, s_hint: ArrayLike | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Road state (s, e_y [m], e_ψ [rad]) of Cartesian rear-axle poses; e_ψ wrapped to (−π, π]."""
+    s, ey = path.to_road(np.stack(np.broadcast_arrays(x, y), axis=-1), s_hint)
+    dpsi = np.asarray(heading, dtype=float) - path.heading(s)
+    return s, ey, (dpsi + np.pi) % (2 * np.pi) - np.pi
+
+
+def body_to_cartesian(
+    x: ArrayLike, y: ArrayLike, heading: ArrayLike, px: ArrayLike, py: ArrayLike
+) -> FloatArray:
+    """Cartesian positions (N, P, 2) of vehicle-frame points (px, py) (P,) at poses (N,) [m]."""
+    x, y, th = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (x, y, heading))
+    px, py = np.asarray(px, dtype=float), np.asarray(py, dtype=float)
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    return np.stack([x[:, None] + c * px - s * py, y[:, None] + s * px + c * py], axis=-1)
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """A rolled-out path at stations s (N+1,): road states, Cartesian rear-axle poses, the curvature
+    applied from each station to the next (the last repeats), and the vehicle arc length σ [m]."""
+
+    s: FloatArray
+    e_y: FloatArray
+    e_psi: FloatArray
+    x: FloatArray
+    y: FloatArray
+    heading: FloatArray
+    curvature: FloatArray
+    distance: FloatArray
+
+
+def rollout(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> Rollout:
+    """Integrate the nonlinear model with curvature u (N,) from z0 and convert to Cartesian poses."""
+    z, sigma = rollout_states(grid, z0, u)
+    s = grid.stations
+    x, y, th = pose_from_road(grid.path, s, z[:, 0], z[:, 1])
+    uu = np.asarray(u, dtype=float)
+    return Rollout(s, z[:, 0], z[:, 1], x, y, th, np.concatenate([uu, uu[-1:]]), sigma)

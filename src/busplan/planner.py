@@ -1,0 +1,531 @@
+"""The SQP planner (paper §IV-D): linearise, solve the QP, relinearise at the solution, repeat.
+
+    prepare:   stations, corridors, point sets, QP pattern and cost (once per plan)
+    iterate:   rollout of ū → exact step maps (A_i, B_i, G_i) → body-point offsets (exact ê_y at ŝ,
+               partials from the body model) → bounds at ŝ → update OSQP in place → solve
+    stop:      max|e_y − ē_y| ≤ ε_y and max|e_ψ − ē_ψ| ≤ ε_ψ, the iteration limit, or the time limit
+    judge:     the rolled-out path is measured in the Cartesian frame (busplan.verify); only a path
+               the judge finds clear is ``solved``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from busplan.distortion import BODY_MODELS, BodyModel, PointOffsets
+from busplan.model import ModelError, Rollout, StationGrid, discretize, rollout, rollout_states
+from busplan.plan import Diagnosis, IterationRecord, Plan, PlanStatus, Timing
+from busplan.qp import (
+    INF,
+    Block,
+    CostWeights,
+    Layout,
+    QPResult,
+    QPStructure,
+    QPWorkspace,
+    corner_block,
+    cost_matrix,
+    dynamics_block,
+    identity_block,
+    point_block,
+    rate_block,
+    start_block,
+)
+from busplan.regions import CorridorKind, Corridors, CorridorSettings, label_space
+from busplan.scenario import Scenario
+from busplan.settings import PlannerSettings
+from busplan.vehicle import PointSet
+from busplan.verify import verify
+
+FloatArray = NDArray[np.float64]
+
+#: Bounds are clipped to ±BIG [m] before they reach OSQP (a closed corridor is detected before).
+BIG = 1e3
+
+
+@dataclass
+class _Problem:
+    """Everything fixed for one plan."""
+
+    scenario: Scenario
+    settings: PlannerSettings
+    grid: StationGrid
+    corridors: Corridors
+    body: PointSet
+    wheels: PointSet | None
+    corners: PointSet | None
+    px: FloatArray
+    py: FloatArray
+    layout: Layout
+    structure: QPStructure
+    workspace: QPWorkspace
+    model: BodyModel
+    z0: FloatArray
+    u0: float
+
+
+def resolve_settings(scenario: Scenario, settings: PlannerSettings | None) -> PlannerSettings:
+    """Explicit settings win; otherwise the defaults with the scenario's [planner] overrides."""
+    if settings is not None:
+        return settings
+    src = f"{scenario.source}: planner" if scenario.source else "planner"
+    return PlannerSettings().with_overrides(scenario.planner, source=src)
+
+
+def plan(
+    scenario: Scenario,
+    settings: PlannerSettings | None = None,
+    *,
+    initial_curvature: FloatArray | None = None,
+) -> Plan:
+    """Plan a path for ``scenario``; never raises for a scenario that loaded (outcomes are statuses).
+
+    initial_curvature: an initial guess ū (N,) [1/m] for the first linearisation; by default a simple
+    path-following controller's curvature along the reference.
+    """
+    cfg = resolve_settings(scenario, settings)
+    t_start = time.perf_counter()
+    timing = {"geometry": 0.0, "assembly": 0.0, "solve": 0.0}
+    try:
+        prob = _prepare(scenario, cfg)
+    except _Closed as closed:
+        return _failed(scenario, PlanStatus.INFEASIBLE, closed.diagnosis, t_start, timing)
+    timing["geometry"] += time.perf_counter() - t_start
+    return _sqp(prob, initial_curvature, t_start, timing)
+
+
+# ---------------------------------------------------------------------- preparation
+class _Closed(Exception):
+    def __init__(self, diagnosis: Diagnosis) -> None:
+        super().__init__(diagnosis.text)
+        self.diagnosis = diagnosis
+
+
+def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
+    bus = scenario.bus
+    path = scenario.reference
+    s_end = path.length - bus.front
+    n = int(math.floor(s_end / cfg.step + 1e-9))
+    if n < 2:
+        raise _Closed(
+            Diagnosis(
+                "reference",
+                0.0,
+                path.length,
+                f"the reference path ({path.length:.1f} m) is too short for the bus ({bus.length:.1f} m): "
+                f"it must be at least {bus.front + 2 * cfg.step:.1f} m so the front bumper can reach its end",
+            )
+        )
+    start = scenario.start
+    if abs(start.curvature) > bus.max_curvature + 1e-12:
+        raise _Closed(
+            Diagnosis(
+                "start state",
+                0.0,
+                0.0,
+                f"the start curvature {start.curvature:.4f} 1/m exceeds the bus's max curvature "
+                f"{bus.max_curvature:.4f} 1/m",
+            )
+        )
+    grid = StationGrid.build(path, 0.0, cfg.step, n)
+
+    body = PointSet.concat(bus.edge_points(cfg.edge_points), bus.face_points(cfg.face_points))
+    wheels = bus.wheelbase_points(cfg.wheelbase_points) if cfg.wheelbase_constraint else None
+    corners = bus.corners() if cfg.overhang_cost else None
+    sets = [p for p in (body, wheels, corners) if p is not None]
+    px = np.concatenate([p.x for p in sets])
+    py = np.concatenate([p.y for p in sets])
+
+    space = label_space(scenario.regions, sweepable_is_obstacle=cfg.sweepable_is_obstacle)
+    spacing = max(float(body.spacing.max()), float(wheels.spacing.max()) if wheels is not None else 0.0)
+    window = 0.6 * max(cfg.step, spacing) + cfg.corridor_spacing
+    corridors = Corridors.build(
+        space,
+        path,
+        scenario.regions,
+        s_min=-(bus.rear_overhang + 3.0),
+        s_max=path.length + 3.0,
+        settings=CorridorSettings(
+            spacing=cfg.corridor_spacing, lateral_range=cfg.lateral_range, window=window
+        ),
+    )
+
+    n_corner = 4 if corners is not None else 0
+    lay = Layout(n, n_corner)
+    blocks: list[Block] = [dynamics_block(lay), start_block(lay), point_block(lay, len(body), "body")]
+    if wheels is not None:
+        blocks.append(point_block(lay, len(wheels), "wheelbase"))
+    if corners is not None:
+        blocks.append(corner_block(lay))
+        st = np.repeat(np.arange(1, n + 1), 4)
+        blocks.append(identity_block(lay.sigma(st, np.tile(np.arange(4), n)), "slack", st))
+    blocks.append(identity_block(lay.u(np.arange(n)), "curvature", np.arange(n)))
+    blocks.append(rate_block(lay))
+    st = np.arange(1, n + 1)
+    blocks.append(identity_block(np.concatenate([lay.ey(st), lay.ep(st)]), "trust", np.tile(st, 2)))
+    structure = QPStructure(blocks, lay.n_var)
+    weights = CostWeights(cfg.w_center, cfg.w_smooth, cfg.w_overhang if corners is not None else 0.0)
+    P = cost_matrix(lay, cfg.step, weights)
+    osqp_settings: dict[str, float | int | bool] = {
+        "verbose": False,
+        "eps_abs": cfg.osqp_eps,
+        "eps_rel": cfg.osqp_eps,
+        "max_iter": cfg.osqp_max_iter,
+        "polishing": True,
+        "warm_starting": True,
+        "adaptive_rho": True,
+    }
+    workspace = QPWorkspace(structure, P, osqp_settings)
+    model = BODY_MODELS[cfg.body_model]()
+    z0 = np.array([start.lateral_offset, start.heading_error])
+    return _Problem(
+        scenario, cfg, grid, corridors, body, wheels, corners, px, py, lay, structure, workspace, model, z0,
+        start.curvature,
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------------- initial guess
+def initial_guess(prob: _Problem) -> FloatArray:
+    """Curvature of a path-following controller that steers the bus from its start state onto the
+    reference: u = κ cos e_ψ/(1 − κ e_y) − k_1 e_y − k_2 e_ψ (critically damped over ~8 m), within
+    the curvature and rate limits, starting from u_0."""
+    grid, bus = prob.grid, prob.scenario.bus
+    k1, k2 = 1.0 / 64.0, 2.0 / 8.0
+    du = bus.max_curvature_rate * grid.step
+    umax = bus.max_curvature
+    ey, ep = float(prob.z0[0]), float(prob.z0[1])
+    u = np.empty(grid.n)
+    prev = prob.u0
+    kap = grid.kappa_at_stations
+    h = grid.step
+    for i in range(grid.n):
+        k = float(kap[i])
+        g = max(1.0 - k * ey, 0.05)
+        want = k * math.cos(ep) / g - k1 * ey - k2 * ep
+        ui = prob.u0 if i == 0 else min(max(want, prev - du, -umax), prev + du, umax)
+        u[i] = ui
+        prev = ui
+        ey += h * g * math.tan(ep)
+        ep += h * (g * ui / math.cos(ep) - k)
+    return u
+
+
+# ---------------------------------------------------------------------- one QP's values
+def _row_values(prob: _Problem, A: FloatArray, B: FloatArray, off: PointOffsets) -> FloatArray:
+    lay, st = prob.layout, prob.structure
+    n = lay.n
+    one = np.ones(n)
+    parts = [
+        np.stack([one, -A[:, 0, 0], -A[:, 0, 1], -B[:, 0], one, -A[:, 1, 0], -A[:, 1, 1], -B[:, 1]], axis=1).ravel(),
+        np.ones(3),
+    ]
+    nb = len(prob.body)
+    nw = len(prob.wheels) if prob.wheels is not None else 0
+    parts.append(np.stack([off.a[:, :nb], off.b[:, :nb]], axis=-1).ravel())
+    if prob.wheels is not None:
+        parts.append(np.stack([off.a[:, nb : nb + nw], off.b[:, nb : nb + nw]], axis=-1).ravel())
+    if prob.corners is not None:
+        ac, bc = off.a[:, nb + nw :], off.b[:, nb + nw :]
+        m1 = -np.ones_like(ac)
+        parts.append(np.stack([ac, bc, m1, ac, bc, -m1], axis=-1).ravel())
+        parts.append(np.ones(4 * n))
+    parts.append(np.ones(n))
+    parts.append(np.tile([1.0, -1.0], n - 1))
+    parts.append(np.ones(2 * n))
+    vals = np.concatenate(parts)
+    if len(vals) != st.nnz:  # an internal invariant, not user input
+        raise RuntimeError(f"QP value count {len(vals)} does not match the pattern ({st.nnz})")
+    return vals
+
+
+def _sagitta(spacing: FloatArray, kappa: FloatArray, e_hat: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """How far a straight edge between two neighbouring points bows in the road-aligned frame [m].
+
+    A chord of length c at distance d = 1/|κ| − ... from the centre of curvature bows towards the
+    centre by c²/(8d) (d = (1 − κ ê_y)/|κ|): towards +e_y in a left turn (upper bound at risk),
+    towards −e_y in a right turn (lower bound at risk). Returns (margin_lower, margin_upper).
+    """
+    g = np.maximum(1.0 - kappa * e_hat, 0.05)
+    bow = spacing**2 / 8.0 * np.abs(kappa) / g
+    return np.where(kappa < 0, bow, 0.0), np.where(kappa > 0, bow, 0.0)
+
+
+def _bounds(
+    prob: _Problem, z_bar: FloatArray, off: PointOffsets
+) -> tuple[FloatArray, FloatArray, list[Diagnosis]]:
+    """l and u of every row at the linearisation z̄; closed corridors are reported, not solved."""
+    cfg, lay = prob.settings, prob.layout
+    n = lay.n
+    path = prob.scenario.reference
+    bus = prob.scenario.bus
+    ey, ep = z_bar[1:, 0:1], z_bar[1:, 1:2]
+    shift = off.a * ey + off.b * ep - off.e_hat  # row value = a e_y + b e_ψ ; bound − ê + a ē + b ē_ψ
+    kap = path.curvature(off.s_hat)
+    nb = len(prob.body)
+    nw = len(prob.wheels) if prob.wheels is not None else 0
+    closed: list[Diagnosis] = []
+
+    def point_bounds(
+        kind: CorridorKind, sl: slice, pts: PointSet, margin: float, label: str
+    ) -> tuple[FloatArray, FloatArray]:
+        lo, hi = prob.corridors.bounds(kind, off.s_hat[:, sl])
+        m_lo, m_hi = _sagitta(pts.spacing[None, :], kap[:, sl], off.e_hat[:, sl])
+        lo = lo + margin + m_lo
+        hi = hi - margin - m_hi
+        bad = ~(lo <= hi)
+        if bad.any():
+            s_bad = off.s_hat[:, sl][bad]
+            closed.append(
+                Diagnosis(
+                    label,
+                    float(s_bad.min()),
+                    float(s_bad.max()),
+                    f"the {label} does not fit the "
+                    f"{'obstacle-free' if kind is CorridorKind.BODY else 'drivable'} corridor at "
+                    f"s = {s_bad.min():.1f}–{s_bad.max():.1f} m: no free lateral interval is wide enough there",
+                )
+            )
+        lo = np.clip(lo, -BIG, BIG)
+        hi = np.clip(hi, -BIG, BIG)
+        hi = np.maximum(hi, lo)
+        return lo + shift[:, sl], hi + shift[:, sl]
+
+    # rows after the dynamics (whose bounds, = G, the caller puts in front): start, points, ...
+    ls: list[FloatArray] = [prob.z0, np.array([prob.u0])]
+    us: list[FloatArray] = [prob.z0, np.array([prob.u0])]
+    lo, hi = point_bounds(CorridorKind.BODY, slice(0, nb), prob.body, cfg.clearance_margin, "body")
+    ls.append(lo.ravel())
+    us.append(hi.ravel())
+    if prob.wheels is not None:
+        lo, hi = point_bounds(
+            CorridorKind.WHEELS, slice(nb, nb + nw), prob.wheels, cfg.wheel_margin, "wheelbase"
+        )
+        ls.append(lo.ravel())
+        us.append(hi.ravel())
+    if prob.corners is not None:
+        sl = slice(nb + nw, nb + nw + 4)
+        lo, hi = prob.corridors.bounds(CorridorKind.WHEELS, off.s_hat[:, sl])
+        lo = np.clip(np.where(np.isfinite(lo), lo, -BIG), -BIG, BIG) + shift[:, sl]
+        hi = np.clip(np.where(np.isfinite(hi), hi, BIG), -BIG, BIG) + shift[:, sl]
+        lc = np.stack([np.full_like(lo, -INF), lo], axis=-1).ravel()
+        uc = np.stack([hi, np.full_like(hi, INF)], axis=-1).ravel()
+        ls.append(lc)
+        us.append(uc)
+        ls.append(np.zeros(4 * n))
+        us.append(np.full(4 * n, INF))
+    umax = bus.max_curvature
+    ls.append(np.full(n, -umax))
+    us.append(np.full(n, umax))
+    du = bus.max_curvature_rate * cfg.step
+    ls.append(np.full(n - 1, -du))
+    us.append(np.full(n - 1, du))
+    ls.append(np.full(2 * n, -INF))
+    us.append(np.full(2 * n, INF))
+    return np.concatenate(ls), np.concatenate(us), closed
+
+
+# ---------------------------------------------------------------------- the SQP loop
+def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict[str, float]) -> Plan:
+    cfg, lay, grid = prob.settings, prob.layout, prob.grid
+    n = lay.n
+    s = grid.stations
+    deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
+    t0 = time.perf_counter()
+    u_bar = initial_guess(prob) if u_init is None else np.asarray(u_init, dtype=float).copy()
+    if u_bar.shape != (n,):
+        raise ValueError(f"initial_curvature must have shape ({n},), got {u_bar.shape}")
+    try:
+        z_bar, _ = rollout_states(grid, prob.z0, u_bar)
+    except ModelError as exc:
+        timing["geometry"] += time.perf_counter() - t0
+        diag = Diagnosis("start state", 0.0, float(s[exc.station]), f"the initial guess fails: {exc}")
+        return _failed(prob.scenario, PlanStatus.INFEASIBLE, diag, t_start, timing)
+    timing["geometry"] += time.perf_counter() - t0
+
+    history: list[IterationRecord] = []
+    iterates: list[Rollout] = []
+    converged = False
+    status_msg = ""
+    diagnosis: tuple[Diagnosis, ...] = ()
+    status: PlanStatus | None = None
+    for _ in range(cfg.max_iterations):
+        t_it = time.perf_counter()
+        A, B, G, _ = discretize(grid, z_bar, u_bar)
+        off = prob.model.offsets(grid.path, s[1:], z_bar[1:, 0], z_bar[1:, 1], prob.px, prob.py)
+        t1 = time.perf_counter()
+        timing["geometry"] += t1 - t_it
+        lower, upper, closed = _bounds(prob, z_bar, off)
+        g = G.ravel()
+        lower = np.concatenate([g, lower])
+        upper = np.concatenate([g, upper])
+        values = _row_values(prob, A, B, off)
+        t2 = time.perf_counter()
+        timing["assembly"] += t2 - t1
+        if closed:
+            status, diagnosis = PlanStatus.INFEASIBLE, tuple(closed)
+            status_msg = closed[0].text
+            break
+        remaining = deadline - time.perf_counter()
+        if remaining <= 0:
+            status_msg = f"time limit {cfg.time_limit} s reached after {len(history)} SQP iterations"
+            status = PlanStatus.NOT_CONVERGED
+            break
+        if math.isfinite(remaining):
+            prob.workspace.settings["time_limit"] = remaining
+            prob.workspace.update_settings(time_limit=remaining)
+        x_guess = np.zeros(lay.n_var)
+        x_guess[lay.ey(np.arange(n + 1))] = z_bar[:, 0]
+        x_guess[lay.ep(np.arange(n + 1))] = z_bar[:, 1]
+        x_guess[lay.u(np.arange(n))] = u_bar
+        res = prob.workspace.solve(values, lower, upper, x_guess)
+        t3 = time.perf_counter()
+        timing["solve"] += t3 - t2
+        if res.status not in ("solved", "solved inaccurate"):
+            rec = IterationRecord(math.nan, math.nan, math.nan, res.status, res.iterations, t3 - t_it)
+            history.append(rec)
+            if "infeasible" in res.status:
+                status = PlanStatus.INFEASIBLE
+                diagnosis = _diagnose(prob, res, off)
+                status_msg = diagnosis[0].text if diagnosis else f"the QP is {res.status}"
+            else:
+                status = PlanStatus.NOT_CONVERGED
+                status_msg = f"OSQP stopped with status '{res.status}' at SQP iteration {len(history)}"
+            break
+        x = res.x
+        ey_new = x[lay.ey(np.arange(n + 1))]
+        ep_new = x[lay.ep(np.arange(n + 1))]
+        u_new = x[lay.u(np.arange(n))]
+        d_lat = float(np.max(np.abs(ey_new - z_bar[:, 0])))
+        d_head = float(np.max(np.abs(ep_new - z_bar[:, 1])))
+        cost = float(0.5 * x @ (prob.workspace.P @ x))
+        t4 = time.perf_counter()
+        # next linearisation: the rollout of the new curvature (damped if it leaves the frame)
+        alpha = 1.0
+        for _attempt in range(5):
+            try:
+                u_try = u_bar + alpha * (u_new - u_bar)
+                z_try, _ = rollout_states(grid, prob.z0, u_try)
+                break
+            except ModelError:
+                alpha *= 0.5
+        else:
+            status = PlanStatus.NOT_CONVERGED
+            status_msg = "the planned curvature leaves the road-aligned frame; no usable iterate"
+            break
+        u_bar, z_bar = u_try, z_try
+        timing["geometry"] += time.perf_counter() - t4
+        history.append(IterationRecord(d_lat, d_head, cost, res.status, res.iterations, time.perf_counter() - t_it))
+        iterates.append(rollout(grid, prob.z0, u_bar))
+        if d_lat <= cfg.tol_lateral and d_head <= cfg.tol_heading and alpha == 1.0:
+            converged = True
+            break
+    else:
+        status = PlanStatus.NOT_CONVERGED
+        status_msg = f"no convergence in {cfg.max_iterations} SQP iterations"
+
+    path = rollout(grid, prob.z0, u_bar) if iterates else None
+    verdict = None
+    verified = False
+    if converged and path is not None:
+        t5 = time.perf_counter()
+        verdict = verify(
+            prob.scenario,
+            path.x,
+            path.y,
+            path.heading,
+            sweepable_is_obstacle=cfg.sweepable_is_obstacle,
+            require_wheels_in_drivable=cfg.wheelbase_constraint,
+            spacing=cfg.judge_spacing,
+        )
+        verified = True
+        timing["geometry"] += time.perf_counter() - t5
+        if verdict.safe:
+            status = PlanStatus.SOLVED
+            status_msg = (
+                f"converged in {len(history)} SQP iterations; clearance {verdict.min_clearance:.3f} m"
+            )
+        else:
+            status = PlanStatus.UNSAFE
+            status_msg = "converged, but the Cartesian judge rejects the path: " + "; ".join(verdict.problems)
+    elif status is None:
+        status = PlanStatus.NOT_CONVERGED
+    total = time.perf_counter() - t_start
+    return Plan(
+        status=status,
+        message=status_msg,
+        scenario=prob.scenario.name,
+        bus=prob.scenario.bus,
+        path=path,
+        verdict=verdict,
+        iterations=tuple(history),
+        timing=Timing(total, timing["geometry"], timing["assembly"], timing["solve"]),
+        diagnosis=diagnosis,
+        iterates=tuple(iterates),
+        verified=verified,
+    )
+
+
+def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnosis, ...]:
+    """Read OSQP's primal infeasibility certificate: the rows with a non-zero multiplier are the
+    constraints that cannot hold together. Group them by kind and station range."""
+    y = res.infeasibility_certificate
+    st = prob.structure
+    if not np.any(np.isfinite(y)) or np.max(np.abs(y)) == 0:
+        return (Diagnosis("unknown", 0.0, 0.0, f"the QP is {res.status}"),)
+    ya = np.abs(np.nan_to_num(y))
+    active = ya > 1e-3 * ya.max()
+    words = {
+        "body": "the body does not fit the obstacle-free corridor",
+        "wheelbase": "the wheelbase does not fit the drivable corridor",
+        "curvature": "the curvature limit of the bus",
+        "rate": "the curvature rate limit of the bus",
+        "start": "the start state",
+        "dynamics": "the vehicle model",
+        "corners": "the corner overhang rows",
+        "slack": "the overhang slacks",
+        "trust": "the SQP trust region",
+    }
+    s = prob.grid.stations
+    out: list[Diagnosis] = []
+    nb = len(prob.body)
+    nw = len(prob.wheels) if prob.wheels is not None else 0
+    for k, b in enumerate(st.blocks):
+        rows = np.flatnonzero(active & (st.row_block == k))
+        if len(rows) == 0 or b.name in ("dynamics", "slack", "trust", "corners"):
+            continue
+        local = rows - st.offsets[b.name]
+        if b.name in ("body", "wheelbase"):
+            npts = nb if b.name == "body" else nw
+            first = 0 if b.name == "body" else nb
+            i_st = local // npts
+            j_pt = local % npts
+            s_hat = off.s_hat[i_st, first + j_pt]
+            lo, hi = float(s_hat.min()), float(s_hat.max())
+        else:
+            stations = b.station[local]
+            lo, hi = float(s[stations].min()), float(s[stations].max())
+        out.append(Diagnosis(b.name, lo, hi, f"{words[b.name]} at s = {lo:.1f}–{hi:.1f} m"))
+    if not out:
+        out.append(Diagnosis("unknown", 0.0, 0.0, f"the QP is {res.status}"))
+    return tuple(out)
+
+
+def _failed(
+    scenario: Scenario, status: PlanStatus, diag: Diagnosis, t_start: float, timing: dict[str, float]
+) -> Plan:
+    return Plan(
+        status=status,
+        message=diag.text,
+        scenario=scenario.name,
+        bus=scenario.bus,
+        path=None,
+        verdict=None,
+        iterations=(),
+        timing=Timing(time.perf_counter() - t_start, timing["geometry"], timing["assembly"], timing["solve"]),
+        diagnosis=(diag,),
+    )

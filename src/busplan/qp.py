@@ -1,0 +1,273 @@
+"""The QP of paper eq. 10 in sparse form, and one OSQP workspace updated in place.
+
+Decision vector x = [e_y,0..N, e_ψ,0..N, u_0..N−1, σ_1..N (4 per station)] (states of the rear axle,
+curvature inputs, overhang slacks of the four corners). Rows, in a fixed order so that the sparsity
+pattern never changes between SQP iterations (only values and bounds do):
+
+    dynamics     z_{i+1} − A_i z_i − B_i u_i = G_i                      2N rows
+    start        z_0 = z_start, u_0 = u_start                            3 rows
+    points       lo ≤ a e_y,i + b e_ψ,i ≤ hi   (body vs obstacle-free, wheelbase vs drivable)
+    corners      a e_y,i + b e_ψ,i − σ ≤ hi ;  a e_y,i + b e_ψ,i + σ ≥ lo   (drivable, soft)
+    slacks       σ ≥ 0
+    curvature    −u_max ≤ u_i ≤ u_max
+    rate         −u'_max Δs ≤ u_i − u_{i−1} ≤ u'_max Δs
+    trust        |z_i − z̄_i| ≤ trust radius (±∞ unless the SQP tightens it)
+
+Cost (½xᵀPx, P constant): w_center Δs Σ e_y² + w_smooth Σ (u_i − u_{i−1})²/Δs + w_overhang Δs Σ σ²,
+plus a tiny regularisation on u. Each block is a small function returning its rows as COO triplets;
+:class:`QPStructure` stacks them once and keeps the permutation to OSQP's CSC order, so an update is
+one gather. :class:`QPWorkspace` owns the OSQP solver (setup once, update values, warm start).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+INF = np.inf
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Variable indices for N station intervals, with n_corner soft corner points per station."""
+
+    n: int
+    n_corner: int
+
+    @property
+    def n_var(self) -> int:
+        return 2 * (self.n + 1) + self.n + self.n_corner * self.n
+
+    def ey(self, i: IntArray | int) -> IntArray:
+        return np.asarray(i)
+
+    def ep(self, i: IntArray | int) -> IntArray:
+        return self.n + 1 + np.asarray(i)
+
+    def u(self, i: IntArray | int) -> IntArray:
+        return 2 * (self.n + 1) + np.asarray(i)
+
+    def sigma(self, i: IntArray | int, c: IntArray | int) -> IntArray:
+        """Slack of corner c at station i (i = 1..N)."""
+        return 2 * (self.n + 1) + self.n + self.n_corner * (np.asarray(i) - 1) + np.asarray(c)
+
+
+@dataclass
+class Block:
+    """Rows of the constraint matrix: COO triplets with rows local to the block."""
+
+    name: str
+    n_rows: int
+    rows: IntArray
+    cols: IntArray
+    station: IntArray  # the station each row belongs to (for diagnosis)
+    point: IntArray = field(default_factory=lambda: np.zeros(0, np.intp))  # point index, or −1
+
+
+def dynamics_block(lay: Layout) -> Block:
+    """Rows e_y,i+1 − A00 e_y,i − A01 e_ψ,i − B0 u_i and the e_ψ row; values: see QPStructure."""
+    n = lay.n
+    i = np.arange(n)
+    r = []
+    c = []
+    for k, nxt in ((0, lay.ey), (1, lay.ep)):
+        row = 2 * i + k
+        for col in (nxt(i + 1), lay.ey(i), lay.ep(i), lay.u(i)):
+            r.append(row)
+            c.append(col)
+    rows = np.stack(r, axis=1).ravel()
+    cols = np.stack(c, axis=1).ravel()
+    return Block("dynamics", 2 * n, rows, cols, np.repeat(i + 1, 2))
+
+
+def start_block(lay: Layout) -> Block:
+    return Block(
+        "start",
+        3,
+        np.arange(3),
+        np.array([lay.ey(0), lay.ep(0), lay.u(0)]),
+        np.zeros(3, np.intp),
+    )
+
+
+def point_block(lay: Layout, n_points: int, name: str) -> Block:
+    """One row per (station 1..N, point) with entries on e_y,i and e_ψ,i."""
+    st = np.repeat(np.arange(1, lay.n + 1), n_points)
+    row = np.arange(lay.n * n_points)
+    rows = np.stack([row, row], axis=1).ravel()
+    cols = np.stack([lay.ey(st), lay.ep(st)], axis=1).ravel()
+    return Block(name, lay.n * n_points, rows, cols, st, np.tile(np.arange(n_points), lay.n))
+
+
+def corner_block(lay: Layout) -> Block:
+    """Two rows per (station, corner): upper with −σ and lower with +σ."""
+    nc = lay.n_corner
+    st = np.repeat(np.arange(1, lay.n + 1), nc)
+    cn = np.tile(np.arange(nc), lay.n)
+    row_up = 2 * np.arange(lay.n * nc)
+    rows, cols = [], []
+    for row in (row_up, row_up + 1):
+        for col in (lay.ey(st), lay.ep(st), lay.sigma(st, cn)):
+            rows.append(row)
+            cols.append(col)
+    rows_a = np.stack(rows, axis=1).ravel()
+    cols_a = np.stack(cols, axis=1).ravel()
+    return Block("corners", 2 * lay.n * nc, rows_a, cols_a, np.repeat(st, 2), np.repeat(cn, 2))
+
+
+def identity_block(cols: IntArray, name: str, station: IntArray) -> Block:
+    k = len(cols)
+    return Block(name, k, np.arange(k), np.asarray(cols), station)
+
+
+def rate_block(lay: Layout) -> Block:
+    i = np.arange(1, lay.n)
+    row = np.arange(lay.n - 1)
+    rows = np.stack([row, row], axis=1).ravel()
+    cols = np.stack([lay.u(i), lay.u(i - 1)], axis=1).ravel()
+    return Block("rate", lay.n - 1, rows, cols, i)
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """w_center [1/m³]: lateral offset²·Δs; w_smooth [m]: (Δu)²/Δs; w_overhang [1/m³]: σ²·Δs."""
+
+    center: float
+    smooth: float
+    overhang: float
+    regularisation: float = 1e-6
+
+
+def cost_matrix(lay: Layout, step: float, w: CostWeights) -> sp.csc_matrix:
+    """Upper-triangular P (CSC) of ½xᵀPx = J_center + J_smooth + J_overhang (+ regularisation)."""
+    n = lay.n
+    diag = np.zeros(lay.n_var)
+    diag[lay.ey(np.arange(n + 1))] = 2.0 * w.center * step
+    diag[lay.ep(np.arange(n + 1))] = 2.0 * w.regularisation
+    diag[lay.u(np.arange(n))] = 2.0 * w.regularisation
+    if lay.n_corner:
+        diag[lay.sigma(np.repeat(np.arange(1, n + 1), lay.n_corner), np.tile(np.arange(lay.n_corner), n))] = (
+            2.0 * w.overhang * step
+        )
+    P = sp.diags(diag, format="csc")
+    if n >= 2:
+        D = sp.diags([-np.ones(n - 1), np.ones(n - 1)], [0, 1], shape=(n - 1, n))
+        S = (2.0 * w.smooth / step) * (D.T @ D)
+        Pu = sp.lil_matrix((lay.n_var, lay.n_var))
+        u0 = lay.u(0)
+        Pu[u0 : u0 + n, u0 : u0 + n] = S
+        P = P + Pu.tocsc()
+    return sp.triu(P, format="csc")
+
+
+class QPStructure:
+    """The stacked constraint pattern and the map from block values to OSQP's CSC data order."""
+
+    def __init__(self, blocks: list[Block], n_var: int) -> None:
+        self.blocks = blocks
+        self.offsets: dict[str, int] = {}
+        rows, cols = [], []
+        off = 0
+        for b in blocks:
+            self.offsets[b.name] = off
+            rows.append(b.rows + off)
+            cols.append(b.cols)
+            off += b.n_rows
+        self.n_rows = off
+        self.n_var = n_var
+        r = np.concatenate(rows)
+        c = np.concatenate(cols)
+        order = np.lexsort((r, c))  # CSC: by column, then row
+        self.perm = order
+        self.indices = r[order].astype(np.int64)
+        counts = np.bincount(c, minlength=n_var)
+        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.nnz = len(r)
+        self.block_slices: dict[str, slice] = {}
+        start = 0
+        for b in blocks:
+            self.block_slices[b.name] = slice(start, start + len(b.rows))
+            start += len(b.rows)
+        self.row_station = np.concatenate([b.station for b in blocks])
+        self.row_block = np.concatenate([np.full(b.n_rows, k) for k, b in enumerate(blocks)])
+
+    def matrix(self, values: FloatArray) -> sp.csc_matrix:
+        """The CSC matrix for COO-ordered values (zeros kept as explicit entries)."""
+        return sp.csc_matrix((values[self.perm], self.indices, self.indptr), shape=(self.n_rows, self.n_var))
+
+    def rows_of(self, name: str) -> slice:
+        off = self.offsets[name]
+        b = next(b for b in self.blocks if b.name == name)
+        return slice(off, off + b.n_rows)
+
+
+@dataclass(frozen=True)
+class QPResult:
+    """One OSQP solve: status string, x, y (duals), iterations, solve time [s], and the primal
+    infeasibility certificate (zeros unless infeasible)."""
+
+    status: str
+    x: FloatArray
+    y: FloatArray
+    iterations: int
+    time_s: float
+    infeasibility_certificate: FloatArray
+
+
+class QPWorkspace:
+    """One OSQP solver per plan: set up on the first solve, then updated in place and warm-started."""
+
+    def __init__(self, structure: QPStructure, P: sp.csc_matrix, settings: dict[str, float | int | bool]) -> None:
+        self.structure = structure
+        self.P = P
+        self.settings = settings
+        self._solver: osqp.OSQP | None = None
+        self._x: FloatArray | None = None
+        self._y: FloatArray | None = None
+
+    def solve(
+        self, values: FloatArray, lower: FloatArray, upper: FloatArray, x_guess: FloatArray | None = None
+    ) -> QPResult:
+        """Solve with these constraint values and bounds. x_guess warm-starts the primal variables of
+        the first solve (later solves start from the previous solution and its duals)."""
+        data = values[self.structure.perm]
+        if self._solver is None:
+            self._solver = osqp.OSQP()
+            A = sp.csc_matrix(
+                (data, self.structure.indices, self.structure.indptr),
+                shape=(self.structure.n_rows, self.structure.n_var),
+            )
+            self._solver.setup(self.P, np.zeros(self.structure.n_var), A, lower, upper, **self.settings)
+            if x_guess is not None:
+                self._solver.warm_start(x=x_guess)
+        else:
+            self._solver.update(Ax=data, l=lower, u=upper)
+            if self._x is not None and self._y is not None:
+                self._solver.warm_start(x=self._x, y=self._y)
+        res = self._solver.solve()
+        status = str(res.info.status)
+        ok = status in ("solved", "solved inaccurate")
+        if ok:
+            self._x = np.asarray(res.x).copy()
+            self._y = np.asarray(res.y).copy()
+        cert = getattr(res, "prim_inf_cert", None)
+        return QPResult(
+            status=status,
+            x=np.asarray(res.x, dtype=float),
+            y=np.asarray(res.y, dtype=float),
+            iterations=int(res.info.iter),
+            time_s=float(res.info.run_time),
+            infeasibility_certificate=(
+                np.asarray(cert, dtype=float) if cert is not None else np.zeros(self.structure.n_rows)
+            ),
+        )
+
+    def update_settings(self, **kwargs: float | int | bool) -> None:
+        if self._solver is not None:
+            self._solver.update_settings(**kwargs)

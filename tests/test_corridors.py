@@ -1,0 +1,362 @@
+"""Lateral corridors along the reference path, checked against closed forms and exact shapely geometry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from busplan.errors import ScenarioError, SettingsError
+from busplan.geometry import ReferencePath
+from busplan.regions import CorridorKind, Corridors, CorridorSettings, LabelledSpace, label_space
+from busplan.scenario import Label, Region
+
+BODY, WHEELS = CorridorKind.BODY, CorridorKind.WHEELS
+H = 0.1  # default grid spacing [m]
+
+
+def straight_path(length: float = 100.0) -> ReferencePath:
+    """The x axis from 0 to ``length``: s = x and e_y = y exactly."""
+    x = np.linspace(0.0, length, 51)
+    return ReferencePath.from_points(np.c_[x, np.zeros_like(x)])
+
+
+def band_regions(*obstacles: Region, sweep: bool = True) -> list[Region]:
+    """Drivable y ∈ [−2, 2] and (optionally) sweepable y ∈ [−3.5, −2] along x ∈ [−50, 150]."""
+    regions = [Region(Label.DRIVABLE, shapely.box(-50, -2, 150, 2))]
+    if sweep:
+        regions.append(Region(Label.SWEEPABLE, shapely.box(-50, -3.5, 150, -2)))
+    return regions + list(obstacles)
+
+
+def obstacle(poly: shapely.Polygon, side: str | None = None) -> Region:
+    return Region(Label.OBSTACLE, poly, side=side)
+
+
+def build(regions: list[Region], s_min: float = 0.0, s_max: float = 100.0, **kw: float) -> Corridors:
+    return Corridors.build(
+        label_space(regions),
+        straight_path(),
+        regions,
+        s_min=s_min,
+        s_max=s_max,
+        settings=CorridorSettings(**kw),
+    )
+
+
+# ---------------------------------------------------------------------- straight road
+def test_straight_band_body_reaches_sweepable_and_wheels_stay_on_drivable() -> None:
+    c = build(band_regions(), s_min=-5.0, s_max=105.0)
+    assert c.stations[0] == -5.0 and c.stations[-1] == 105.0
+    assert np.allclose(np.diff(c.stations), H)
+    for kind, (lo, hi) in ((BODY, (-3.5, 2.0)), (WHEELS, (-2.0, 2.0))):
+        np.testing.assert_allclose(c.lower(kind), lo, atol=1e-9)
+        np.testing.assert_allclose(c.upper(kind), hi, atol=1e-9)
+        s = np.random.default_rng(0).uniform(-10.0, 110.0, 1000)  # also outside [s_min, s_max]
+        lower, upper = c.bounds(kind, s)
+        np.testing.assert_allclose(lower, lo, atol=1e-9)
+        np.testing.assert_allclose(upper, hi, atol=1e-9)
+
+
+def test_bounds_keep_the_query_shape() -> None:
+    c = build(band_regions())
+    lower, upper = c.bounds(BODY, np.full((3, 4, 5), 50.0))
+    assert lower.shape == upper.shape == (3, 4, 5)
+
+
+def test_region_reaching_past_the_lateral_range_ends_at_the_segment_end() -> None:
+    regions = [Region(Label.DRIVABLE, shapely.box(-50, -30, 150, 30))]
+    c = build(regions, lateral_range=7.5)
+    np.testing.assert_allclose(c.lower(BODY), -7.5, atol=1e-9)
+    np.testing.assert_allclose(c.upper(WHEELS), 7.5, atol=1e-9)
+
+
+# ---------------------------------------------------------------------- circular road
+def circle_case(turn: int, R: float, a: float, b: float, lateral_range: float = 12.0) -> tuple:
+    """Reference on a circle of radius R about the origin (turn=+1 counter-clockwise, −1 clockwise) and
+    the annulus sector between radii R − a and R + b that covers it; returns path, space, corridors."""
+    th0, th1 = -0.5 * np.pi, -0.5 * np.pi + turn * 1.2
+    th = np.linspace(th0, th1, 200)
+    path = ReferencePath.from_points(np.c_[R * np.cos(th), R * np.sin(th)])
+
+    def arc(r: float) -> np.ndarray:
+        # vertex angle step with sagitta r(1 − cos(dθ/2)) ≤ 1e-7 m, so chords sit on the circle
+        dth = 2.0 * np.arccos(1.0 - 1e-7 / r)
+        lo, hi = min(th0, th1) - 0.4, max(th0, th1) + 0.4
+        t = np.linspace(lo, hi, int(np.ceil((hi - lo) / dth)) + 1)
+        return np.c_[r * np.cos(t), r * np.sin(t)]
+
+    ring = np.vstack([arc(R + b), arc(R - a)[::-1]])
+    regions = [Region(Label.DRIVABLE, shapely.Polygon(ring))]
+    space = label_space(regions)
+    c = Corridors.build(
+        space,
+        path,
+        regions,
+        s_min=0.0,
+        s_max=path.length,
+        settings=CorridorSettings(lateral_range=lateral_range),
+    )
+    return path, space, c
+
+
+@pytest.mark.parametrize("turn", [1, -1])
+@pytest.mark.parametrize(("a", "b"), [(3.0, 4.0), (1.5, 2.5)])
+def test_circular_road_bounds_are_the_radial_offsets_to_the_annulus(turn: int, a: float, b: float) -> None:
+    """Normals of a circle are radial: the inner edge is at t = a on the inside, the outer at b outside."""
+    _, _, c = circle_case(turn, R=20.0, a=a, b=b)
+    inside, outside = a, b
+    lo_true, hi_true = (-outside, inside) if turn > 0 else (-inside, outside)
+    s = np.random.default_rng(1).uniform(c.s_min, c.s_max, 2000)
+    for kind in (BODY, WHEELS):
+        np.testing.assert_allclose(c.lower(kind), lo_true, atol=1e-6)
+        np.testing.assert_allclose(c.upper(kind), hi_true, atol=1e-6)
+        lower, upper = c.bounds(kind, s)
+        np.testing.assert_allclose(lower, lo_true, atol=1e-6)
+        np.testing.assert_allclose(upper, hi_true, atol=1e-6)
+
+
+@pytest.mark.parametrize("turn", [1, -1])
+def test_inside_of_a_curve_is_cut_at_singular_margin_over_curvature(turn: int) -> None:
+    """An annulus reaching almost to the centre (a = 9.5 m, R = 10 m): the inside bound is μ/|κ| = 0.9 R."""
+    path, _, c = circle_case(turn, R=10.0, a=9.5, b=2.0)
+    cap = 0.9 / np.abs(path.curvature(c.stations))
+    inside = c.upper(BODY) if turn > 0 else -c.lower(BODY)
+    outside = -c.lower(BODY) if turn > 0 else c.upper(BODY)
+    np.testing.assert_allclose(inside, cap, atol=1e-6)
+    np.testing.assert_allclose(inside, 9.0, atol=1e-3)
+    np.testing.assert_allclose(outside, 2.0, atol=1e-6)
+
+
+# ---------------------------------------------------------------------- obstacles
+def test_box_partly_in_the_lane_tightens_exactly_over_its_extent() -> None:
+    """Box x ∈ [20.03, 25.07], y ∈ [0.5, 3]: the upper bound is 0.5 over the box (never looser) and 2
+    more than one cell away from it."""
+    x0, x1 = 20.03, 25.07
+    c = build(band_regions(obstacle(shapely.box(x0, 0.5, x1, 3.0))))
+    s = c.stations
+    for kind, lo in ((BODY, -3.5), (WHEELS, -2.0)):
+        up = c.upper(kind)
+        np.testing.assert_allclose(up[(s > x0) & (s < x1)], 0.5, atol=1e-9)
+        np.testing.assert_allclose(up[(s < x0) | (s > x1)], 2.0, atol=1e-9)
+        q = np.linspace(0.0, 100.0, 100_001)
+        lower, upper = c.bounds(kind, q)
+        over = (q >= x0) & (q <= x1)
+        assert np.all(upper[over] <= 0.5 + 1e-9)
+        far = (q < x0 - H) | (q > x1 + H)
+        np.testing.assert_allclose(upper[far], 2.0, atol=1e-9)
+        np.testing.assert_allclose(lower, lo, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("tri", "kind_bound", "tip"),
+    [
+        ([(30.03, 2.5), (30.07, 2.5), (30.05, 0.3)], "upper", 0.3),  # from the left, tip at 0.3
+        ([(30.03, -4.0), (30.07, -4.0), (30.05, -1.2)], "lower", -1.2),  # from the right
+        ([(30.03, 2.5), (30.07, 2.5), (30.05, -1.0)], "upper", -1.0),  # from the left, past the midpoint
+    ],
+)
+def test_thin_spike_between_two_stations_tightens_its_cell_to_the_tip(
+    tri: list[tuple[float, float]], kind_bound: str, tip: float
+) -> None:
+    """The spike crosses neither normal at 30.0 and 30.1, yet the cell [30.0, 30.1] reaches its tip."""
+    c = build(band_regions(obstacle(shapely.Polygon(tri))))
+    j = int(np.argmin(np.abs(c.stations - 30.0)))
+    assert np.all(c.upper(BODY)[j : j + 2] == 2.0) and np.all(c.lower(BODY)[j : j + 2] == -3.5)
+    lower, upper = c.bounds(BODY, np.array([30.0, 30.05, 30.0999]))
+    got = upper if kind_bound == "upper" else lower
+    np.testing.assert_allclose(got, tip, atol=1e-9)
+    other = lower if kind_bound == "upper" else upper
+    np.testing.assert_allclose(other, -3.5 if kind_bound == "upper" else 2.0, atol=1e-9)
+    # the neighbouring cells are untouched
+    lower, upper = c.bounds(BODY, np.array([29.95, 30.15]))
+    np.testing.assert_allclose(upper, 2.0, atol=1e-9)
+    np.testing.assert_allclose(lower, -3.5, atol=1e-9)
+
+
+def _at(c: Corridors, kind: CorridorKind, s: float) -> tuple[float, float]:
+    lower, upper = c.bounds(kind, np.array([s]))
+    return float(lower[0]), float(upper[0])
+
+
+@pytest.mark.parametrize(
+    ("y0", "y1", "sweep", "body", "wheels"),
+    [
+        (-0.5, 1.0, True, (-3.5, -0.5), (-2.0, -0.5)),  # right gap is nearer (0.5 m vs 1 m)
+        (-1.0, 0.5, True, (0.5, 2.0), (0.5, 2.0)),  # left gap is nearer
+        (-0.5, 0.5, True, (-3.5, -0.5), (-2.0, -0.5)),  # equally near: the wider (right, with sweepable)
+        (-0.5, 0.5, False, (0.5, 2.0), (0.5, 2.0)),  # equally near and wide: the left one
+    ],
+)
+def test_obstacle_on_the_centre_line_takes_the_nearest_then_wider_then_left_gap(
+    y0: float, y1: float, sweep: bool, body: tuple[float, float], wheels: tuple[float, float]
+) -> None:
+    c = build(band_regions(obstacle(shapely.box(40.0, y0, 45.0, y1)), sweep=sweep))
+    np.testing.assert_allclose(_at(c, BODY, 42.5), body, atol=1e-9)
+    np.testing.assert_allclose(_at(c, WHEELS, 42.5), wheels, atol=1e-9)
+    np.testing.assert_allclose(_at(c, BODY, 35.0), (-3.5 if sweep else -2.0, 2.0), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("y0", "y1", "side", "body", "wheels"),
+    [
+        (-0.5, 1.0, "right", (1.0, 2.0), (1.0, 2.0)),  # obstacle kept on the right: pass on its left
+        (-1.0, 0.5, "left", (-3.5, -1.0), (-2.0, -1.0)),  # obstacle kept on the left: pass on its right
+        (-0.5, 1.0, "left", (-3.5, -0.5), (-2.0, -0.5)),  # agrees with the default choice
+    ],
+)
+def test_side_of_an_obstacle_forces_the_gap(
+    y0: float, y1: float, side: str, body: tuple[float, float], wheels: tuple[float, float]
+) -> None:
+    c = build(band_regions(obstacle(shapely.box(40.0, y0, 45.0, y1), side=side)))
+    np.testing.assert_allclose(_at(c, BODY, 42.5), body, atol=1e-9)
+    np.testing.assert_allclose(_at(c, WHEELS, 42.5), wheels, atol=1e-9)
+    np.testing.assert_allclose(_at(c, BODY, 38.0), (-3.5, 2.0), atol=1e-9)  # no effect off its extent
+
+
+def test_impossible_side_closes_the_stations() -> None:
+    """A kerb-side box y ∈ [−3.5, −1.5] that must stay on the bus's left leaves no gap to its right."""
+    c = build(band_regions(obstacle(shapely.box(40.0, -3.5, 45.0, -1.5), side="left")))
+    s = c.stations
+    over = (s > 40.0) & (s < 45.0)
+    away = (s < 40.0 - 1e-6) | (s > 45.0 + 1e-6)  # a normal touching an end face may close too
+    for kind in (BODY, WHEELS):
+        assert np.all(c.lower(kind)[over] == np.inf) and np.all(c.upper(kind)[over] == -np.inf)
+        assert np.all(c.lower(kind)[away] < c.upper(kind)[away])
+
+
+def test_fully_blocked_road_gives_lower_above_upper() -> None:
+    c = build(band_regions(obstacle(shapely.box(60.0, -5.0, 61.0, 5.0))))
+    s = c.stations
+    blocked = (s > 60.0) & (s < 61.0)
+    for kind in (BODY, WHEELS):
+        assert np.all(c.lower(kind)[blocked] == np.inf) and np.all(c.upper(kind)[blocked] == -np.inf)
+        lower, upper = c.bounds(kind, np.linspace(60.001, 60.999, 200))
+        assert np.all(lower > upper)
+        lower, upper = c.bounds(kind, np.array([59.0, 62.0]))
+        assert np.all(lower < upper)
+
+
+# ---------------------------------------------------------------------- window
+def test_window_takes_the_tightest_cell_bound_over_the_interval() -> None:
+    """bounds(s) = max / min of the cell bounds over every cell meeting [s − w, s + w] (brute force)."""
+    regions = band_regions(
+        obstacle(shapely.box(20.03, 0.5, 25.07, 3.0)),
+        obstacle(shapely.Polygon([(30.03, 2.5), (30.07, 2.5), (30.05, 0.3)])),
+        obstacle(shapely.box(50.0, -4.0, 50.5, -1.0).buffer(0.2)),
+        obstacle(shapely.box(70.0, -5.0, 70.3, 5.0)),
+    )
+    for w in (0.0, 0.05, 0.37, 2.0):
+        c = build(regions, s_min=-3.0, s_max=97.0, window=w)
+        edges = c.stations
+        q = np.random.default_rng(2).uniform(-6.0, 100.0, 3000)
+        q = np.concatenate([q, [c.s_min, c.s_max], np.linspace(15.0, 35.0, 2001) + 1.234e-3])
+        for kind in (BODY, WHEELS):
+            cl, cu = c.cell_bounds(kind)
+            qc = np.clip(q, c.s_min, c.s_max)
+            meet = (edges[:-1][None, :] <= qc[:, None] + w) & (edges[1:][None, :] > qc[:, None] - w)
+            # at s_max itself the last cell is the one meant
+            meet[:, -1] |= qc + w >= c.s_max
+            want_lo = np.where(meet, cl[None, :], -np.inf).max(axis=1)
+            want_hi = np.where(meet, cu[None, :], np.inf).min(axis=1)
+            lower, upper = c.bounds(kind, q)
+            np.testing.assert_array_equal(lower, want_lo)
+            np.testing.assert_array_equal(upper, want_hi)
+
+
+# ---------------------------------------------------------------------- soundness
+def _random_obstacle(draw: st.DrawFn) -> shapely.Polygon:
+    cx = draw(st.floats(2.0, 28.0))
+    cy = draw(st.floats(-4.0, 4.0))
+    if draw(st.booleans()):
+        box = shapely.box(-1, -1, 1, 1)
+        box = shapely.affinity.scale(box, draw(st.floats(0.02, 2.0)), draw(st.floats(0.02, 1.5)))
+        box = shapely.affinity.rotate(box, draw(st.floats(0.0, 180.0)))
+        return shapely.affinity.translate(box, cx, cy)
+    pts = [(cx + draw(st.floats(-1.5, 1.5)), cy + draw(st.floats(-1.5, 1.5))) for _ in range(3)]
+    tri = shapely.Polygon(pts)
+    return tri if tri.area > 1e-4 else shapely.box(cx, cy, cx + 0.1, cy + 0.1)
+
+
+@st.composite
+def straight_scenes(draw: st.DrawFn) -> list[Region]:
+    polys = [_random_obstacle(draw) for _ in range(draw(st.integers(1, 4)))]
+    regions = [Region(Label.DRIVABLE, shapely.box(-50, -2, 150, 2))]
+    regions.append(Region(Label.SWEEPABLE, shapely.box(-50, -3.5, 150, -2)))
+    return regions + [obstacle(p) for p in polys]
+
+
+def _claimed_points(c: Corridors, kind: CorridorKind, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    s = rng.uniform(c.s_min, c.s_max, n)
+    lower, upper = c.bounds(kind, s)
+    ok = lower < upper  # closed stations are (+inf, −inf); open bounds are finite
+    s, lower, upper = s[ok], lower[ok], upper[ok]
+    t = lower + rng.uniform(0.0, 1.0, len(s)) * (upper - lower)
+    return s, t
+
+
+@settings(max_examples=25, deadline=None)
+@given(regions=straight_scenes(), seed=st.integers(0, 2**31))
+def test_corridor_never_claims_space_that_is_not_free(regions: list[Region], seed: int) -> None:
+    """Every (s, t) strictly between the bounds maps to a point of the allowed (resp. drivable) space."""
+    space = label_space(regions)
+    path = straight_path(30.0)
+    c = Corridors.build(space, path, regions, s_min=-2.0, s_max=32.0)
+    for kind, geom in ((BODY, space.allowed), (WHEELS, space.drivable)):
+        s, t = _claimed_points(c, kind, 3000, seed)
+        xy = path.to_cartesian(s, t)
+        inside = shapely.contains_xy(geom.buffer(1e-6), xy[:, 0], xy[:, 1])
+        assert inside.all(), f"{kind}: free space claimed at (s, t) = {s[~inside][:3]}, {t[~inside][:3]}"
+
+
+def test_on_a_curve_claimed_space_is_free_up_to_the_chord_bend() -> None:
+    """On a curve a straight obstacle edge bends in (s, t) between stations by ≈ |κ|(1 − κt)h²/8 (a
+    documented limit, leading order for edges along the road); the corridor is free up to twice that
+    (here 2 · 0.05 · 1.15 · 0.01 / 8 ≈ 1.4e-4 m)."""
+    R = 20.0
+    th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, 200)
+    path = ReferencePath.from_points(np.c_[R * np.cos(th), R * np.sin(th)])
+    road = shapely.Point(0, 0).buffer(R + 3.0, 256).difference(shapely.Point(0, 0).buffer(R - 3.0, 256))
+    rng = np.random.default_rng(3)
+    obstacles = []
+    for ang in np.linspace(-1.2, 1.2, 7):
+        r = R + rng.uniform(-2.5, 2.5)
+        box = shapely.affinity.rotate(shapely.box(-0.8, -0.3, 0.8, 0.3), rng.uniform(0, 180))
+        obstacles.append(obstacle(shapely.affinity.translate(box, r * np.cos(ang), r * np.sin(ang))))
+    regions = [Region(Label.DRIVABLE, road), *obstacles]
+    space: LabelledSpace = label_space(regions)
+    c = Corridors.build(space, path, regions, s_min=0.0, s_max=path.length)
+    s, t = _claimed_points(c, BODY, 20_000, 4)
+    xy = path.to_cartesian(s, t)
+    outside = ~shapely.contains_xy(space.allowed, xy[:, 0], xy[:, 1])
+    depth = shapely.distance(shapely.points(xy[outside]), space.allowed)
+    bend = 2.0 * (1.0 / R) * (1.0 + 3.0 / R) * H**2 / 8.0
+    assert depth.max(initial=0.0) <= bend
+
+
+# ---------------------------------------------------------------------- input errors
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"spacing": 0.0},
+        {"lateral_range": -1.0},
+        {"window": -0.1},
+        {"singular_margin": 1.5},
+        {"spacing": np.nan},
+    ],
+)
+def test_invalid_settings_are_rejected(kw: dict[str, float]) -> None:
+    with pytest.raises(SettingsError, match=next(iter(kw))):
+        CorridorSettings(**kw)
+
+
+def test_invalid_station_range_and_side_are_rejected() -> None:
+    regions = band_regions()
+    with pytest.raises(SettingsError, match="s_min < s_max"):
+        build(regions, s_min=10.0, s_max=10.0)
+    bad = band_regions(obstacle(shapely.box(40.0, -0.5, 45.0, 1.0), side="up"))
+    with pytest.raises(ScenarioError, match=r"regions\[2\].*side"):
+        build(bad)
