@@ -18,7 +18,7 @@ from busplan.scenario import Label, Region
 def street() -> tuple[ReferencePath, list[Region]]:
     """A 200 m S-bend (y = 15 sin(x/25), |κ| ≤ 0.024 1/m), lane ±2 m, sweepable kerbs to ±3.5 m,
     a car parked on the right half in the lane, a bollard and a traffic island to be kept on the left."""
-    x = np.linspace(0.0, 180.0, 91)
+    x = np.linspace(0.0, 183.5, 93)
     path = ReferencePath.from_points(np.c_[x, 15.0 * np.sin(x / 25.0)])
     s = np.linspace(-10.0, path.length + 10.0, 2201)
     centre = shapely.LineString(path.position(s))
@@ -26,14 +26,14 @@ def street() -> tuple[ReferencePath, list[Region]]:
     kerb = centre.buffer(3.5, cap_style="flat")
 
     def box_at(s0: float, e0: float, length: float, width: float) -> shapely.Polygon:
-        (cx, cy), psi = path.position(s0), float(path.heading(s0))
+        (cx, cy), psi = path.position(s0) + e0 * path.normal(s0), float(path.heading(s0))
         b = shapely.box(-length / 2, -width / 2, length / 2, width / 2)
         return shapely.affinity.translate(shapely.affinity.rotate(b, psi, use_radians=True), cx, cy)
 
     regions = [
         Region(Label.DRIVABLE, lane, "lane"),
         Region(Label.SWEEPABLE, kerb, "kerb"),
-        Region(Label.OBSTACLE, box_at(60.0, -2.3, 4.6, 1.9), "parked car"),
+        Region(Label.OBSTACLE, box_at(60.0, -2.4, 4.6, 1.9), "parked car"),
         Region(
             Label.OBSTACLE,
             shapely.Point(path.position(110.0) + 1.2 * path.normal(110.0)).buffer(0.1),

@@ -144,19 +144,30 @@ def straight_stopped_vehicle(
 
 
 def right_turn(
-    approach: float = 25.0, radius: float = 12.0, exit_length: float = 25.0, inner_curb: float = 4.0
+    approach: float = 25.0,
+    radius: float = 12.0,
+    exit_length: float = 25.0,
+    inner_curb: float = 4.0,
+    widening: float = 0.6,
+    outer_curb: float = 4.5,
 ) -> str:
+    """``widening`` [m]: the lane is widened on the outside of the turn (as urban corners are), since a
+    12 m bus's wheelbase needs 3.83 m of a 12 m radius turn with the rear axle on the lane centre.
+    ``outer_curb`` [m]: a low curb (painted island) on the outside of the turn up to this offset,
+    which the front overhang sweeps (it swings out ~3.9 m from the lane centre); beyond, high curb."""
     route = Route().straight(approach).mark("arc").arc(radius, -math.pi / 2).mark("arc_end")
     route.straight(exit_length)
     s0, s1 = whole(route)
     a, b = route.marks["arc"], route.marks["arc_end"]
     return scenario(
         "right-turn",
-        "A 90-degree urban right turn on a 12 m radius: the body sweeps the low inner curb while the "
-        "high outer curb bounds the left.",
+        "A 90-degree urban right turn on a 12 m radius: the wheels stay in the (widened) lane while the "
+        "front overhang sweeps the low outer curb; high curbs beyond.",
         route,
         [
             band("drivable", s0, s1, -2.0, 2.0, "lane"),
+            band("drivable", a - 3.0, b + 3.0, 2.0, 2.0 + widening, "lane widening in the turn"),
+            band("sweepable", a - 3.0, b + 3.0, 2.0 + widening, outer_curb, "low outer curb"),
             band("sweepable", a - 3.0, b + 3.0, -inner_curb, -2.0, "low inner curb"),
             band("sweepable", s0, a - 3.0, -2.5, -2.0, "curb strip before the turn"),
             band("sweepable", b + 3.0, s1, -2.5, -2.0, "curb strip after the turn"),
@@ -203,7 +214,7 @@ def tight_passage(
     curb_right: float = -3.4,
     obstacle_length: float = 10.0,
     obstacle_width: float = 2.5,
-    obstacle_right: float = 0.9,
+    obstacle_right: float = 1.2,
 ) -> str:
     """``obstacle_right`` [m]: the smallest lateral offset of the stopped vehicle (its closest approach
     to the lane centre). The vehicle is a rigid rectangle aligned with the road tangent in the middle

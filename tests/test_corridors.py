@@ -8,7 +8,7 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from busplan.errors import ScenarioError, SettingsError
+from busplan.errors import GeometryError, ScenarioError, SettingsError
 from busplan.geometry import ReferencePath
 from busplan.regions import CorridorKind, Corridors, CorridorSettings, LabelledSpace, label_space
 from busplan.scenario import Label, Region
@@ -360,3 +360,48 @@ def test_invalid_station_range_and_side_are_rejected() -> None:
     bad = band_regions(obstacle(shapely.box(40.0, -0.5, 45.0, 1.0), side="up"))
     with pytest.raises(ScenarioError, match=r"regions\[2\].*side"):
         build(bad)
+
+
+def test_small_obstacle_wholly_between_two_stations_caps_the_side_it_lies_on() -> None:
+    """A 6 cm box at y ∈ [0.5, 0.8] between the normals at 30.0 and 30.1 (a hole of the allowed set
+    that neither normal sees) caps the upper bound of its cell at 0.5."""
+    c = build(band_regions(obstacle(shapely.box(30.02, 0.5, 30.08, 0.8))))
+    np.testing.assert_allclose(_at(c, BODY, 30.05), (-3.5, 0.5), atol=1e-9)
+    np.testing.assert_allclose(_at(c, WHEELS, 30.05), (-2.0, 0.5), atol=1e-9)
+    np.testing.assert_allclose(_at(c, BODY, 29.95), (-3.5, 2.0), atol=1e-9)
+
+
+def test_road_coming_back_near_itself_sees_a_vertex_in_both_branches() -> None:
+    """U-turn: branch 1 along y = 0 (x → +), branch 2 along y = 10 (x → −), one open plaza around
+    both. A thin spike hanging from y = 13 down to y = 6 between stations is nearer to branch 2, yet
+    caps branch 1's corridor at its tip (t = 6), and the corridor there is free (shapely)."""
+    th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, 16)[1:-1]
+    pts = np.vstack(
+        [
+            np.c_[np.arange(0.0, 30.01, 1.0), np.zeros(31)],
+            np.c_[30.0 + 5.0 * np.cos(th), 5.0 + 5.0 * np.sin(th)],
+            np.c_[np.arange(30.0, -0.01, -1.0), np.full(31, 10.0)],
+        ]
+    )
+    path = ReferencePath.from_points(pts)
+    s_tip_guess = 15.05
+    tip = path.position(s_tip_guess) + 6.0 * path.normal(s_tip_guess)
+    spike = shapely.Polygon([(tip[0] - 0.02, 13.5), (tip[0] + 0.02, 13.5), tuple(tip)])
+    regions = [Region(Label.DRIVABLE, shapely.box(-10, -3, 50, 13)), obstacle(spike)]
+    space = label_space(regions)
+    c = Corridors.build(space, path, regions, s_min=0.0, s_max=path.length)
+    s_tip, e_tip = path.to_road(tip, s_hint=s_tip_guess)
+    assert abs(float(s_tip) - s_tip_guess) < 1e-6 and abs(float(e_tip) - 6.0) < 1e-6
+    j = int(np.floor((s_tip - c.s_min) / c.spacing))
+    assert c.upper(BODY)[j] == pytest.approx(12.0) and c.upper(BODY)[j + 1] == pytest.approx(12.0)
+    _, upper = c.bounds(BODY, np.array([s_tip]))
+    assert upper[0] == pytest.approx(6.0, abs=1e-6)
+    s, t = _claimed_points(c, BODY, 20_000, 5)
+    xy = path.to_cartesian(s, t)
+    assert shapely.contains_xy(space.allowed.buffer(1e-6), xy[:, 0], xy[:, 1]).all()
+
+
+def test_nan_query_is_rejected() -> None:
+    c = build(band_regions())
+    with pytest.raises(GeometryError, match="NaN"):
+        c.bounds(BODY, np.array([1.0, np.nan]))

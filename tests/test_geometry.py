@@ -22,6 +22,8 @@ whole path use looser constants (φ² for curvature, φ³/4 for heading, 0.05 r 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -375,7 +377,9 @@ def test_points_beyond_the_ends_project_onto_the_straight_extensions(sign: float
             s_r, e_r = path.to_road(p, hint)
             np.testing.assert_allclose(s_r, expected, atol=1e-9)
             np.testing.assert_allclose(e_r, e, atol=1e-9)
-        np.testing.assert_allclose(path.position(expected), base + (direction * sigma)[:, None] * t, atol=1e-9)
+        np.testing.assert_allclose(
+            path.position(expected), base + (direction * sigma)[:, None] * t, atol=1e-9
+        )
         assert np.all(path.curvature(expected) == 0.0)
         assert np.all(path.curvature_derivative(expected) == 0.0)
         np.testing.assert_allclose(path.heading(expected), path.heading(s_end), atol=1e-12)
@@ -408,7 +412,7 @@ def test_hint_selects_the_branch_nearest_to_it_on_a_hairpin() -> None:
 
 # ---------------------------------------------------------------------------------------- bad input
 ZIGZAG = np.stack([np.arange(20.0), np.where(np.arange(20) % 2 == 0, 1.0, -1.0)], axis=1)
-BAD_POINTS = {
+BAD_POINTS: dict[str, tuple[Any, str]] = {
     "no points": (np.empty((0, 2)), "at least 2 points, got 0"),
     "empty list": ([], "at least 2 points, got 0"),
     "one point": ([[1.0, 2.0]], "at least 2 points, got 1"),

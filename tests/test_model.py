@@ -47,9 +47,9 @@ def test_euler_linearisation_matches_dense_integration_for_small_steps() -> None
     for step in (0.02, 0.01):
         A, B, G = model.linearize(z[None], np.array([u]), np.array([k]), step)
         euler = A[0] @ z + B[0] * u + G[0]
-        exact = solve_ivp(
-            lambda _s, zz: model.derivative(zz, u, k), (0, step), z, rtol=1e-12, atol=1e-14
-        ).y[:, -1]
+        exact = solve_ivp(lambda _s, zz: model.derivative(zz, u, k), (0, step), z, rtol=1e-12, atol=1e-14).y[
+            :, -1
+        ]
         errors.append(np.abs(euler - exact).max())
     assert errors[0] < 1e-4
     assert errors[1] < errors[0] / 3.5  # second order

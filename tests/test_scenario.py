@@ -344,12 +344,12 @@ def test_example_geometry_matches_its_description() -> None:
     u = load_scenario(EXAMPLES / "u_road.toml")
     assert float(u.reference.heading(u.reference.length)) == pytest.approx(math.pi, abs=1e-3)
     assert len(u.regions) == 1
-    # the stopped vehicle of the tight passage comes to +0.25 m of the lane centre, leaving 2.15 m
+    # the stopped vehicle of the tight passage comes to +1.2 m of the lane centre, leaving 3.1 m
     tight = load_scenario(EXAMPLES / "tight_passage.toml")
     car = next(r for r in tight.regions if r.label == Label.OBSTACLE)
     outline = np.asarray(shapely.segmentize(car.polygon.exterior, 0.05).coords)
     _, e_y = tight.reference.to_road(outline)
-    assert float(e_y.min()) == pytest.approx(0.25, abs=0.02)
+    assert float(e_y.min()) == pytest.approx(1.2, abs=0.02)
     assert car.polygon.area == pytest.approx(25.0, abs=1e-2)  # 2.5 m × 10 m, vertices rounded to 0.1 mm
 
 

@@ -138,7 +138,6 @@ def show(
     typer.echo(f"wrote {written}")
 
 
-
 @app.command()
 def plan(
     scenario: ScenarioArg,

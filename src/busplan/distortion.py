@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from busplan.geometry import ReferencePath
 from busplan.model import body_to_cartesian, pose_from_road
+from busplan.vehicle import Bus, Part, PointSet
 
 FloatArray = NDArray[np.float64]
 
@@ -50,7 +51,8 @@ class PointOffsets:
 class BodyModel(Protocol):
     """How a planner linearises the road-aligned offsets of body points."""
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def offsets(
         self,
@@ -157,7 +159,190 @@ class FiniteDifference:
         return PointOffsets(s_hat, e_hat, de_y - m * ds_y, de_p - m * ds_p)
 
 
-BODY_MODELS: dict[str, type[ArcCircle] | type[FiniteDifference]] = {
-    "arc-circle": ArcCircle,
-    "finite-difference": FiniteDifference,
-}
+# ====================================================================== baselines (issue 6)
+# Other ways planners represent a vehicle body, behind the same interface. Each returns the points
+# it constrains (vehicle frame), an extra margin per point [m] (a circle's radius), and whether the
+# planner should add the wheelbase and corner rows (only models that know the body's parts).
+
+
+def _rigid(s: FloatArray, e_y: FloatArray, e_psi: FloatArray, px: FloatArray, py: FloatArray) -> PointOffsets:
+    """The body as an undistorted rectangle in the (s, e_y) plane: ŝ = s + x cos e_ψ − y sin e_ψ,
+    ê_y = e_y + x sin e_ψ + y cos e_ψ, linearised exactly (a = 1, b = x cos e_ψ − y sin e_ψ)."""
+    c, sn = np.cos(e_psi)[:, None], np.sin(e_psi)[:, None]
+    x, y = px[None, :], py[None, :]
+    s_hat = s[:, None] + x * c - y * sn
+    e_hat = e_y[:, None] + x * sn + y * c
+    return PointOffsets(s_hat, e_hat, np.ones_like(e_hat), x * c - y * sn)
+
+
+@dataclass(frozen=True)
+class RigidFrenet:
+    """A passenger-car planner's body: the rectangle placed rigidly in the road-aligned frame, which
+    ignores the distortion of T (exact on straight roads, wrong on curves)."""
+
+    name: str = "rigid-frenet"
+
+    def offsets(
+        self,
+        path: ReferencePath,
+        s: FloatArray,
+        e_y: FloatArray,
+        e_psi: FloatArray,
+        px: FloatArray,
+        py: FloatArray,
+    ) -> PointOffsets:
+        return _rigid(s, e_y, e_psi, px, py)
+
+
+@dataclass(frozen=True)
+class Lima2017:
+    """Lima et al. 2017: the body split into rear overhang, wheelbase and front overhang; each part's
+    edges are straight lines in the road-aligned frame,
+
+        ê_y(s_k) = e_y + tan(e_ψ)(s_k − s) ± w cos(e_ψ),
+
+    evaluated at the planning-grid stations s_k just outside the part's extreme corner stations
+    (corner station s + x_c cos e_ψ rounded outwards — down for a part's rear end, up for its front
+    end — to the grid of spacing ``step``), linearised: a = 1, b = (s_k − s)/cos² e_ψ ∓ w sin e_ψ,
+    w the half-width, the sign the side. Its points are the 12 part corners of :func:`lima_points`;
+    ``ends`` holds −1 (rear end) / +1 (front end) for each."""
+
+    ends: tuple[int, ...]
+    step: float = 0.5
+    name: str = "lima2017"
+
+    def offsets(
+        self,
+        path: ReferencePath,
+        s: FloatArray,
+        e_y: FloatArray,
+        e_psi: FloatArray,
+        px: FloatArray,
+        py: FloatArray,
+    ) -> PointOffsets:
+        if len(px) != len(self.ends):
+            raise ValueError(f"Lima2017 constrains its own {len(self.ends)} points, got {len(px)}")
+        c = np.cos(e_psi)[:, None]
+        sn = np.sin(e_psi)[:, None]
+        corner = s[:, None] + px[None, :] * c
+        front_end = np.asarray(self.ends)[None, :] > 0
+        s_k = (
+            np.where(front_end, np.ceil(corner / self.step - 1e-9), np.floor(corner / self.step + 1e-9))
+            * self.step
+        )
+        side = np.sign(py)[None, :]
+        w = np.abs(py)[None, :]
+        ds = s_k - s[:, None]
+        e_hat = e_y[:, None] + np.tan(e_psi)[:, None] * ds + side * w * c
+        b = ds / c**2 - side * w * sn
+        return PointOffsets(s_k, e_hat, np.ones_like(e_hat), b)
+
+
+def lima_points(bus: Bus) -> tuple[PointSet, tuple[int, ...]]:
+    """The corners of the three parts (rear overhang, wheelbase, front overhang), both sides."""
+    xs, ys, parts, ends = [], [], [], []
+    for part, x0, x1 in (
+        (Part.REAR_OVERHANG, bus.rear, 0.0),
+        (Part.WHEELBASE, 0.0, bus.wheelbase),
+        (Part.FRONT_OVERHANG, bus.wheelbase, bus.front),
+    ):
+        for x, end in ((x0, -1), (x1, 1)):
+            for y in (bus.half_width, -bus.half_width):
+                xs.append(x)
+                ys.append(y)
+                parts.append(part)
+                ends.append(end)
+    n = len(xs)
+    pts = PointSet(
+        np.array(xs),
+        np.array(ys),
+        np.array(parts, np.int8),
+        np.sign(np.array(ys)).astype(np.int8),
+        np.zeros(n),
+    )
+    return pts, tuple(ends)
+
+
+@dataclass(frozen=True)
+class Circles:
+    """Autoware path_optimizer's ``fitting_uniform_circle``: n circles whose centres run from the rear
+    bumper to the front bumper (spacing length/(n−1)), radius width/2 (plus the mirror asymmetry,
+    zero here). Each centre's lateral offset is linearised rigidly (as :class:`RigidFrenet`) and must
+    stay inside the corridor shrunk by the radius (the margin :func:`body_spec` returns)."""
+
+    name: str = "circles"
+
+    def offsets(
+        self,
+        path: ReferencePath,
+        s: FloatArray,
+        e_y: FloatArray,
+        e_psi: FloatArray,
+        px: FloatArray,
+        py: FloatArray,
+    ) -> PointOffsets:
+        return _rigid(s, e_y, e_psi, px, py)
+
+
+def circle_centres(bus: Bus, n: int = 3) -> tuple[FloatArray, float]:
+    """Autoware's fitting-uniform-circle centres x_i = i·length/(n−1) − rear_overhang [m] and the
+    radius width/2 [m]."""
+    unit = bus.length / (n - 1)
+    return np.asarray(unit * np.arange(n) - bus.rear_overhang, dtype=np.float64), bus.half_width
+
+
+@dataclass(frozen=True)
+class HalfWidth:
+    """Apollo piecewise-jerk style: the rear axle as a point, the corridor shrunk by half the width."""
+
+    name: str = "half-width"
+
+    def offsets(
+        self,
+        path: ReferencePath,
+        s: FloatArray,
+        e_y: FloatArray,
+        e_psi: FloatArray,
+        px: FloatArray,
+        py: FloatArray,
+    ) -> PointOffsets:
+        return _rigid(s, e_y, e_psi, px, py)
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    """What a body model constrains: the model, its points (vehicle frame), an extra margin per point
+    [m], and whether the planner adds the wheelbase and corner rows (models that know the parts)."""
+
+    model: BodyModel
+    points: PointSet
+    margin: FloatArray
+    uses_parts: bool
+
+
+#: The body-approximation strategies by name.
+BODY_MODELS = ("arc-circle", "finite-difference", "lima2017", "rigid-frenet", "circles", "half-width")
+
+
+def body_spec(name: str, bus: Bus, *, edge_points: int, face_points: int, step: float) -> BodySpec:
+    """The :class:`BodySpec` of strategy ``name`` (one of :data:`BODY_MODELS`) for ``bus``."""
+    edges = PointSet.concat(bus.edge_points(edge_points), bus.face_points(face_points))
+    zero = np.zeros(len(edges))
+    if name == "arc-circle":
+        return BodySpec(ArcCircle(), edges, zero, True)
+    if name == "finite-difference":
+        return BodySpec(FiniteDifference(), edges, zero, True)
+    if name == "rigid-frenet":
+        return BodySpec(RigidFrenet(), edges, zero, False)
+    if name == "lima2017":
+        pts, ends = lima_points(bus)
+        return BodySpec(Lima2017(ends, step), pts, np.zeros(len(pts)), False)
+    if name == "circles":
+        xc, r = circle_centres(bus)
+        n = len(xc)
+        pts = PointSet(xc, np.zeros(n), bus.part_of(xc), np.zeros(n, np.int8), np.zeros(n))
+        return BodySpec(Circles(), pts, np.full(n, r), False)
+    if name == "half-width":
+        pts = PointSet(np.zeros(1), np.zeros(1), bus.part_of(np.zeros(1)), np.zeros(1, np.int8), np.zeros(1))
+        return BodySpec(HalfWidth(), pts, np.full(1, bus.half_width), False)
+    raise ValueError(f"unknown body model {name!r}; known: {', '.join(BODY_MODELS)}")

@@ -43,8 +43,12 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None
 
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
     """Write ``data`` as indented JSON, atomically; NaN or inf anywhere is refused (ValueError)."""
-    text = json.dumps(data, indent=1, allow_nan=False) + "\n"
-    return atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+    encoded = (json.dumps(data, indent=1, allow_nan=False) + "\n").encode("utf-8")
+
+    def write(fh: IO[bytes]) -> None:
+        fh.write(encoded)
+
+    return atomic_write(path, write)
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
@@ -63,7 +67,9 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     try:
         return json.loads(text, parse_constant=_reject_constant)
     except json.JSONDecodeError as exc:
-        raise InputFileError(f"{p}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+        raise InputFileError(
+            f"{p}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
+        ) from None
     except ValueError as exc:
         raise InputFileError(f"{p}: {exc}") from None
 

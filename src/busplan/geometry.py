@@ -300,9 +300,10 @@ class ReferencePath:
         Newton iterates on f(s) = (γ(s) − p)·γ'(s) = 0, with f'(s) = |γ'|² + (γ − p)·γ''; the step is
         limited to 2 m so that it cannot jump to a far branch (except along a straight extension,
         where the step is exact). ``iterations`` steps are applied to all points; the few whose step
-        is still ≥ 1e-9 m (a hint far from the foot point) continue alone, up to
-        ``_MAX_ITERATIONS`` in all. The residual |γ(s) + e_y n(s) − p| is below 1e-6 m after
-        convergence (checked by the tests).
+        is still ≥ 1e-9 m (a hint far from the foot point) continue alone, up to 60 steps in all.
+        Points farther from the path than its local radius of curvature may not converge (the
+        distance along the path has no sharp minimum there). The residual |γ(s) + e_y n(s) − p| is
+        below 1e-6 m after convergence (checked by the tests).
 
         Raises :class:`GeometryError` for points of the wrong shape, non-finite points or hints, or
         hints whose shape does not match the points.
@@ -402,14 +403,13 @@ class _NearestLookup:
         s_near = s[idx]
         qx, qy = np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1])
         s_c, e_c = path._project(qx, qy, s_near.copy(), 4)
-        tan = path.tangent(s_c)
-        stretch = 1.0 - path.curvature(s_c) * e_c
+        _, _, dx, dy, ddx, ddy = path._eval(s_c, 2)
+        speed = np.hypot(dx, dy)
+        stretch = 1.0 - (dx * ddy - dy * ddx) / speed**3 * e_c  # 1 − κ e_c
         ok = np.isfinite(s_c) & (np.abs(s_c - s_near) <= 2.0 * step) & (stretch >= 0.25)
-        gain = np.where(ok, 1.0 / np.where(ok, stretch, 1.0), 0.0)
+        gain = np.where(ok, 1.0 / (np.where(ok, stretch, 1.0) * speed), 0.0)
         # rows: start station, gradient x, gradient y, centre x, centre y
-        self._cell = np.ascontiguousarray(
-            np.stack([np.where(ok, s_c, s_near), gain * tan[:, 0], gain * tan[:, 1], qx, qy])
-        )
+        self._cell = np.ascontiguousarray(np.stack([np.where(ok, s_c, s_near), gain * dx, gain * dy, qx, qy]))
         self._grid = np.full(self._nx * self._ny, -1, dtype=np.intp)
         self._grid[flat] = np.arange(len(flat))
 

@@ -111,7 +111,7 @@ class StationGrid:
 
     @property
     def stations(self) -> FloatArray:
-        return self.s0 + self.step * np.arange(self.n + 1)
+        return np.asarray(self.s0 + self.step * np.arange(self.n + 1), dtype=np.float64)
 
 
 # ---------------------------------------------------------------------- the exact step map

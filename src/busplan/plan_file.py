@@ -47,5 +47,7 @@ def read_plan_poses(path: str | os.PathLike[str]) -> tuple[FloatArray, FloatArra
             f"{len(out[2])})"
         )
     if len(out[0]) == 0:
-        raise InputFileError(f"{path}: path: empty (the plan has no path; its status is {data.get('status')!r})")
+        raise InputFileError(
+            f"{path}: path: empty (the plan has no path; its status is {data.get('status')!r})"
+        )
     return out[0], out[1], out[2]

@@ -1,11 +1,11 @@
 """The SQP planner (paper §IV-D): linearise, solve the QP, relinearise at the solution, repeat.
 
-    prepare:   stations, corridors, point sets, QP pattern and cost (once per plan)
-    iterate:   rollout of ū → exact step maps (A_i, B_i, G_i) → body-point offsets (exact ê_y at ŝ,
-               partials from the body model) → bounds at ŝ → update OSQP in place → solve
-    stop:      max|e_y − ē_y| ≤ ε_y and max|e_ψ − ē_ψ| ≤ ε_ψ, the iteration limit, or the time limit
-    judge:     the rolled-out path is measured in the Cartesian frame (busplan.verify); only a path
-               the judge finds clear is ``solved``.
+prepare:   stations, corridors, point sets, QP pattern and cost (once per plan)
+iterate:   rollout of ū → exact step maps (A_i, B_i, G_i) → body-point offsets (exact ê_y at ŝ,
+           partials from the body model) → bounds at ŝ → update OSQP in place → solve
+stop:      max|e_y − ē_y| ≤ ε_y and max|e_ψ − ē_ψ| ≤ ε_ψ, the iteration limit, or the time limit
+judge:     the rolled-out path is measured in the Cartesian frame (busplan.verify); only a path
+           the judge finds clear is ``solved``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from busplan.distortion import BODY_MODELS, BodyModel, PointOffsets
+from busplan.distortion import BodyModel, PointOffsets, body_spec
 from busplan.model import ModelError, Rollout, StationGrid, discretize, rollout, rollout_states
 from busplan.plan import Diagnosis, IterationRecord, Plan, PlanStatus, Timing
 from busplan.qp import (
@@ -61,6 +61,7 @@ class _Problem:
     corners: PointSet | None
     px: FloatArray
     py: FloatArray
+    body_margin: FloatArray
     layout: Layout
     structure: QPStructure
     workspace: QPWorkspace
@@ -93,14 +94,14 @@ def plan(
     timing = {"geometry": 0.0, "assembly": 0.0, "solve": 0.0}
     try:
         prob = _prepare(scenario, cfg)
-    except _Closed as closed:
+    except _ClosedError as closed:
         return _failed(scenario, PlanStatus.INFEASIBLE, closed.diagnosis, t_start, timing)
     timing["geometry"] += time.perf_counter() - t_start
     return _sqp(prob, initial_curvature, t_start, timing)
 
 
 # ---------------------------------------------------------------------- preparation
-class _Closed(Exception):
+class _ClosedError(Exception):
     def __init__(self, diagnosis: Diagnosis) -> None:
         super().__init__(diagnosis.text)
         self.diagnosis = diagnosis
@@ -110,9 +111,9 @@ def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
     bus = scenario.bus
     path = scenario.reference
     s_end = path.length - bus.front
-    n = int(math.floor(s_end / cfg.step + 1e-9))
+    n = math.floor(s_end / cfg.step + 1e-9)
     if n < 2:
-        raise _Closed(
+        raise _ClosedError(
             Diagnosis(
                 "reference",
                 0.0,
@@ -123,7 +124,7 @@ def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
         )
     start = scenario.start
     if abs(start.curvature) > bus.max_curvature + 1e-12:
-        raise _Closed(
+        raise _ClosedError(
             Diagnosis(
                 "start state",
                 0.0,
@@ -134,9 +135,14 @@ def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
         )
     grid = StationGrid.build(path, 0.0, cfg.step, n)
 
-    body = PointSet.concat(bus.edge_points(cfg.edge_points), bus.face_points(cfg.face_points))
-    wheels = bus.wheelbase_points(cfg.wheelbase_points) if cfg.wheelbase_constraint else None
-    corners = bus.corners() if cfg.overhang_cost else None
+    spec = body_spec(
+        cfg.body_model, bus, edge_points=cfg.edge_points, face_points=cfg.face_points, step=cfg.step
+    )
+    body = spec.points
+    wheels = (
+        bus.wheelbase_points(cfg.wheelbase_points) if cfg.wheelbase_constraint and spec.uses_parts else None
+    )
+    corners = bus.corners() if cfg.overhang_cost and spec.uses_parts else None
     sets = [p for p in (body, wheels, corners) if p is not None]
     px = np.concatenate([p.x for p in sets])
     py = np.concatenate([p.y for p in sets])
@@ -179,13 +185,14 @@ def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
         "polishing": True,
         "warm_starting": True,
         "adaptive_rho": True,
+        "raise_error": False,
     }
-    workspace = QPWorkspace(structure, P, osqp_settings)
-    model = BODY_MODELS[cfg.body_model]()
+    workspace = QPWorkspace(structure, P, osqp_settings, method=cfg.qp_solver)
+    model = spec.model
     z0 = np.array([start.lateral_offset, start.heading_error])
     return _Problem(
-        scenario, cfg, grid, corridors, body, wheels, corners, px, py, lay, structure, workspace, model, z0,
-        start.curvature,
+        scenario, cfg, grid, corridors, body, wheels, corners, px, py, spec.margin, lay, structure, workspace,
+        model, z0, start.curvature,
     )  # fmt: skip
 
 
@@ -221,7 +228,9 @@ def _row_values(prob: _Problem, A: FloatArray, B: FloatArray, off: PointOffsets)
     n = lay.n
     one = np.ones(n)
     parts = [
-        np.stack([one, -A[:, 0, 0], -A[:, 0, 1], -B[:, 0], one, -A[:, 1, 0], -A[:, 1, 1], -B[:, 1]], axis=1).ravel(),
+        np.stack(
+            [one, -A[:, 0, 0], -A[:, 0, 1], -B[:, 0], one, -A[:, 1, 0], -A[:, 1, 1], -B[:, 1]], axis=1
+        ).ravel(),
         np.ones(3),
     ]
     nb = len(prob.body)
@@ -271,7 +280,7 @@ def _bounds(
     closed: list[Diagnosis] = []
 
     def point_bounds(
-        kind: CorridorKind, sl: slice, pts: PointSet, margin: float, label: str
+        kind: CorridorKind, sl: slice, pts: PointSet, margin: float | FloatArray, label: str
     ) -> tuple[FloatArray, FloatArray]:
         lo, hi = prob.corridors.bounds(kind, off.s_hat[:, sl])
         m_lo, m_hi = _sagitta(pts.spacing[None, :], kap[:, sl], off.e_hat[:, sl])
@@ -287,7 +296,8 @@ def _bounds(
                     float(s_bad.max()),
                     f"the {label} does not fit the "
                     f"{'obstacle-free' if kind is CorridorKind.BODY else 'drivable'} corridor at "
-                    f"s = {s_bad.min():.1f}–{s_bad.max():.1f} m: no free lateral interval is wide enough there",
+                    f"s = {s_bad.min():.1f}–{s_bad.max():.1f} m: no free lateral interval is wide "
+                    "enough there",
                 )
             )
         lo = np.clip(lo, -BIG, BIG)
@@ -298,7 +308,9 @@ def _bounds(
     # rows after the dynamics (whose bounds, = G, the caller puts in front): start, points, ...
     ls: list[FloatArray] = [prob.z0, np.array([prob.u0])]
     us: list[FloatArray] = [prob.z0, np.array([prob.u0])]
-    lo, hi = point_bounds(CorridorKind.BODY, slice(0, nb), prob.body, cfg.clearance_margin, "body")
+    lo, hi = point_bounds(
+        CorridorKind.BODY, slice(0, nb), prob.body, cfg.clearance_margin + prob.body_margin[None, :], "body"
+    )
     ls.append(lo.ravel())
     us.append(hi.ravel())
     if prob.wheels is not None:
@@ -340,7 +352,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
     if u_bar.shape != (n,):
         raise ValueError(f"initial_curvature must have shape ({n},), got {u_bar.shape}")
     try:
-        z_bar, _ = rollout_states(grid, prob.z0, u_bar)
+        z_bar, sigma_bar = rollout_states(grid, prob.z0, u_bar)
     except ModelError as exc:
         timing["geometry"] += time.perf_counter() - t0
         diag = Diagnosis("start state", 0.0, float(s[exc.station]), f"the initial guess fails: {exc}")
@@ -349,6 +361,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
 
     history: list[IterationRecord] = []
     iterates: list[Rollout] = []
+    trust = math.inf  # trust radius on |z − z̄| [m or rad], tightened when the SQP oscillates
     converged = False
     status_msg = ""
     diagnosis: tuple[Diagnosis, ...] = ()
@@ -363,6 +376,8 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         g = G.ravel()
         lower = np.concatenate([g, lower])
         upper = np.concatenate([g, upper])
+        _limit_rate_per_distance(prob, sigma_bar, lower, upper)
+        _trust_region(prob, z_bar, trust, lower, upper)
         values = _row_values(prob, A, B, off)
         t2 = time.perf_counter()
         timing["assembly"] += t2 - t1
@@ -383,6 +398,10 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         x_guess[lay.ep(np.arange(n + 1))] = z_bar[:, 1]
         x_guess[lay.u(np.arange(n))] = u_bar
         res = prob.workspace.solve(values, lower, upper, x_guess)
+        if "infeasible" in res.status and math.isfinite(trust):
+            trust = math.inf  # the trust region may be what makes it infeasible: retry without
+            _trust_region(prob, z_bar, trust, lower, upper)
+            res = prob.workspace.solve(values, lower, upper, x_guess)
         t3 = time.perf_counter()
         timing["solve"] += t3 - t2
         if res.status not in ("solved", "solved inaccurate"):
@@ -409,7 +428,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         for _attempt in range(5):
             try:
                 u_try = u_bar + alpha * (u_new - u_bar)
-                z_try, _ = rollout_states(grid, prob.z0, u_try)
+                z_try, sigma_try = rollout_states(grid, prob.z0, u_try)
                 break
             except ModelError:
                 alpha *= 0.5
@@ -417,13 +436,16 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
             status = PlanStatus.NOT_CONVERGED
             status_msg = "the planned curvature leaves the road-aligned frame; no usable iterate"
             break
-        u_bar, z_bar = u_try, z_try
+        u_bar, z_bar, sigma_bar = u_try, z_try, sigma_try
         timing["geometry"] += time.perf_counter() - t4
-        history.append(IterationRecord(d_lat, d_head, cost, res.status, res.iterations, time.perf_counter() - t_it))
+        history.append(
+            IterationRecord(d_lat, d_head, cost, res.status, res.iterations, time.perf_counter() - t_it)
+        )
         iterates.append(rollout(grid, prob.z0, u_bar))
-        if d_lat <= cfg.tol_lateral and d_head <= cfg.tol_heading and alpha == 1.0:
+        if d_lat <= cfg.tol_lateral and d_head <= cfg.tol_heading and alpha == 1.0 and d_lat < 0.5 * trust:
             converged = True
             break
+        trust = _next_trust(history, trust)
     else:
         status = PlanStatus.NOT_CONVERGED
         status_msg = f"no convergence in {cfg.max_iterations} SQP iterations"
@@ -470,6 +492,39 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
     )
 
 
+def _limit_rate_per_distance(prob: _Problem, sigma: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
+    """|u_i − u_{i−1}| ≤ u'_max·Δσ_i, Δσ_i the bus's own travel between the middles of the two
+    intervals at the linearisation (inside a curve the bus travels less than Δs per station)."""
+    rows = prob.structure.rows_of("rate")
+    seg = np.diff(sigma)
+    travel = 0.5 * (seg[:-1] + seg[1:])
+    du = prob.scenario.bus.max_curvature_rate * travel * (1.0 - 1e-3)
+    lower[rows] = -du
+    upper[rows] = du
+
+
+def _trust_region(
+    prob: _Problem, z_bar: FloatArray, trust: float, lower: FloatArray, upper: FloatArray
+) -> None:
+    """|e_y − ē_y| ≤ trust [m], |e_ψ − ē_ψ| ≤ trust/10 [rad] at stations 1..N (±∞ when trust = ∞)."""
+    rows = prob.structure.rows_of("trust")
+    n = prob.layout.n
+    centre = np.concatenate([z_bar[1:, 0], z_bar[1:, 1]])
+    radius = np.concatenate([np.full(n, trust), np.full(n, 0.1 * trust)])
+    lower[rows] = centre - radius
+    upper[rows] = centre + radius
+
+
+def _next_trust(history: list[IterationRecord], trust: float) -> float:
+    """Halve the trust radius when the lateral change stops shrinking (the SQP oscillates)."""
+    if len(history) < 2:
+        return trust
+    now, before = history[-1].max_change_lateral, history[-2].max_change_lateral
+    if now > 0.7 * before:
+        return max(min(trust, now) * 0.5, 1e-3)
+    return trust
+
+
 def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnosis, ...]:
     """Read OSQP's primal infeasibility certificate: the rows with a non-zero multiplier are the
     constraints that cannot hold together. Group them by kind and station range."""
@@ -510,6 +565,11 @@ def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnos
             stations = b.station[local]
             lo, hi = float(s[stations].min()), float(s[stations].max())
         out.append(Diagnosis(b.name, lo, hi, f"{words[b.name]} at s = {lo:.1f}–{hi:.1f} m"))
+    # the geometric reasons first; the start state and the limits take part in every certificate
+    order = {"body": 0, "wheelbase": 1, "curvature": 2, "rate": 3, "start": 4}
+    out.sort(key=lambda d: order.get(d.kind, 5))
+    if len(out) > 1 and out[-1].kind == "start":
+        out.pop()
     if not out:
         out.append(Diagnosis("unknown", 0.0, 0.0, f"the QP is {res.status}"))
     return tuple(out)

@@ -1,4 +1,4 @@
-"""The QP of paper eq. 10 in sparse form, and one OSQP workspace updated in place.
+"""The QP of paper eq. 10 in sparse form, and the solver workspace of one plan.
 
 Decision vector x = [e_y,0..N, e_ψ,0..N, u_0..N−1, σ_1..N (4 per station)] (states of the rear axle,
 curvature inputs, overhang slacks of the four corners). Rows, in a fixed order so that the sparsity
@@ -16,17 +16,24 @@ pattern never changes between SQP iterations (only values and bounds do):
 Cost (½xᵀPx, P constant): w_center Δs Σ e_y² + w_smooth Σ (u_i − u_{i−1})²/Δs + w_overhang Δs Σ σ²,
 plus a tiny regularisation on u. Each block is a small function returning its rows as COO triplets;
 :class:`QPStructure` stacks them once and keeps the permutation to OSQP's CSC order, so an update is
-one gather. :class:`QPWorkspace` owns the OSQP solver (setup once, update values, warm start).
+one gather. :class:`QPWorkspace` solves it: with OSQP (``method="osqp"``: one workspace per plan,
+set up once, matrix values and bounds updated in place, warm-started from the last solution), or by
+default with the exact dual active-set method of :mod:`busplan.active_set` (warm-started with the
+previous SQP iteration's active set), falling back to OSQP when a QP is infeasible so that OSQP's
+certificate feeds the planner's diagnosis. busplan.active_set explains why (measured figures).
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 from numpy.typing import NDArray
+
+from busplan.active_set import DualActiveSet
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -209,8 +216,10 @@ class QPStructure:
 
 @dataclass(frozen=True)
 class QPResult:
-    """One OSQP solve: status string, x, y (duals), iterations, solve time [s], and the primal
-    infeasibility certificate (zeros unless infeasible)."""
+    """One solve: status string (OSQP's vocabulary: "solved", "primal infeasible", ...), x, y (duals in
+    OSQP's sign convention: Px + q + Aᵀy = 0, y > 0 on active upper bounds, y < 0 on active lower
+    bounds), iterations, solve time [s], the primal infeasibility certificate (zeros unless infeasible)
+    and which solver produced the answer ("active-set" or "osqp")."""
 
     status: str
     x: FloatArray
@@ -218,25 +227,83 @@ class QPResult:
     iterations: int
     time_s: float
     infeasibility_certificate: FloatArray
+    solver: str = "osqp"
 
 
 class QPWorkspace:
-    """One OSQP solver per plan: set up on the first solve, then updated in place and warm-started."""
+    """The QP solver of one plan. ``method="active-set"`` (default): :class:`DualActiveSet`, warm-started
+    with the previous active set; OSQP only when that reports infeasibility or fails (OSQP's
+    certificate then feeds the diagnosis). ``method="osqp"``: OSQP alone (set up on the first solve,
+    then updated in place and warm-started), as before."""
 
-    def __init__(self, structure: QPStructure, P: sp.csc_matrix, settings: dict[str, float | int | bool]) -> None:
+    def __init__(
+        self,
+        structure: QPStructure,
+        P: sp.csc_matrix,
+        settings: dict[str, float | int | bool],
+        method: str = "active-set",
+    ) -> None:
+        if method not in ("active-set", "osqp"):
+            raise ValueError(f"QP method must be 'active-set' or 'osqp', got {method!r}")
         self.structure = structure
         self.P = P
         self.settings = settings
+        self.method = method
         self._solver: osqp.OSQP | None = None
+        self._dual: DualActiveSet | None = None
+        self._active: tuple[IntArray, IntArray] | None = None
         self._x: FloatArray | None = None
         self._y: FloatArray | None = None
 
     def solve(
         self, values: FloatArray, lower: FloatArray, upper: FloatArray, x_guess: FloatArray | None = None
     ) -> QPResult:
-        """Solve with these constraint values and bounds. x_guess warm-starts the primal variables of
-        the first solve (later solves start from the previous solution and its duals)."""
+        """Solve with these constraint values and bounds. x_guess warm-starts OSQP's primal variables
+        if OSQP is set up at this solve (later OSQP solves start from the previous solution and duals);
+        the active-set method needs no guess (it starts from the previous active set)."""
         data = values[self.structure.perm]
+        spent = 0.0
+        if self.method == "active-set":
+            t0 = time.perf_counter()
+            if self._dual is None:
+                self._dual = DualActiveSet(self.P, self.structure.matrix(np.zeros(self.structure.nnz)))
+            limit = float(self.settings.get("time_limit", INF))
+            res = self._dual.solve(
+                data,
+                lower,
+                upper,
+                prefer=self._active,
+                max_iter=min(int(self.settings.get("max_iter", 4000)), 4000),
+                deadline=t0 + limit,
+            )
+            spent = time.perf_counter() - t0
+            if res.status in ("solved", "run time limit reached"):
+                if res.status == "solved":
+                    self._active = (res.active_rows, res.active_sides)
+                    self._x, self._y = res.x.copy(), res.y.copy()
+                return QPResult(
+                    res.status,
+                    res.x,
+                    res.y,
+                    res.iterations,
+                    spent,
+                    np.zeros(self.structure.n_rows),
+                    "active-set",
+                )
+        out = self._solve_osqp(data, lower, upper, x_guess)
+        return QPResult(
+            out.status,
+            out.x,
+            out.y,
+            out.iterations,
+            out.time_s + spent,
+            out.infeasibility_certificate,
+            "osqp",
+        )
+
+    def _solve_osqp(
+        self, data: FloatArray, lower: FloatArray, upper: FloatArray, x_guess: FloatArray | None
+    ) -> QPResult:
         if self._solver is None:
             self._solver = osqp.OSQP()
             A = sp.csc_matrix(
@@ -244,7 +311,9 @@ class QPWorkspace:
                 shape=(self.structure.n_rows, self.structure.n_var),
             )
             self._solver.setup(self.P, np.zeros(self.structure.n_var), A, lower, upper, **self.settings)
-            if x_guess is not None:
+            if self._x is not None and self._y is not None:
+                self._solver.warm_start(x=self._x, y=self._y)
+            elif x_guess is not None:
                 self._solver.warm_start(x=x_guess)
         else:
             self._solver.update(Ax=data, l=lower, u=upper)

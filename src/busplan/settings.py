@@ -30,7 +30,11 @@ class PlannerSettings:
     wheelbase_constraint: keep the wheelbase points inside the drivable corridor (default True).
     overhang_cost: penalise the corners outside the drivable corridor (default True).
     sweepable_is_obstacle: count sweepable space as obstacle: the binary labelling (default False).
-    body_model: how body-point offsets are linearised: "arc-circle" (default) or "finite-difference".
+    body_model: how the body is represented (busplan.distortion.BODY_MODELS): "arc-circle" (default,
+        the paper), "finite-difference", "lima2017", "rigid-frenet", "circles", "half-width"; the last
+        four use the body corridor only (no wheelbase or overhang rows).
+    qp_solver: "active-set" (default: an exact dual active-set method, busplan.active_set, with OSQP
+        for infeasibility certificates) or "osqp" (OSQP alone: one workspace per plan updated in place).
     clearance_margin: distance kept from obstacle space by every body point [m] (default 0.01).
     wheel_margin: distance kept inside the drivable corridor by the wheelbase points [m] (default 0.005).
     corridor_spacing: station spacing of the corridor grid [m] (default 0.1).
@@ -55,6 +59,7 @@ class PlannerSettings:
     overhang_cost: bool = True
     sweepable_is_obstacle: bool = False
     body_model: str = "arc-circle"
+    qp_solver: str = "active-set"
     clearance_margin: float = 0.01
     wheel_margin: float = 0.005
     corridor_spacing: float = 0.1
@@ -92,8 +97,15 @@ class PlannerSettings:
             positive("time_limit")
         for name in ("wheelbase_constraint", "overhang_cost", "sweepable_is_obstacle"):
             if not isinstance(getattr(self, name), bool):
-                raise SettingsError(f"planner setting {name} must be true or false, got {getattr(self, name)!r}")
+                raise SettingsError(
+                    f"planner setting {name} must be true or false, got {getattr(self, name)!r}"
+                )
         from busplan.distortion import BODY_MODELS
+
+        if self.qp_solver not in ("active-set", "osqp"):
+            raise SettingsError(
+                f"planner setting qp_solver must be 'active-set' or 'osqp', got {self.qp_solver!r}"
+            )
 
         if self.body_model not in BODY_MODELS:
             raise SettingsError(
@@ -111,9 +123,9 @@ class PlannerSettings:
                     f"{source}: unknown planner setting {key!r}; known settings: {', '.join(sorted(known))}"
                 )
             values[key] = _parse(key, raw, getattr(self, key), source) if isinstance(raw, str) else raw
-            if isinstance(getattr(self, key), float) and isinstance(values[key], int):
-                if not isinstance(values[key], bool):
-                    values[key] = float(values[key])
+            current, new = getattr(self, key), values[key]
+            if isinstance(current, float) and isinstance(new, int) and not isinstance(new, bool):
+                values[key] = float(new)
         try:
             return replace(self, **values)
         except SettingsError as exc:

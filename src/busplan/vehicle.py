@@ -46,9 +46,7 @@ class PointSet:
 
     @staticmethod
     def concat(*sets: PointSet) -> PointSet:
-        return PointSet(
-            *(np.concatenate([getattr(p, f.name) for p in sets]) for f in fields(PointSet))
-        )
+        return PointSet(*(np.concatenate([getattr(p, f.name) for p in sets]) for f in fields(PointSet)))
 
 
 def _is_real(v: object) -> bool:

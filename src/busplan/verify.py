@@ -23,6 +23,14 @@ under the body, e.g. a bollard) are found as well as boundary ones: no sampling 
 in the upper bound. Only poses whose polygon is not contained in G (one vectorised ``contains`` test
 against prepared geometry) enter this computation, and a pose drops out as soon as it is contained.
 
+**Other measures.** min_clearance is exact (floating point) at the samples: the distance between two
+disjoint polygons is attained at a vertex of one of them, so it is the smaller of (body corners →
+boundary segments of allowed) and (boundary vertices → body rectangles); point-to-segment distances use
+a k-d tree with a certified search (:class:`_Segments`). The swept area is the exact area of
+(∪ sampled bodies) ∖ drivable; it equals the continuous sweep for straight motion and on turns misses
+only the scallops between samples (each ≈ (2/3)·ℓ·ℓ²/(8r) for a corner moving ℓ on a circle of radius
+r; below 0.02 m² per 100 m at Δs = 0.1 m and ρ = 10 m).
+
 **Between samples.** The measures are exact at the sampled poses. Between two samples a body point moves
 at most Δs·(1 + |κ|·r_max) (r_max: the distance from the rear axle to the farthest body corner, ≈ 9.7 m
 for a 12 m bus), so the depth along the continuous motion exceeds the sampled maximum by at most half of
@@ -48,6 +56,7 @@ from busplan.scenario import Scenario
 from busplan.vehicle import Bus
 
 FloatArray = NDArray[np.float64]
+Mask = NDArray[np.bool_]
 
 _DEPTH_RESOLUTION = 1e-4  # width of the certified bracket of every depth measure [m]
 _QUAD_SEGS = 64  # buffer segments per quarter circle
@@ -347,9 +356,7 @@ def _not_within(
     return active[~shapely.contains(grown, polys[active])], grown
 
 
-def _max_depth(
-    polys: NDArray[np.object_], corners: FloatArray, region: _Region, outside: NDArray[np.bool_]
-) -> _Depth:
+def _max_depth(polys: NDArray[np.object_], corners: FloatArray, region: _Region, outside: Mask) -> _Depth:
     """δ = max_j sup_{p ∈ polys[j]} dist(p, region) [m], certified to the bracket described in the module
     docstring. corners: the polygons' vertices (n, k, 2); outside: the polygons not contained in the
     region (the others have depth 0)."""
@@ -533,12 +540,14 @@ def verify(
         px, py = point if point is not None else (sx[i], sy[i])
         return f"at path length {ss[i]:.2f} m (x={px:.2f}, y={py:.2f})"
 
-    def depth_problem(what: str, depth: _Depth, polys: NDArray[np.object_], region: _Region) -> None:
+    def depth_problem(
+        what: str, depth: _Depth, polys: NDArray[np.object_], region: _Region, outside: Mask
+    ) -> None:
         if depth.value <= tolerance or depth.pose is None:
             return
-        bad = _not_within(
-            polys, np.flatnonzero(~shapely.contains(region.geom, polys)), region.geom, tolerance
-        )[0]
+        bad = _not_within(polys, np.flatnonzero(outside), region.geom, tolerance)[0]
+        if bad.size == 0:  # only the deepest pose, within the buffer's chord error of the tolerance
+            bad = np.array([depth.pose])
         span = f"at path length {ss[bad[0]]:.2f} m"
         if bad.size > 1:
             span = f"between path length {ss[bad.min()]:.2f} m and {ss[bad.max()]:.2f} m"
@@ -551,15 +560,18 @@ def verify(
     body_out = ~shapely.contains(allowed.geom, bodies)
     pen = _max_depth(bodies, body_xy, allowed, body_out)
     clearance = 0.0 if body_out.any() else _min_clearance(bus.outline(), sx, sy, sh, body_xy, allowed)
-    depth_problem("body penetrates obstacle space", pen, bodies, allowed)
+    depth_problem("body penetrates obstacle space", pen, bodies, allowed, body_out)
 
     # drivable space: wheels, overhang, swept area
-    wheel = _max_depth(wheels, wheel_xy, drivable, ~shapely.contains(drivable.geom, wheels))
+    wheel_out = ~shapely.contains(drivable.geom, wheels)
+    wheel = _max_depth(wheels, wheel_xy, drivable, wheel_out)
     if require_wheels_in_drivable:
-        depth_problem("wheelbase leaves drivable space", wheel, wheels, drivable)
+        depth_problem("wheelbase leaves drivable space", wheel, wheels, drivable, wheel_out)
     off_road = ~shapely.contains(drivable.geom, bodies)
     overhang = _max_depth(bodies, body_xy, drivable, off_road)
-    swept = shapely.area(shapely.difference(shapely.union_all(bodies[off_road]), drivable.geom))
+    swept = 0.0
+    if off_road.any():
+        swept = float(shapely.area(shapely.difference(shapely.union_all(bodies[off_road]), drivable.geom)))
 
     kin = _kinematics(arcs, ha, bus)
     if check_kinematics:
@@ -576,7 +588,7 @@ def verify(
         min_clearance=clearance,
         wheel_exit=wheel.value,
         max_overhang_exit=overhang.value,
-        swept_area_outside_drivable=float(swept) if off_road.any() else 0.0,
+        swept_area_outside_drivable=swept,
         max_curvature=kin.max_curvature,
         max_curvature_rate=kin.max_curvature_rate,
         max_heading_mismatch=kin.max_heading_mismatch,

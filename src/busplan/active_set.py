@@ -1,0 +1,394 @@
+"""An exact dual active-set QP solver (Goldfarb–Idnani) for the planner's QPs.
+
+Why a second solver next to OSQP: the smoothness term Σ(Δu)² makes the QP's reduced Hessian very
+ill-conditioned (e_y relates to u through two integrations, so the penalty acts like a third
+difference of e_y), and OSQP's first-order ADMM then needs thousands of iterations (measured:
+~4000 iterations, ~300 ms for the first QP of a 100 m plan, whatever ρ, α, scaling or tolerance;
+benchmarks/bench_qp.py). A dual active-set method starts from the unconstrained (equality-only)
+optimum and adds the most violated row one at a time, so its work grows with the number of active
+rows, not with conditioning: the same QP in 17 steps, ~3 ms, exact to 1e-12. Later SQP iterations
+start from the previous active set. The planner uses it by default (``qp_solver="active-set"``); OSQP
+remains the reference solver (``qp_solver="osqp"``) and is used whenever this method reports the QP
+infeasible or fails numerically, so OSQP's infeasibility certificate feeds the diagnosis.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+INF = np.inf
+
+
+@dataclass(frozen=True)
+class ActiveSetResult:
+    """Outcome of :meth:`DualActiveSet.solve`: status "solved", "primal infeasible", "maximum iterations
+    reached", "run time limit reached" or "numerical failure"; x, y as in :class:`QPResult`; the
+    active set as (row, side) with side +1 (upper bound) or −1 (lower bound); iterations = steps
+    (each adds or drops one constraint)."""
+
+    status: str
+    x: FloatArray
+    y: FloatArray
+    iterations: int
+    active_rows: IntArray
+    active_sides: IntArray
+
+
+class _ActiveSet:
+    """The working set W of :class:`DualActiveSet`: for each active constraint gᵀx ≤ h its column
+    K₀⁻¹[g; 0] (Hw), its multiplier λ ≥ 0, and the Cholesky factor L of S = G_W H G_Wᵀ."""
+
+    def __init__(self, nk: int, cap: int = 64) -> None:
+        self.idx: list[int] = []
+        self.Hw = np.empty((nk, cap), order="F")
+        self.S = np.empty((cap, cap))
+        self.L = np.zeros((cap, cap))
+        self.lam = np.empty(cap)
+
+    def __len__(self) -> int:
+        return len(self.idx)
+
+    def coupling(self, cols: IntArray, vals: FloatArray) -> FloatArray:
+        """G_W H g for g with entries vals at cols (H symmetric: = Hw[cols]ᵀ vals)."""
+        return vals @ self.Hw[cols, : len(self.idx)]
+
+    def solve_s(self, b: FloatArray) -> FloatArray:
+        """S⁻¹b."""
+        out, _ = sla.lapack.dpotrs(self.L[: len(self.idx), : len(self.idx)], b, lower=1)
+        return np.asarray(out)
+
+    def add(self, j: int, hj: FloatArray, c: FloatArray, d: float, lam_j: float) -> None:
+        """Append constraint j: column hj, couplings c = G_W H g_j, d = g_jᵀH g_j."""
+        w = len(self.idx)
+        if w == self.S.shape[0]:
+            cap = 2 * w
+            self.Hw = np.asfortranarray(np.hstack([self.Hw, np.empty((self.Hw.shape[0], w))]))
+            for name in ("S", "L"):
+                grown = np.zeros((cap, cap))
+                grown[:w, :w] = getattr(self, name)
+                setattr(self, name, grown)
+            self.lam = np.concatenate([self.lam, np.empty(w)])
+        lt = np.asarray(sla.lapack.dtrtrs(self.L[:w, :w], c, lower=1)[0]) if w else c
+        self.Hw[:, w] = hj
+        self.S[w, :w] = c
+        self.S[:w, w] = c
+        self.S[w, w] = d
+        self.L[w, :w] = lt
+        self.L[:w, w] = 0.0
+        self.L[w, w] = math.sqrt(max(d - float(lt @ lt), 1e-300))
+        self.lam[w] = lam_j
+        self.idx.append(j)
+
+    def set(self, idx: list[int], Hw: FloatArray, S: FloatArray, L: FloatArray) -> None:
+        """Replace the whole set (multipliers to be filled in by the caller)."""
+        w = len(idx)
+        cap = max(64, 1 << (w - 1).bit_length()) if w else 64
+        self.idx = idx
+        self.Hw = np.empty((Hw.shape[0], cap), order="F")
+        self.Hw[:, :w] = Hw
+        self.S = np.zeros((cap, cap))
+        self.S[:w, :w] = S
+        self.L = np.zeros((cap, cap))
+        self.L[:w, :w] = L
+        self.lam = np.zeros(cap)
+
+    def drop(self, pos: list[int]) -> bool:
+        """Remove the constraints at these positions; False if S lost positive definiteness."""
+        w = len(self.idx)
+        keep = np.setdiff1d(np.arange(w), pos)
+        self.idx = [self.idx[k] for k in keep]
+        k = len(keep)
+        self.Hw[:, :k] = self.Hw[:, keep]
+        self.S[:k, :k] = self.S[np.ix_(keep, keep)]
+        self.lam[:k] = self.lam[keep]
+        return self.refactor()
+
+    def refactor(self) -> bool:
+        k = len(self.idx)
+        try:
+            self.L[:k, :k] = np.linalg.cholesky(self.S[:k, :k]) if k else 0.0
+        except np.linalg.LinAlgError:
+            return False
+        return True
+
+
+class DualActiveSet:
+    """Goldfarb–Idnani dual active-set method for min ½xᵀPx + qᵀx s.t. l ≤ Ax ≤ u, with A in the
+    fixed sparsity pattern of a :class:`QPStructure`.
+
+    Why not ADMM here: the optimum has a handful of active rows among thousands, and many inactive
+    rows lie within millimetres of their bounds (a bus side running along a wall); OSQP spends
+    thousands of iterations sorting them out, whatever ρ. A dual method starts from the minimiser
+    subject only to the equalities (rows with l = u: dynamics, start) and adds the most violated
+    constraint at a time, dropping any whose multiplier would turn negative, so its work grows with
+    the number of active constraints, not with the conditioning. Exact to rounding: the answer is the
+    equality-constrained optimum on the final active set.
+
+    Linear algebra: K₀ = [[P, Eᵀ], [E, 0]] (E: the equality rows) is factorised once per solve (sparse
+    LU); with the active rows G_W (signed so that each reads gᵀx ≤ h) the Schur complement
+    S = G_W H G_Wᵀ (H = x-block of K₀⁻¹) is small and dense, its Cholesky factor grown by one row per
+    added constraint. One step costs one sparse solve with K₀ plus O((n + m)·1 + n·|W|).
+    """
+
+    def __init__(self, P: sp.csc_matrix, pattern: sp.csc_matrix, tolerance: float = 1e-9) -> None:
+        """P: upper-triangular cost matrix (n×n, CSC); pattern: a CSC matrix (m×n) with A's sparsity
+        pattern, canonical (sorted, no duplicates; e.g. :meth:`QPStructure.matrix`); tolerance: on
+        a row's violation divided by the row's Euclidean norm. A variable without cost that no
+        equality row involves (σ when w_overhang = 0) gets a cost 10⁻⁸·max(diag P)·x², which makes
+        its value unique (the smallest feasible) and leaves the others alone."""
+        self.m, self.n = pattern.shape
+        self.P_full = (P + sp.triu(P, 1).T).tocsc()
+        self.P_full.eliminate_zeros()
+        diag = self.P_full.diagonal()
+        self._costless = diag <= 0.0
+        self._reg = 1e-8 * max(float(diag.max(initial=0.0)), 1.0)
+        self.tolerance = tolerance
+        self._indices = np.asarray(pattern.indices, dtype=np.intp)
+        self._indptr = np.asarray(pattern.indptr, dtype=np.intp)
+        self._cols = np.repeat(np.arange(self.n), np.diff(self._indptr))
+        self._kkt: dict[bytes, tuple[IntArray, IntArray, sp.csc_matrix, IntArray]] = {}
+
+    def _kkt_pattern(self, eq: NDArray[np.bool_]) -> tuple[IntArray, IntArray, sp.csc_matrix, IntArray]:
+        """(equality rows, their CSC entries, the K₀ pattern, the gather from [P data, A data of the
+        equality rows, the regularisation] to K₀'s data), cached per set of equality rows."""
+        key = eq.tobytes()
+        if key not in self._kkt:
+            eq_rows = np.flatnonzero(eq)
+            sel = np.flatnonzero(eq[self._indices])
+            er = self.n + np.searchsorted(eq_rows, self._indices[sel])
+            ec = self._cols[sel]
+            in_eq = np.zeros(self.n, bool)
+            in_eq[ec] = True
+            reg = np.flatnonzero(self._costless & ~in_eq)
+            Pc = self.P_full.tocoo()  # keeps P_full's data order
+            nnz_p, ne, nk = self.P_full.nnz, len(sel), self.n + len(eq_rows)
+            src = np.concatenate(
+                [
+                    np.arange(nnz_p),
+                    nnz_p + np.arange(ne),
+                    nnz_p + np.arange(ne),
+                    np.full(len(reg), nnz_p + ne),
+                ]
+            )
+            K = sp.coo_matrix(
+                (
+                    src + 1.0,
+                    (np.concatenate([Pc.row, er, ec, reg]), np.concatenate([Pc.col, ec, er, reg])),
+                ),
+                shape=(nk, nk),
+            ).tocsc()
+            if K.nnz != len(src):  # duplicate entries would have been summed
+                raise ValueError("the QP pattern has duplicate entries")
+            self._kkt[key] = (eq_rows, sel, K, np.rint(K.data).astype(np.intp) - 1)
+        return self._kkt[key]
+
+    def solve(
+        self,
+        data: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        q: FloatArray | None = None,
+        *,
+        prefer: tuple[IntArray, IntArray] | None = None,
+        max_iter: int = 4000,
+        deadline: float = INF,
+    ) -> ActiveSetResult:
+        """Solve for A with CSC data ``data`` (in the pattern's order) and bounds l, u.
+
+        prefer: (rows, sides) of a previous active set. Those rows start active (dropping, in
+        rounds, the ones whose multipliers come out negative), which is a valid start of the dual
+        method, so the answer stays exact; the steps then only fix what changed."""
+        n, m = self.n, self.m
+        qv = np.zeros(n) if q is None else np.asarray(q, dtype=float)
+        A = sp.csc_matrix((data, self._indices, self._indptr), shape=(m, n))
+        R = A.tocsr()
+        eq = np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 1e-12 * (1.0 + np.abs(lower)))
+        eq_rows, sel, K, gather = self._kkt_pattern(eq)
+        K = sp.csc_matrix(
+            (np.concatenate([self.P_full.data, data[sel], [self._reg]])[gather], K.indices, K.indptr),
+            shape=K.shape,
+        )
+        # one-sided constraints g_jᵀx ≤ h_j: the upper bounds (g = a_i), then the lower ones (g = −a_i)
+        up = np.flatnonzero(~eq & (upper < INF))
+        lo = np.flatnonzero(~eq & (lower > -INF))
+        crow = np.concatenate([up, lo])
+        csgn = np.concatenate([np.ones(len(up)), -np.ones(len(lo))])
+        h = csgn * np.concatenate([upper[up], lower[lo]])
+        sq = np.zeros(m)
+        nonempty = np.diff(R.indptr) > 0
+        sq[nonempty] = np.add.reduceat(R.data**2, R.indptr[:-1][nonempty])
+        gnorm = np.sqrt(sq[crow])
+        gnorm[gnorm == 0.0] = 1.0
+        scale = csgn / gnorm
+        W = _ActiveSet(K.shape[0])
+        it = 0
+
+        def result(status: str, y: FloatArray | None = None) -> ActiveSetResult:
+            wa = np.asarray(W.idx, dtype=np.intp)
+            y_out = np.zeros(m) if y is None else y
+            return ActiveSetResult(status, x, y_out, it, crow[wa], csgn[wa].astype(np.intp))
+
+        x = np.zeros(n)
+        try:
+            lu = spla.splu(K, permc_spec="MMD_ATA")
+        except RuntimeError:  # singular: dependent equality rows
+            return result("numerical failure")
+        base = lu.solve(np.concatenate([-qv, 0.5 * (lower[eq_rows] + upper[eq_rows])]))
+        if not np.all(np.isfinite(base)):  # P singular on the equalities' null space (e.g. a zero weight)
+            return result("numerical failure")
+
+        def row(j: int) -> tuple[IntArray, FloatArray]:
+            a, b = R.indptr[crow[j]], R.indptr[crow[j] + 1]
+            return R.indices[a:b], csgn[j] * R.data[a:b]
+
+        active = np.zeros(len(h), bool)
+        if prefer is not None and len(prefer[0]):
+            self._warm_start(W, prefer, m, up, lo, row, lu, base, h)
+            active[W.idx] = True
+        full = base - W.Hw[:, : len(W)] @ W.lam[: len(W)]
+        x = full[:n].copy()
+        sn = scale * (A @ x)[crow] - h / gnorm  # violation / ‖g‖ (> 0: violated)
+        sn[active] = 0.0
+        rhs = np.zeros(K.shape[0])
+        tol = self.tolerance
+        for _round in range(3):
+            while True:
+                p = int(np.argmax(sn)) if len(sn) else -1
+                if p < 0 or sn[p] <= tol:
+                    break
+                if time.perf_counter() > deadline:
+                    return result("run time limit reached")
+                cols, vals = row(p)
+                rhs[:] = 0.0
+                rhs[cols] = vals
+                hp = lu.solve(rhs)
+                gph = float(vals @ hp[cols])
+                lam_p = 0.0
+                while True:  # steps on λ_p until p is active (dropping blockers on the way)
+                    it += 1
+                    if it > max_iter:
+                        return result("maximum iterations reached")
+                    w = len(W)
+                    c = W.coupling(cols, vals)
+                    vv = W.solve_s(c) if w else c
+                    z = W.Hw[:n, :w] @ vv - hp[:n]  # change of x per unit λ_p
+                    gz = gph - float(c @ vv)  # = −g_pᵀz ≥ 0
+                    t_full = sn[p] * gnorm[p] / gz if gz > 1e-10 * gph else INF
+                    t_drop, jd = INF, -1
+                    dec = np.flatnonzero(vv > 0.0)  # λ_W changes by −vv per unit λ_p
+                    if len(dec):
+                        ratios = W.lam[dec] / vv[dec]
+                        k = int(np.argmin(ratios))
+                        t_drop, jd = float(ratios[k]), int(dec[k])
+                    if t_full == INF and t_drop == INF:
+                        return result("primal infeasible")
+                    t = min(t_full, t_drop)
+                    if t_full < INF:
+                        sn += (t * scale) * (A @ z)[crow]
+                    W.lam[:w] -= t * vv
+                    lam_p += t
+                    if t_full <= t_drop:
+                        W.add(p, hp, c, gph, lam_p)
+                        active[p] = True
+                        sn[p] = 0.0
+                        break
+                    active[W.idx[jd]] = False
+                    if not W.drop([jd]):
+                        return result("numerical failure")
+            # the equality-constrained optimum on W, recomputed from scratch (no drift)
+            w = len(W)
+            wa = np.asarray(W.idx, dtype=np.intp)
+            if w:
+                W.lam[:w] = W.solve_s(csgn[wa] * (R @ base[:n])[crow[wa]] - h[wa])
+            full = base - W.Hw[:, :w] @ W.lam[:w]
+            x = full[:n].copy()
+            sn = scale * (A @ x)[crow] - h / gnorm
+            sn[active] = 0.0
+            if np.max(sn, initial=-INF) <= 100 * tol:
+                break
+        else:
+            return result("numerical failure")
+        if not np.all(np.isfinite(full)):
+            return result("numerical failure")
+        y = np.zeros(m)
+        y[eq_rows] = full[n:]
+        np.add.at(y, crow[wa], csgn[wa] * W.lam[:w])
+        return result("solved", y)
+
+    @staticmethod
+    def _warm_start(
+        W: _ActiveSet,
+        prefer: tuple[IntArray, IntArray],
+        m: int,
+        up: IntArray,
+        lo: IntArray,
+        row: Callable[[int], tuple[IntArray, FloatArray]],
+        lu: spla.SuperLU,
+        base: FloatArray,
+        h: FloatArray,
+    ) -> None:
+        """Make the preferred constraints active with their equality-constrained multipliers; drop
+        those with λ < 0 in rounds. Leaves W empty if their Schur complement is singular."""
+        nk = len(base)
+        index = np.full((2, m), -1, np.intp)
+        index[0, up] = np.arange(len(up))
+        index[1, lo] = len(up) + np.arange(len(lo))
+        rows, sides = np.asarray(prefer[0], dtype=np.intp), np.asarray(prefer[1])
+        ok = (rows >= 0) & (rows < m)
+        js = index[(sides[ok] < 0).astype(np.intp), rows[ok]]
+        js = np.unique(js[js >= 0])
+        if not len(js):
+            return
+        g = [row(int(j)) for j in js]
+        counts = [len(cols) for cols, _ in g]
+        cols_all = np.concatenate([cols for cols, _ in g])
+        vals_all = np.concatenate([vals for _, vals in g])
+        GJ = sp.csr_matrix(
+            (vals_all, cols_all, np.concatenate([[0], np.cumsum(counts)])), shape=(len(js), nk)
+        )
+        B = np.zeros((nk, len(js)))
+        B[cols_all, np.repeat(np.arange(len(js)), counts)] = vals_all
+        Hj = lu.solve(B)
+        S = np.asarray(GJ @ Hj)  # G_J H G_Jᵀ
+        S = 0.5 * (S + S.T)
+        try:
+            L = np.linalg.cholesky(S)
+            independent = bool(np.all(np.diag(L) ** 2 > 1e-10 * np.diag(S)))
+        except np.linalg.LinAlgError:
+            independent = False
+        if independent:
+            W.set(list(map(int, js)), Hj, S, L)
+            keep = np.arange(len(js))
+        else:  # one at a time, skipping the (nearly) dependent ones
+            keep_list = []
+            for k, j in enumerate(js):
+                cols, vals = g[k]
+                c = W.coupling(cols, vals)
+                d = float(S[k, k])
+                if len(W) and d - float(c @ W.solve_s(c)) <= 1e-10 * d:
+                    continue
+                W.add(int(j), Hj[:, k], c, d, 0.0)
+                keep_list.append(k)
+            keep = np.asarray(keep_list, dtype=np.intp)
+        gx = np.array([vals @ base[cols] for cols, vals in g])
+        while len(W):
+            lam = W.solve_s(gx[keep] - h[js[keep]])
+            if np.all(lam >= 0.0) and np.all(np.isfinite(lam)):
+                W.lam[: len(W)] = lam
+                return
+            bad = [int(k) for k in np.flatnonzero(~(lam >= 0.0))]
+            keep = np.delete(keep, bad)
+            if not W.drop(bad):
+                break
+        W.idx.clear()

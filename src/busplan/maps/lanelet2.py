@@ -1,0 +1,485 @@
+"""Lanelet2 maps → busplan scenarios: load, route a bus, cut the window, label it, write the document.
+
+    >>> from busplan.maps.lanelet2 import Lanelet2Map
+    >>> m = Lanelet2Map.load("tests/data/maps/lanelet2_mapping_example.osm")   # origin (49.0, 8.4)
+    >>> route = m.route_between(43694, 45358)          # or m.route_along([43694, 43685, ...])
+    >>> doc = m.scenario_document(route)                # the TOML structure, checked by busplan
+    >>> scenario = busplan.scenario.scenario_from_dict(doc)
+
+Steps (docs/maps.md):
+
+1. load the OSM file with lanelet2's ``UtmProjector(Origin(lat, lon))`` (:meth:`Lanelet2Map.load`);
+2. route with a routing graph built for the German traffic rules of a ``VehicleBus`` (``Vehicle`` on
+   lanelet2 builds without it, said in :attr:`Lanelet2Map.notes`): between two lanelets
+   (:meth:`~Lanelet2Map.route_between`, no lane changes) or along given ids
+   (:meth:`~Lanelet2Map.route_along`, each one a successor of the one before);
+3. cut the window: lanelets, lines and areas within the route's bounding box + ``window_margin``
+   (:meth:`~Lanelet2Map.window`), the route's lanelets plus ``context_length`` before and after
+   (plus, optionally, the lanelets beside them) as drivable;
+4. label it (:func:`busplan.maps.labelling.label_map`) and join the centrelines into the reference
+   (:func:`busplan.maps.reference.reference_points`);
+5. assemble the scenario document and validate it with :func:`busplan.scenario.scenario_from_dict`.
+
+The lanelet2 library is imported only when a map is loaded; without it, :class:`MissingDependencyError`
+says how to install it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+
+from busplan.errors import GeometryError, InputFileError, ScenarioError
+from busplan.geometry import ReferencePath
+from busplan.maps.errors import INSTALL_HINT, MapError, MissingDependencyError
+from busplan.maps.labelling import (
+    ROAD_SUBTYPES,
+    MapArea,
+    MapLanelet,
+    MapLine,
+    MapWindow,
+    label_map,
+    pieces_for,
+)
+from busplan.maps.reference import FloatArray, arc_length, discrete_curvature, reference_points, turn_angle
+from busplan.maps.settings import DEFAULT_ORIGIN, ImportSettings
+from busplan.maps.span import usable_span
+from busplan.scenario import Label, Scenario, scenario_from_dict
+from busplan.vehicle import Bus
+
+#: The vehicle preset written into imported scenarios.
+PRESET = "citybus-12m"
+#: Candidate routes turn by less than this [deg] over their first metres (they start straight).
+STRAIGHT_START_TURN = 15.0
+
+
+def require_lanelet2() -> Any:
+    """The ``lanelet2`` module, or :class:`MissingDependencyError` with the install command."""
+    try:
+        import lanelet2
+        import lanelet2.core
+        import lanelet2.io
+        import lanelet2.projection
+        import lanelet2.routing
+        import lanelet2.traffic_rules
+    except ImportError as exc:
+        raise MissingDependencyError(
+            f"reading Lanelet2 maps needs the lanelet2 package ({exc}); {INSTALL_HINT}"
+        ) from None
+    return lanelet2
+
+
+def _xy(points: Iterable[Any]) -> FloatArray:
+    return np.array([(p.x, p.y) for p in points], dtype=float).reshape(-1, 2)
+
+
+def _tag(attributes: Any, key: str) -> str | None:
+    return str(attributes[key]) if key in attributes else None
+
+
+def _signed(ll: Any) -> str:
+    """A lanelet id, prefixed with ``-`` when driven against its drawn direction (a two-way lanelet)."""
+    return f"-{ll.id}" if ll.inverted() else str(ll.id)
+
+
+@dataclass(frozen=True)
+class Route:
+    """Lanelets in driving order (lanelet2 ``ConstLanelet``; a two-way lanelet may be inverted)."""
+
+    lanelets: tuple[Any, ...]
+
+    @property
+    def ids(self) -> tuple[int, ...]:
+        return tuple(int(ll.id) for ll in self.lanelets)
+
+    def label(self) -> str:
+        """The ids joined by commas, e.g. ``43694,43685,45326`` (``-id``: driven against the drawing)."""
+        return ",".join(_signed(ll) for ll in self.lanelets)
+
+    def centrelines(self) -> list[FloatArray]:
+        return [_xy(ll.centerline) for ll in self.lanelets]
+
+
+@dataclass(frozen=True)
+class RouteCandidate:
+    """A candidate bus route: the route, its length [m], the reference's max |curvature| [1/m], the
+    signed turn (left positive) [deg], and how many of its lanelets cross others (intersection lanelets)."""
+
+    route: Route
+    length: float
+    max_curvature: float
+    turn: float
+    crossing: int
+
+
+class Lanelet2Map:
+    """A Lanelet2 map loaded for bus routing. Build it with :meth:`load`."""
+
+    def __init__(
+        self, path: Path, origin: tuple[float, float], lmap: Any, rules: Any, graph: Any, notes: list[str]
+    ):
+        self.path = path
+        self.origin = origin
+        self.map = lmap
+        self.rules = rules
+        self.graph = graph
+        self.notes = notes
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], origin: tuple[float, float] = DEFAULT_ORIGIN) -> Lanelet2Map:
+        """Read an OSM map, projected with ``UtmProjector(Origin(lat, lon))``, and build its bus
+        routing graph. Raises :class:`InputFileError` (missing file), :class:`MapError` (not a
+        Lanelet2 map, no lanelets), :class:`MissingDependencyError` (no lanelet2)."""
+        p = Path(path)
+        if not p.exists():
+            raise InputFileError(f"{p}: no such file")
+        if p.is_dir():
+            raise InputFileError(f"{p}: is a directory, not a map file")
+        if not os.access(p, os.R_OK):
+            raise InputFileError(f"{p}: permission denied (cannot read the file)")
+        ImportSettings(origin=origin)  # validates the origin
+        ll2 = require_lanelet2()
+        projector = ll2.projection.UtmProjector(ll2.io.Origin(origin[0], origin[1]))
+        try:
+            lmap, errors = ll2.io.loadRobust(str(p), projector)
+        except RuntimeError as exc:
+            raise MapError(f"{p}: not a readable Lanelet2 OSM map: {exc}") from None
+        if len(lmap.laneletLayer) == 0:
+            raise MapError(f"{p}: the map has no lanelets" + (f" ({errors[0]})" if errors else ""))
+        notes = [f"{len(errors)} parser warning(s), e.g. {errors[0]}"] if errors else []
+        tr = ll2.traffic_rules
+        participant = getattr(tr.Participants, "VehicleBus", None)
+        if participant is None:
+            participant = tr.Participants.Vehicle
+            notes.append(
+                "this lanelet2 build has no Participants.VehicleBus; routing with Participants.Vehicle"
+            )
+        rules = tr.create(tr.Locations.Germany, participant)
+        graph = ll2.routing.RoutingGraph(lmap, rules)
+        return cls(p, origin, lmap, rules, graph, notes)
+
+    # ------------------------------------------------------------------ routing
+    def lanelet(self, lanelet_id: int) -> Any:
+        """The lanelet with this id, passable by a bus, or :class:`MapError`."""
+        if not self.map.laneletLayer.exists(lanelet_id):
+            raise MapError(f"{self.path}: no lanelet with id {lanelet_id}")
+        ll = self.map.laneletLayer[lanelet_id]
+        if not (self.rules.canPass(ll) or self.rules.canPass(ll.invert())):
+            raise MapError(
+                f"{self.path}: lanelet {lanelet_id} ({_tag(ll.attributes, 'subtype')}) is not passable "
+                "by a bus"
+            )
+        return ll
+
+    def _orientations(self, signed_id: int) -> list[Any]:
+        """The lanelet ``|signed_id|`` in the directions a bus may drive it (drawn direction first);
+        a negative id asks for the direction against the drawing only."""
+        ll = self.lanelet(abs(signed_id))
+        options = [ll.invert()] if signed_id < 0 else [ll, ll.invert()]
+        out = [x for x in options if self.rules.canPass(x)]
+        if not out:
+            raise MapError(f"{self.path}: a bus may not drive lanelet {abs(signed_id)} against its direction")
+        return out
+
+    def route_along(self, ids: Sequence[int]) -> Route:
+        """The route through these lanelets, each a successor of the one before (no lane changes).
+        Two-way lanelets are oriented to connect (a negative id: against the drawn direction);
+        :class:`MapError` names the first gap."""
+        if not ids:
+            raise MapError("a route needs at least one lanelet id")
+        chains: list[list[Any]] = [[o] for o in self._orientations(ids[0])]
+        for k in range(1, len(ids)):
+            options = self._orientations(ids[k])
+            grown = []
+            for chain in chains:
+                nxt = {(f.id, f.inverted()) for f in self.graph.following(chain[-1], False)}
+                grown += [[*chain, o] for o in options if (o.id, o.inverted()) in nxt]
+            if not grown:
+                succ = sorted({_signed(f) for c in chains for f in self.graph.following(c[-1], False)})
+                raise MapError(
+                    f"{self.path}: the route is not connected: lanelet {ids[k]} does not follow lanelet "
+                    f"{ids[k - 1]} (position {k} of {len(ids)}); the bus can continue from {ids[k - 1]} to: "
+                    f"{', '.join(succ) if succ else 'nowhere (a dead end)'}"
+                )
+            chains = grown
+        return Route(tuple(chains[0]))
+
+    def route_between(self, from_id: int, to_id: int) -> Route:
+        """The shortest bus route from one lanelet to another without lane changes, or :class:`MapError`."""
+        best: Any = None
+        for a in self._orientations(from_id):
+            for b in self._orientations(to_id):
+                path = self.graph.shortestPath(a, b, 0, False)
+                if path is not None and (best is None or _path_length(path) < _path_length(best)):
+                    best = path
+        if best is None:
+            raise MapError(
+                f"{self.path}: no route for a bus from lanelet {from_id} to lanelet {to_id} without lane "
+                "changes (check the driving directions, or give the ids with --route)"
+            )
+        return Route(tuple(best))
+
+    # ------------------------------------------------------------------ the window
+    def _context(self, route: Route, length: float) -> tuple[list[Any], list[Any]]:
+        """Lanelets before the route's first and after its last, up to ``length`` [m] deep."""
+        on_route = {ll.id for ll in route.lanelets}
+
+        def walk(start: Any, step: Any) -> list[Any]:
+            out: list[Any] = []
+            frontier = [(start, 0.0)]
+            while frontier:
+                ll, depth = frontier.pop()
+                if depth >= length:
+                    continue
+                for nxt in step(ll, False):
+                    if nxt.id in on_route or any(nxt.id == o.id for o in out):
+                        continue
+                    out.append(nxt)
+                    frontier.append((nxt, depth + _length(nxt)))
+            return out
+
+        return walk(route.lanelets[0], self.graph.previous), walk(route.lanelets[-1], self.graph.following)
+
+    def window(self, route: Route, settings: ImportSettings | None = None) -> MapWindow:
+        """The map around ``route`` as plain data (see :class:`~busplan.maps.labelling.MapWindow`)."""
+        cfg = settings or ImportSettings(origin=self.origin)
+        ll2 = require_lanelet2()
+        before, after = self._context(route, cfg.context_length)
+        drivable: list[tuple[Any, str]] = [(ll, "route") for ll in route.lanelets]
+        drivable += [(ll, "before the route") for ll in before] + [(ll, "after the route") for ll in after]
+        if cfg.adjacent:
+            seen = {ll.id for ll, _ in drivable}
+            for ll in list(route.lanelets):
+                for other in self.graph.besides(ll):
+                    if other.id not in seen:
+                        drivable.append((other, "beside the route"))
+                        seen.add(other.id)
+        near = shapely.union_all([_lanelet_data(ll).polygon() for ll in route.lanelets])
+        near = near.buffer(cfg.context_length + 1e-6)
+        data = [(_lanelet_data(ll, None if role == "route" else near), role) for ll, role in drivable]
+        x0, y0, x1, y1 = shapely.union_all([d.polygon() for d, _ in data]).bounds
+        lo = np.array([x0, y0]) - cfg.window_margin
+        hi = np.array([x1, y1]) + cfg.window_margin
+        box = ll2.core.BoundingBox2d(ll2.core.BasicPoint2d(*lo), ll2.core.BasicPoint2d(*hi))
+        road = [
+            _lanelet_data(ll).polygon()
+            for ll in self.map.laneletLayer.search(box)
+            if _tag(ll.attributes, "subtype") in ROAD_SUBTYPES
+        ]
+        lines = [
+            MapLine(int(ls.id), _tag(ls.attributes, "type"), _tag(ls.attributes, "subtype"), _xy(ls))
+            for ls in self.map.lineStringLayer.search(box)
+        ]
+        areas = []
+        for ar in self.map.areaLayer.search(box):
+            poly = Polygon(_xy(ar.outerBoundPolygon()), [_xy(h) for h in ar.innerBoundPolygons()])
+            areas.append(MapArea(int(ar.id), _tag(ar.attributes, "subtype"), poly))
+        notes = [] if before else [f"lanelet {route.lanelets[0].id} has no predecessor in the map"]
+        return MapWindow(
+            drivable=data,
+            road=road,
+            lines=lines,
+            areas=areas,
+            bounds=(float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])),
+            notes=notes,
+        )
+
+    # ------------------------------------------------------------------ the scenario
+    def scenario_document(
+        self, route: Route, settings: ImportSettings | None = None, *, name: str | None = None
+    ) -> dict[str, Any]:
+        """The scenario document (the structure of the TOML file) for a bus driving ``route``.
+
+        Raises :class:`MapError` if the result is not a valid scenario (the message says why)."""
+        return self.build(route, settings, name=name)[0]
+
+    def build(
+        self, route: Route, settings: ImportSettings | None = None, *, name: str | None = None
+    ) -> tuple[dict[str, Any], Scenario, MapWindow]:
+        """(document, validated scenario, window) for ``route``; see :meth:`scenario_document`."""
+        cfg = settings or ImportSettings(origin=self.origin)
+        window = self.window(route, cfg)
+        pieces = label_map(window, cfg)
+        points, sigma = reference_points(
+            route.centrelines(),
+            step=cfg.reference_step,
+            sigma=cfg.smoothing,
+            max_curvature=cfg.max_reference_curvature,
+        )
+        try:
+            path = ReferencePath.from_points(points)
+        except GeometryError as exc:
+            raise MapError(f"{self.path}: route {route.label()}: the joined centrelines: {exc}") from None
+        obstacles = shapely.union_all([p.geometry for p in pieces if p.label is Label.OBSTACLE])
+        drivable = shapely.union_all([p.geometry for p in pieces if p.label is Label.DRIVABLE])
+        allowed = shapely.union_all([drivable, *(p.geometry for p in pieces if p.label is Label.SWEEPABLE)])
+        drivable, allowed = drivable.difference(obstacles), allowed.difference(obstacles)
+        shapely.prepare(drivable)
+        shapely.prepare(allowed)
+        bus = Bus.preset(PRESET)
+        try:
+            s0, s1 = usable_span(path, bus, allowed, drivable)
+        except MapError as exc:
+            raise MapError(f"{self.path}: route {route.label()}: {exc}") from None
+        if s0 > 0.0 or s1 < path.length:
+            n = max(math.ceil((s1 - s0) / cfg.reference_step - 1e-9), 2)
+            points = path.position(np.linspace(s0, s1, n + 1))
+            window.notes.append(
+                f"the bus fits from {s0:.1f} m into the route's centreline to {path.length - s1:.1f} m "
+                "before its end: the reference is cut to that"
+            )
+        regions = [
+            {"label": label.value, "name": piece_name, "polygon": ring.tolist()}
+            for label, piece_name, ring in pieces_for(pieces)
+        ]
+        title = name or f"lanelet2-{route.lanelets[0].id}-{route.lanelets[-1].id}"
+        doc: dict[str, Any] = {
+            "name": title,
+            "description": (
+                f"Imported from {self.path.name} (origin {self.origin[0]:g}, {self.origin[1]:g}): bus route "
+                f"along lanelets {route.label()}; {len(regions)} regions from the map "
+                f"(curbstone without subtype counted as {cfg.curb_without_subtype}, "
+                f"low-curb strip {cfg.low_curb_strip:g} m, smoothing {sigma:g} m)."
+            ),
+            "vehicle": {"preset": PRESET},
+            "reference": {"points": np.round(points, 3).tolist()},
+            "regions": regions,
+        }
+        try:
+            scenario = scenario_from_dict(doc, file=f"{self.path} route {route.label()}", default_name=title)
+        except ScenarioError as exc:
+            raise MapError(f"the imported scenario is not valid: {exc}") from None
+        return doc, scenario, window
+
+    # ------------------------------------------------------------------ candidate routes
+    def candidate_routes(
+        self,
+        *,
+        min_turn: float = 60.0,
+        max_turn: float = 200.0,
+        min_length: float = 30.0,
+        straight_start: float = 12.0,
+        max_lanelets: int = 8,
+        limit: int | None = 20,
+        settings: ImportSettings | None = None,
+    ) -> list[RouteCandidate]:
+        """Bus routes of 2–``max_lanelets`` lanelets (following relations, no lane changes) that pass
+        at least one lanelet crossing others (an intersection), are at least ``min_length`` [m] long,
+        turn by at least ``min_turn`` [deg] and start straight (their first ``straight_start`` [m]
+        turn by less than 15°, so that the bus can start aligned with the lane); minimal ones only
+        (dropping the first or last lanelet would break one of these), sorted by |turn| then length.
+        Loops turning more than ``max_turn`` [deg] are left out."""
+        cfg = settings or ImportSettings(origin=self.origin)
+        crossing = {int(ll.id): len(self.graph.conflicting(ll)) > 0 for ll in self.map.laneletLayer}
+        lengths: dict[tuple[int, bool], float] = {}
+        cache: dict[str, RouteCandidate | None] = {}
+
+        def qualifying(chain: Sequence[Any]) -> RouteCandidate | None:
+            """The candidate of ``chain`` if it meets length, intersection and turn, else None."""
+            if len(chain) < 2 or not any(crossing[int(ll.id)] for ll in chain):
+                return None
+            for ll in chain:
+                key = (int(ll.id), bool(ll.inverted()))
+                if key not in lengths:
+                    lengths[key] = _length(ll)
+            if sum(lengths[(int(ll.id), bool(ll.inverted()))] for ll in chain) < min_length:
+                return None
+            route = Route(tuple(chain))
+            label = route.label()
+            if label not in cache:
+                cand = self._candidate(route, cfg, straight_start)
+                ok = cand is not None and cand.length >= min_length and abs(cand.turn) >= min_turn
+                cache[label] = cand if ok else None
+            return cache[label]
+
+        found: dict[str, RouteCandidate] = {}
+        starts = [x for ll in self.map.laneletLayer for x in (ll, ll.invert()) if self.rules.canPass(x)]
+        for start in starts:
+            stack: list[list[Any]] = [[start]]
+            while stack:
+                chain = stack.pop()
+                cand = qualifying(chain)
+                if cand is not None:  # record it if minimal; longer chains through it are not
+                    if qualifying(chain[1:]) is None and qualifying(chain[:-1]) is None:
+                        found.setdefault(cand.route.label(), cand)
+                    continue
+                if len(chain) < max_lanelets:
+                    for nxt in self.graph.following(chain[-1], False):
+                        if all(nxt.id != ll.id for ll in chain):
+                            stack.append([*chain, nxt])
+        kept = [c for c in found.values() if abs(c.turn) <= max_turn]
+        out = sorted(kept, key=lambda c: (-abs(c.turn), c.length))
+        return out if limit is None else out[:limit]
+
+    def _candidate(self, route: Route, cfg: ImportSettings, straight_start: float) -> RouteCandidate | None:
+        pts, _ = reference_points(
+            route.centrelines(),
+            step=cfg.reference_step,
+            sigma=cfg.smoothing,
+            max_curvature=cfg.max_reference_curvature,
+        )
+        if len(pts) < 4:
+            return None
+        lead = pts[: max(int(straight_start / cfg.reference_step) + 1, 3)]
+        if abs(turn_angle(lead)) > math.radians(STRAIGHT_START_TURN):
+            return None
+        crossing = sum(1 for ll in route.lanelets if len(self.graph.conflicting(ll)) > 0)
+        return RouteCandidate(
+            route=route,
+            length=float(arc_length(pts)[-1]),
+            max_curvature=float(np.max(np.abs(discrete_curvature(pts)))),
+            turn=math.degrees(turn_angle(pts)),
+            crossing=crossing,
+        )
+
+
+# ---------------------------------------------------------------------- helpers
+def _lanelet_data(ll: Any, clip: BaseGeometry | None = None) -> MapLanelet:
+    return MapLanelet(
+        id=int(ll.id),
+        subtype=_tag(ll.attributes, "subtype"),
+        left=_xy(ll.leftBound),
+        right=_xy(ll.rightBound),
+        inverted=bool(ll.inverted()),
+        clip=clip,
+    )
+
+
+def _length(ll: Any) -> float:
+    return float(arc_length(_xy(ll.centerline))[-1])
+
+
+def _path_length(path: Iterable[Any]) -> float:
+    return sum(_length(ll) for ll in path)
+
+
+def parse_ids(text: str) -> list[int]:
+    """``"45324,45328,-45302"`` → [45324, 45328, -45302] (a minus sign: against the drawn direction);
+    :class:`MapError` for anything else."""
+    ids = []
+    for part in text.split(","):
+        item = part.strip()
+        if not item.lstrip("-").isdigit() or item.count("-") > 1 or item.strip("-") == "0":
+            raise MapError(f"lanelet ids must be integers separated by commas, got {item!r} in {text!r}")
+        ids.append(int(item))
+    return ids
+
+
+def parse_origin(text: str) -> tuple[float, float]:
+    """``"49.0,8.4"`` → (49.0, 8.4): latitude, longitude [deg]."""
+    parts = text.split(",")
+    try:
+        lat, lon = (float(p) for p in parts)
+    except ValueError:
+        raise MapError(f"--origin expects LAT,LON in degrees, e.g. 49.0,8.4; got {text!r}") from None
+    return ImportSettings(origin=(lat, lon)).origin

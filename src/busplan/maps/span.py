@@ -1,0 +1,114 @@
+"""Where on an imported reference the bus can start and stop.
+
+The planner starts the bus on the reference at s = 0, aligned with it (e_y = e_ψ = 0), and its front
+bumper reaches the reference's end. Its corridors are sampled over a window of about ±0.8 m of
+station and keep a small clearance, so the bus must fit with some room:
+
+- at the start, with its rear axle at station s, the body grown by ``reach`` [m] fore and aft and by
+  ``margin`` [m] to each side must lie in the allowed space, and the wheelbase part (grown likewise)
+  in the drivable space;
+- at the end s, the front overhang (aligned with the reference at s, from s − front_overhang to
+  s + ``reach``, as wide as the body plus the margins) must lie in the allowed space. The rest of the
+  bus is the planner's business: in a curve it is not aligned with the reference.
+
+:func:`usable_span` finds the first such start and the last such end; the importer cuts the
+reference to that span (a route that begins on a wedge-shaped lanelet, inside a roundabout, or at
+the edge of the map starts a little later).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+
+from busplan.geometry import ReferencePath
+from busplan.maps.errors import MapError
+from busplan.scenario import place
+from busplan.vehicle import Bus
+
+#: Longitudinal room beyond the bumpers [m] and lateral room beside the body [m] of the fit check.
+REACH = 1.0
+MARGIN = 0.05
+
+
+def _rectangle(x0: float, x1: float, half: float) -> list[tuple[float, float]]:
+    return [(x0, -half), (x1, -half), (x1, half), (x0, half)]
+
+
+def fits(
+    bus: Bus,
+    pose: tuple[float, float, float],
+    allowed: BaseGeometry,
+    drivable: BaseGeometry,
+    *,
+    reach: float = REACH,
+    margin: float = MARGIN,
+) -> bool:
+    """Does the bus at ``pose`` (rear axle x [m], y [m], heading [rad]) fit, with room (module doc)?"""
+    x, y, heading = pose
+    half = bus.width / 2.0 + margin
+    body = _rectangle(-bus.rear_overhang - reach, bus.wheelbase + bus.front_overhang + reach, half)
+    wheels = _rectangle(-reach, bus.wheelbase + reach, half)
+    return bool(
+        allowed.covers(Polygon(place(body, x, y, heading)))
+        and drivable.covers(Polygon(place(wheels, x, y, heading)))
+    )
+
+
+def front_fits(
+    bus: Bus,
+    pose: tuple[float, float, float],
+    allowed: BaseGeometry,
+    *,
+    reach: float = REACH,
+    margin: float = MARGIN,
+) -> bool:
+    """Does the front overhang fit with room, the front bumper at ``pose`` (x [m], y [m], heading
+    [rad])?"""
+    x, y, heading = pose
+    box = _rectangle(-bus.front_overhang, reach, bus.width / 2.0 + margin)
+    return bool(allowed.covers(Polygon(place(box, x, y, heading))))
+
+
+def usable_span(
+    path: ReferencePath,
+    bus: Bus,
+    allowed: BaseGeometry,
+    drivable: BaseGeometry,
+    *,
+    step: float = 0.5,
+) -> tuple[float, float]:
+    """(s_start, s_end) [m]: the first station where the bus fits with its rear axle on the
+    reference, and the last station where its front overhang fits (module docstring).
+
+    Raises :class:`MapError` if no start and end at least a bus length apart exist."""
+    front = bus.wheelbase + bus.front_overhang
+    length = path.length
+
+    def pose(s: float) -> tuple[float, float, float]:
+        p = path.position(s)
+        return float(p[0]), float(p[1]), float(path.heading(s))
+
+    stations = np.arange(0.0, length + 1e-9, step)
+    start = next(
+        (float(s) for s in stations if s + front <= length and fits(bus, pose(s), allowed, drivable)), None
+    )
+    if start is None:
+        raise MapError(
+            f"the bus ({bus.length:.1f} m × {bus.width:.2f} m) fits nowhere on the route's reference "
+            f"({length:.1f} m) with its wheels in the drivable lanelets; the lanes are too narrow or curved"
+        )
+    end = None
+    for s in length - stations:
+        if s - front < start + bus.length:
+            break
+        if front_fits(bus, pose(float(s)), allowed):
+            end = float(s)
+            break
+    if end is None:
+        raise MapError(
+            f"the route is too short for the bus: starting at s = {start:.1f} m of {length:.1f} m, "
+            f"no place to stop at least a bus length ({bus.length:.1f} m) further on; extend the route"
+        )
+    return start, end

@@ -1,0 +1,164 @@
+"""The SQP planner end to end: every claim is checked by the independent Cartesian judge
+(busplan.verify) or by exact geometry, never by the planner's own constraint values."""
+
+from __future__ import annotations
+
+import json
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+import busplan
+from busplan import PlannerSettings, PlanStatus
+from busplan.geometry import ReferencePath
+from busplan.scenario import Label, Region, Scenario, StartState
+from busplan.vehicle import Bus
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLE_FILES = sorted(EXAMPLES.glob("*.toml"))
+
+
+@cache
+def planned(name: str, **kw: object) -> busplan.Plan:
+    return busplan.plan(busplan.load_scenario(EXAMPLES / name), PlannerSettings(**kw) if kw else None)  # type: ignore[arg-type]
+
+
+def straight_scenario(
+    obstacles: tuple[Region, ...] = (), start: StartState | None = None, length: float = 60.0
+) -> Scenario:
+    ref = ReferencePath.from_points(np.c_[np.linspace(0, length, 31), np.zeros(31)])
+    regions = (
+        Region(Label.DRIVABLE, box(-10, -2.0, length + 15, 2.0), "lane"),
+        Region(Label.SWEEPABLE, box(-10, -3.0, length + 15, -2.0), "curb"),
+        *obstacles,
+    )
+    return Scenario("straight", Bus(), ref, regions, start or StartState())
+
+
+def assert_limits_hold(plan: busplan.Plan) -> None:
+    """|u| ≤ u_max, and |Δu| ≤ u'_max times the bus's own travel between interval middles."""
+    p, bus = plan.path, plan.bus
+    assert p is not None
+    u = p.curvature[:-1]
+    assert np.abs(u).max() <= bus.max_curvature + 1e-9
+    seg = np.diff(p.distance)
+    travel = 0.5 * (seg[:-1] + seg[1:])
+    assert np.all(np.abs(np.diff(u)) <= bus.max_curvature_rate * travel + 1e-9)
+
+
+@pytest.mark.parametrize("path", EXAMPLE_FILES, ids=[p.stem for p in EXAMPLE_FILES])
+def test_every_bundled_example_is_solved_and_confirmed_by_the_judge(path: Path) -> None:
+    plan = planned(path.name)
+    assert plan.status is PlanStatus.SOLVED, plan.message
+    scenario = busplan.load_scenario(path)
+    verdict = busplan.verify(scenario, plan.path.x, plan.path.y, plan.path.heading, spacing=0.05)
+    assert verdict.safe, verdict.problems
+    assert verdict.penetration <= 1e-3 and verdict.wheel_exit <= 1e-3
+    assert_limits_hold(plan)
+    # the front bumper reaches the end of the reference
+    assert plan.path.s[-1] + plan.bus.front == pytest.approx(scenario.reference.length, abs=0.5)
+
+
+def test_start_state_and_start_curvature_are_honoured() -> None:
+    start = StartState(lateral_offset=0.4, heading_error=-0.03, curvature=0.01)
+    plan = busplan.plan(straight_scenario(start=start))
+    assert plan.status is PlanStatus.SOLVED, plan.message
+    assert plan.path.e_y[0] == pytest.approx(0.4, abs=1e-9)
+    assert plan.path.e_psi[0] == pytest.approx(-0.03, abs=1e-9)
+    assert plan.path.curvature[0] == pytest.approx(0.01, abs=1e-9)
+    assert_limits_hold(plan)
+
+
+def test_the_returned_path_is_the_rolled_out_model_and_lies_on_the_station_normals() -> None:
+    plan = planned("s_bend.toml")
+    sc = busplan.load_scenario(EXAMPLES / "s_bend.toml")
+    s_back, e_back = sc.reference.to_road(np.c_[plan.path.x, plan.path.y], plan.path.s)
+    np.testing.assert_allclose(s_back, plan.path.s, atol=1e-7)
+    np.testing.assert_allclose(e_back, plan.path.e_y, atol=1e-7)
+    # headings are consistent with driving arcs of the stated curvature between stations
+    v = busplan.verify(sc, plan.path.x, plan.path.y, plan.path.heading)
+    assert v.max_heading_mismatch < 1e-6
+
+
+def test_binary_labelling_makes_the_tight_passage_infeasible_with_a_diagnosis() -> None:
+    three = planned("tight_passage.toml")
+    assert three.status is PlanStatus.SOLVED, three.message
+    assert three.verdict.max_overhang_exit > 0.1  # it needs the curb
+    binary = planned("tight_passage.toml", sweepable_is_obstacle=True)
+    assert binary.status is PlanStatus.INFEASIBLE, binary.message
+    assert binary.diagnosis and binary.diagnosis[0].kind in ("body", "wheelbase")
+    assert "s =" in binary.message
+    sc = busplan.load_scenario(EXAMPLES / "tight_passage.toml")
+    car = next(r for r in sc.regions if r.label is Label.OBSTACLE)
+    s_car, _ = sc.reference.to_road(np.asarray(car.polygon.exterior.coords))
+    d = binary.diagnosis[0]
+    assert d.s_from <= s_car.max() + 12 and d.s_to >= s_car.min() - 12  # it names the right place
+
+
+def test_finite_difference_partials_converge_to_the_same_path() -> None:
+    arc = planned("tight_passage.toml")
+    fd = planned("tight_passage.toml", body_model="finite-difference")
+    assert fd.status is PlanStatus.SOLVED, fd.message
+    assert np.abs(arc.path.e_y - fd.path.e_y).max() < 0.02
+
+
+def test_a_gap_narrower_than_the_bus_is_infeasible_never_solved() -> None:
+    gate = (
+        Region(Label.OBSTACLE, box(30, -5, 32, -1.2), "gate right"),
+        Region(Label.OBSTACLE, box(30, 1.2, 32, 5), "gate left"),  # 2.4 m gap, bus 2.54 m
+    )
+    plan = busplan.plan(straight_scenario(gate))
+    assert plan.status is PlanStatus.INFEASIBLE, plan.message
+    assert plan.diagnosis[0].kind == "body"
+    assert plan.diagnosis[0].s_to >= 25.0 and plan.diagnosis[0].s_from <= 35.0
+
+
+def test_a_gap_just_wider_than_the_bus_is_passed_with_the_judge_confirming() -> None:
+    half = 1.27 + 0.03  # 3 cm each side
+    gate = (
+        Region(Label.OBSTACLE, box(30, -5, 32, -half + 0.3), "gate right"),
+        Region(Label.OBSTACLE, box(30, half + 0.3, 32, 5), "gate left"),
+    )
+    plan = busplan.plan(straight_scenario(gate))
+    assert plan.status is PlanStatus.SOLVED, plan.message
+    assert 0.0 < plan.verdict.min_clearance < 0.04
+
+
+def test_plan_file_has_the_documented_keys_and_only_finite_numbers(tmp_path: Path) -> None:
+    plan = planned("straight_stopped_vehicle.toml")
+    data = plan.to_dict()
+    text = json.dumps(data, allow_nan=False)  # raises on NaN / inf
+    back = json.loads(text)
+    assert set(back) == {
+        "format",
+        "scenario",
+        "status",
+        "message",
+        "vehicle",
+        "path",
+        "verdict",
+        "iterations",
+        "timing",
+    }
+    assert back["format"] == "busplan-plan/1"
+    assert set(back["path"]) == {"s", "x", "y", "heading", "curvature", "lateral_offset", "heading_error"}
+    n = len(back["path"]["s"])
+    assert all(len(v) == n for v in back["path"].values())
+    verdict_keys = {"safe", "penetration", "min_clearance", "wheel_exit", "max_overhang_exit"}
+    assert set(back["verdict"]) == verdict_keys | {"swept_area_outside_drivable"}
+    assert set(back["timing"]) == {"total_s", "geometry_s", "assembly_s", "solve_s"}
+    assert all(math.isfinite(it["cost"]) for it in back["iterations"])
+
+
+def test_settings_reject_bad_values_and_unknown_names() -> None:
+    with pytest.raises(busplan.SettingsError, match="step"):
+        PlannerSettings(step=0.0)
+    with pytest.raises(busplan.SettingsError, match="body_model"):
+        PlannerSettings(body_model="magic")
+    with pytest.raises(busplan.SettingsError, match="unknown planner setting 'stepp'"):
+        PlannerSettings().with_overrides({"stepp": "0.5"}, source="--set")
+    assert PlannerSettings().with_overrides({"step": "0.25", "overhang_cost": "false"}).step == 0.25

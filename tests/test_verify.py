@@ -1,0 +1,428 @@
+"""The Cartesian judge against independent truths: closed forms, brute-force sampling, shapely directly."""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.typing import ArrayLike, NDArray
+from shapely import affinity
+from shapely.geometry import Point, Polygon, box
+
+from busplan.errors import BusplanError
+from busplan.geometry import ReferencePath
+from busplan.regions import label_space
+from busplan.scenario import Label, Region, Scenario
+from busplan.vehicle import Bus
+from busplan.verify import (
+    VerificationError,
+    body_polygons,
+    interpolate_poses,
+    verify,
+    wheelbase_polygons,
+)
+
+BUS = Bus()
+W2 = BUS.half_width
+REF = ReferencePath.from_points([[-60.0, 0.0], [0.0, 0.0], [60.0, 0.0]])
+WORLD = box(-50, -20, 50, 20)
+
+
+def scenario(*regions: Region, bus: Bus = BUS) -> Scenario:
+    return Scenario(name="test", bus=bus, reference=REF, regions=tuple(regions))
+
+
+def drivable(p: Polygon) -> Region:
+    return Region(Label.DRIVABLE, p)
+
+
+def sweepable(p: Polygon) -> Region:
+    return Region(Label.SWEEPABLE, p)
+
+
+def obstacle(p: Polygon) -> Region:
+    return Region(Label.OBSTACLE, p)
+
+
+Poses = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+
+
+def rotated(
+    angle: float, regions: tuple[Region, ...], x: ArrayLike, y: ArrayLike, heading: ArrayLike
+) -> tuple[tuple[Region, ...], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The same configuration turned by ``angle`` [rad] about the origin."""
+    c, s = math.cos(angle), math.sin(angle)
+    xa, ya = np.asarray(x, float), np.asarray(y, float)
+    turned = tuple(
+        Region(r.label, affinity.rotate(r.polygon, angle, origin=(0, 0), use_radians=True)) for r in regions
+    )
+    return turned, c * xa - s * ya, s * xa + c * ya, np.asarray(heading, float) + angle
+
+
+def parked(n: int) -> Poses:
+    """n poses along +x from the origin, 1 m apart (n = 1: a parked bus)."""
+    x = np.arange(n, dtype=float)
+    return x, np.zeros(n), np.zeros(n)
+
+
+# ------------------------------------------------------------------------------------ obstacle depth
+@pytest.mark.parametrize("angle", [0.0, 0.7, 2.5])
+@pytest.mark.parametrize("n", [1, 6])
+def test_penetration_into_a_box_obstacle_is_the_overlap_depth(angle: float, n: int) -> None:
+    """The body's right side is 0.3 m inside a wall-like box obstacle: penetration 0.3, clearance 0."""
+    upright = (drivable(WORLD), obstacle(box(-30, -20, 30, -W2 + 0.3)))
+    regions, x, y, h = rotated(angle, upright, *parked(n))
+    v = verify(scenario(*regions), x, y, h)
+    assert v.penetration == pytest.approx(0.30, abs=0.01)
+    assert v.min_clearance == 0.0
+    assert not v.safe
+    assert any("penetrates obstacle" in p and "path length" in p for p in v.problems)
+    assert v.worst_penetration_at is not None
+    # the deepest point is on the right side of the body, 0.3 m below the wall's face
+    c, s = math.cos(angle), math.sin(angle)
+    px, py = v.worst_penetration_at
+    assert -s * px + c * py == pytest.approx(-W2, abs=0.01)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.7, 2.5])
+@pytest.mark.parametrize("n", [1, 6])
+def test_a_bus_half_a_metre_from_a_box_obstacle_has_clearance_half_a_metre(angle: float, n: int) -> None:
+    upright = (drivable(WORLD), obstacle(box(-30, -20, 30, -W2 - 0.5)))
+    regions, x, y, h = rotated(angle, upright, *parked(n))
+    v = verify(scenario(*regions), x, y, h)
+    assert v.penetration == 0.0
+    assert v.min_clearance == pytest.approx(0.5, abs=0.01)
+    assert v.safe and v.problems == ()
+    assert v.worst_penetration_at is None
+
+
+def test_clearance_to_an_obstacle_corner_pointing_at_the_body_side() -> None:
+    """A diamond obstacle whose top vertex is 0.4 m below the middle of the body's right side: the
+    closest pair is (obstacle vertex, body edge), not a body corner."""
+    diamond = Polygon([(4.0, -W2 - 0.4), (5.0, -W2 - 1.4), (4.0, -W2 - 2.4), (3.0, -W2 - 1.4)])
+    v = verify(scenario(drivable(WORLD), obstacle(diamond)), [0.0], [0.0], [0.0])
+    assert v.min_clearance == pytest.approx(0.4, abs=1e-9)
+
+
+# ------------------------------------------------------------------------------------ bollards
+@pytest.mark.parametrize("turn", [0.0, 0.3, math.pi / 4])
+def test_a_bollard_under_the_body_penetrates_by_its_half_side(turn: float) -> None:
+    """A 0.3 m square bollard wholly under the body: the deepest body point is the bollard's centre,
+    0.15 m from allowed space (the body's outline never touches the bollard)."""
+    bollard = affinity.rotate(box(3.85, -0.15, 4.15, 0.15), turn, origin=(4.0, 0.0), use_radians=True)
+    v = verify(scenario(drivable(WORLD), obstacle(bollard)), [0.0], [0.0], [0.0])
+    assert v.penetration == pytest.approx(0.15, abs=0.01)
+    assert v.penetration == pytest.approx(0.15, abs=1e-3)  # the judge is far better than the 1 cm asked
+    assert v.worst_penetration_at == pytest.approx((4.0, 0.0), abs=0.02)
+    assert not v.safe
+
+
+def test_a_bollard_straddling_the_body_side_penetrates_to_its_centre() -> None:
+    """A 0.4 m square centred on the body's right side: the deepest body point is the bollard's centre,
+    which lies on the body's edge, 0.2 m from the bollard's faces."""
+    bollard = box(3.8, -W2 - 0.2, 4.2, -W2 + 0.2)
+    v = verify(scenario(drivable(WORLD), obstacle(bollard)), [0.0], [0.0], [0.0])
+    assert v.penetration == pytest.approx(0.2, abs=1e-3)
+    assert v.worst_penetration_at == pytest.approx((4.0, -W2), abs=0.02)
+
+
+# ------------------------------------------------------------------------------------ a circle in a ring
+def ring(r_in: float, r_out: float) -> Polygon:
+    o = Point(0.0, 0.0)
+    return o.buffer(r_out, quad_segs=256).difference(o.buffer(r_in, quad_segs=256))
+
+
+def circle_poses(rho: float, step: float, turn: float, clockwise: bool = False) -> Poses:
+    t = np.arange(0.0, turn + 1e-12, step / rho)
+    sign = -1.0 if clockwise else 1.0
+    x, y = rho * np.cos(sign * t), rho * np.sin(sign * t)
+    return x, y, sign * t + sign * math.pi / 2
+
+
+@pytest.mark.parametrize("bus", [BUS, Bus.preset("citaro-12m"), Bus.preset("aashto-city-bus")])
+def test_overhang_exit_on_a_steady_turn_matches_the_outer_front_corner(bus: Bus) -> None:
+    """Rear axle on a circle of radius ρ (left turn): the outer front corner runs on radius
+    sqrt((ρ + w/2)² + (L + b)²), the body's farthest point from the centre, so the body leaves a ring of
+    outer radius R by exactly that minus R; the wheels (outer front wheel on sqrt((ρ + w/2)² + L²),
+    inner rear wheel on ρ − w/2) stay inside."""
+    rho = 10.0
+    w2, lf = bus.half_width, bus.wheelbase + bus.front_overhang
+    corner = math.hypot(rho + w2, lf)
+    wheel = math.hypot(rho + w2, bus.wheelbase)
+    r_out = 0.5 * (corner + wheel)
+    regions = (drivable(ring(rho - w2 - 1.0, r_out)), sweepable(ring(r_out, 25.0)))
+    x, y, h = circle_poses(rho, 1.0, 1.5 * math.pi)
+    v = verify(scenario(*regions, bus=bus), x, y, h)
+    assert v.max_overhang_exit == pytest.approx(corner - r_out, abs=0.01)
+    assert v.wheel_exit == 0.0
+    assert v.penetration == 0.0
+    assert v.max_curvature == pytest.approx(1 / rho, abs=1e-9)
+    assert v.max_curvature_rate == pytest.approx(0.0, abs=1e-9)
+    assert v.max_heading_mismatch == pytest.approx(0.0, abs=1e-9)
+    assert v.safe, v.problems
+    # counting the sweepable ring as obstacle turns that exit into penetration
+    hard = verify(scenario(*regions, bus=bus), x, y, h, sweepable_is_obstacle=True)
+    assert hard.penetration == pytest.approx(corner - r_out, abs=0.01)
+    assert not hard.safe
+    assert any("penetrates" in p for p in hard.problems)
+
+
+# ------------------------------------------------------------------------------------ lane edge
+D_EXIT, TRAVEL = 0.4, 20.0
+
+
+def lane_edge_regions() -> tuple[Region, ...]:
+    """Drivable below y = w/2 − d, a sweepable strip above it: a bus on y = 0 overhangs it by d."""
+    edge = W2 - D_EXIT
+    return (drivable(box(-50, -10, 50, edge)), sweepable(box(-50, edge, 50, 10)))
+
+
+def test_swept_area_of_a_straight_drive_over_a_lane_edge() -> None:
+    """Driving D straight with the body d over the edge sweeps a d × (D + body length) strip."""
+    x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
+    v = verify(scenario(*lane_edge_regions()), x, 0 * x, 0 * x, require_wheels_in_drivable=False)
+    expected = D_EXIT * (TRAVEL + BUS.length)
+    assert v.swept_area_outside_drivable == pytest.approx(expected, rel=0.02)
+    assert v.max_overhang_exit == pytest.approx(D_EXIT, abs=0.01)
+    assert v.penetration == 0.0
+    assert v.safe
+
+
+def test_wheels_over_the_lane_edge_are_unsafe_only_when_wheels_are_required_in_drivable() -> None:
+    x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
+    v = verify(scenario(*lane_edge_regions()), x, 0 * x, 0 * x)
+    assert v.wheel_exit == pytest.approx(D_EXIT, abs=0.01)
+    assert not v.safe
+    assert any("wheelbase leaves drivable" in p for p in v.problems)
+    assert verify(scenario(*lane_edge_regions()), x, 0 * x, 0 * x, require_wheels_in_drivable=False).safe
+
+
+def test_sweepable_as_obstacle_turns_an_overhang_over_a_sweepable_strip_into_penetration() -> None:
+    x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
+    soft = verify(scenario(*lane_edge_regions()), x, 0 * x, 0 * x, require_wheels_in_drivable=False)
+    hard = verify(
+        scenario(*lane_edge_regions()),
+        x,
+        0 * x,
+        0 * x,
+        require_wheels_in_drivable=False,
+        sweepable_is_obstacle=True,
+    )
+    assert soft.penetration == 0.0 and soft.safe
+    assert hard.penetration == pytest.approx(D_EXIT, abs=0.01)
+    assert not hard.safe
+
+
+def test_a_precomputed_space_gives_the_same_verdict() -> None:
+    x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
+    sc = scenario(*lane_edge_regions())
+    assert verify(sc, x, 0 * x, 0 * x, space=label_space(sc.regions)) == verify(sc, x, 0 * x, 0 * x)
+
+
+# ------------------------------------------------------------------------------------ kinematics
+def open_scenario() -> Scenario:
+    return scenario(drivable(box(-100, -100, 100, 100)))
+
+
+def test_curvature_above_the_limit_is_flagged() -> None:
+    x, y, h = circle_poses(4.0, 0.5, math.pi / 2)  # κ = 0.25 > 0.18
+    v = verify(open_scenario(), x, y, h)
+    assert v.max_curvature == pytest.approx(0.25, abs=1e-9)
+    assert not v.safe
+    assert any("curvature 0.2500 1/m exceeds" in p for p in v.problems)
+    unchecked = verify(open_scenario(), x, y, h, check_kinematics=False)
+    assert unchecked.safe and unchecked.problems == ()
+
+
+def test_a_curvature_step_above_the_rate_limit_is_flagged() -> None:
+    """Straight, then a circle of radius 10 (κ 0 → 0.1) with 1 m between poses: rate 0.1 1/m²."""
+    xs = np.arange(0.0, 10.0)
+    s = np.arange(0.0, 11.0)
+    x = np.concatenate([xs, 10.0 + 10.0 * np.sin(s / 10)])
+    y = np.concatenate([0 * xs, 10.0 - 10.0 * np.cos(s / 10)])
+    h = np.concatenate([0 * xs, s / 10])
+    v = verify(open_scenario(), x, y, h)
+    assert v.max_curvature == pytest.approx(0.1, abs=1e-9)
+    assert v.max_curvature_rate == pytest.approx(0.1, abs=1e-9)
+    assert v.max_heading_mismatch == pytest.approx(0.0, abs=1e-9)
+    assert not v.safe
+    assert any("curvature rate" in p and "path length 10.00 m" in p for p in v.problems)
+
+
+def test_a_heading_inconsistent_with_the_positions_is_flagged() -> None:
+    x, y, h = parked(10)
+    h[5] = 0.05
+    v = verify(open_scenario(), x, y, h)
+    assert v.max_heading_mismatch == pytest.approx(0.05, abs=1e-9)
+    assert not v.safe
+    assert any("heading of pose 5" in p for p in v.problems)
+
+
+def test_a_pose_behind_the_previous_one_is_flagged() -> None:
+    x, y, h = np.array([0.0, 1.0, 0.5]), np.zeros(3), np.zeros(3)
+    v = verify(open_scenario(), x, y, h)
+    assert not v.safe
+    assert any("lies behind" in p for p in v.problems)
+
+
+@pytest.mark.parametrize("clockwise", [False, True])
+def test_arc_interpolation_reproduces_a_circle(clockwise: bool) -> None:
+    """Poses 2 m apart on a circle of radius 10: every interpolated sample lies on the circle, tangent
+    to it, at the arc length ρ·θ, with curvature ±1/ρ."""
+    rho = 10.0
+    x, y, h = circle_poses(rho, 2.0, 1.9 * math.pi, clockwise)
+    sx, sy, sh, s, k = interpolate_poses(x, y, h, spacing=0.1)
+    assert np.abs(np.hypot(sx, sy) - rho).max() < 1e-9
+    theta = np.unwrap(np.arctan2(sy, sx))
+    sign = -1.0 if clockwise else 1.0
+    assert np.abs(np.angle(np.exp(1j * (sh - (theta + sign * math.pi / 2))))).max() < 1e-9
+    assert np.abs(s - rho * np.abs(theta)).max() < 1e-9
+    assert np.abs(k - sign / rho).max() < 1e-9
+    assert np.diff(s).max() <= 0.1 + 1e-12
+    assert len(sx) >= s[-1] / 0.1
+
+
+def test_interpolation_keeps_the_given_poses_and_draws_straight_lines_straight() -> None:
+    x = np.array([0.0, 0.35, 2.0, 2.05])
+    sx, sy, sh, s, k = interpolate_poses(x, 0 * x, 0 * x, spacing=0.1)
+    assert np.all(np.isin(x, sx))
+    assert np.abs(sy).max() == 0.0 and np.abs(sh).max() == 0.0 and np.abs(k).max() == 0.0
+    assert sx == pytest.approx(s)
+    assert np.diff(s).max() <= 0.1 + 1e-12
+
+
+# ------------------------------------------------------------------------------------ polygons
+def test_body_and_wheelbase_polygons_are_the_bus_rectangles_at_the_poses() -> None:
+    rng = np.random.default_rng(3)
+    x, y, h = rng.uniform(-10, 10, 5), rng.uniform(-10, 10, 5), rng.uniform(-4, 4, 5)
+    bodies, wheels = body_polygons(BUS, x, y, h), wheelbase_polygons(BUS, x, y, h)
+    assert shapely.area(bodies) == pytest.approx(BUS.length * BUS.width)
+    assert shapely.area(wheels) == pytest.approx(BUS.wheelbase * BUS.width)
+    for i in range(5):
+        front_left = (x[i], y[i]) + BUS.front * np.array([math.cos(h[i]), math.sin(h[i])])
+        front_left += W2 * np.array([-math.sin(h[i]), math.cos(h[i])])
+        assert shapely.get_coordinates(bodies[i])[2] == pytest.approx(front_left, abs=1e-12)
+        assert shapely.area(shapely.difference(wheels[i], bodies[i])) < 1e-9
+
+
+# ------------------------------------------------------------------------------------ brute force
+def brute_force_depth(body: Polygon, region: Polygon, h: float) -> float:
+    """max of dist(p, region) over a grid of step h covering the body (edges included)."""
+    c = shapely.get_coordinates(body)
+    o, ex, ey = c[0], c[1] - c[0], c[3] - c[0]
+    u = np.linspace(0, 1, int(np.ceil(np.linalg.norm(ex) / h)) + 1)
+    w = np.linspace(0, 1, int(np.ceil(np.linalg.norm(ey) / h)) + 1)
+    uu, ww = np.meshgrid(u, w)
+    pts = o + uu.reshape(-1, 1) * ex + ww.reshape(-1, 1) * ey
+    return float(shapely.distance(shapely.points(pts), region).max())
+
+
+obstacle_boxes = st.lists(
+    st.tuples(
+        st.floats(-4.0, 11.0),  # centre x in the vehicle frame [m]
+        st.floats(-2.5, 2.5),  # centre y
+        st.floats(0.05, 3.0),  # length
+        st.floats(0.05, 1.5),  # width
+        st.floats(0.0, math.pi),  # orientation
+    ),
+    min_size=1,
+    max_size=4,
+)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    obstacle_boxes,
+    st.floats(-math.pi, math.pi),
+    st.floats(-0.5, 0.5),
+)
+def test_depths_and_clearance_agree_with_brute_force(
+    boxes: list[tuple[float, float, float, float, float]], heading: float, edge: float
+) -> None:
+    """A bus among random rotated boxes, next to a lane edge: penetration and overhang exit against the
+    max distance over a 2 cm grid of body points (the truth lies within h/√2 above that), clearance
+    against shapely's polygon distance to obstacle space."""
+    obstacles = [
+        affinity.rotate(
+            box(cx - a / 2, cy - b / 2, cx + a / 2, cy + b / 2), t, origin=(cx, cy), use_radians=True
+        )
+        for cx, cy, a, b, t in boxes
+    ]
+    upright = (
+        drivable(box(-30, -30, 30, W2 + edge)),
+        sweepable(box(-30, W2 + edge, 30, 30)),
+        *(obstacle(o) for o in obstacles),
+    )
+    regions, x, y, h = rotated(heading, upright, [0.0], [0.0], [0.0])
+    v = verify(scenario(*regions), x, y, h)
+    space = label_space(regions)
+    body = body_polygons(BUS, x, y, h)[0]
+    step = 0.02
+    truth = brute_force_depth(body, space.allowed, step)
+    assert truth - 2e-4 <= v.penetration <= truth + step / math.sqrt(2) + 1e-6
+    exit_truth = brute_force_depth(body, space.drivable, step)
+    assert exit_truth - 2e-4 <= v.max_overhang_exit <= exit_truth + step / math.sqrt(2) + 1e-6
+    if truth == 0.0:
+        obstacle_space = box(-100, -100, 100, 100).difference(space.allowed)
+        assert v.min_clearance == pytest.approx(shapely.distance(body, obstacle_space), abs=1e-9)
+    else:
+        assert v.min_clearance == 0.0
+
+
+# ------------------------------------------------------------------------------------ input and output
+@pytest.mark.parametrize(
+    ("x", "y", "heading", "kwargs", "message"),
+    [
+        ([0.0, 1.0], [0.0], [0.0, 0.0], {}, "equal lengths"),
+        ([], [], [], {}, "at least one pose"),
+        ([0.0, float("nan")], [0.0, 0.0], [0.0, 0.0], {}, "x[1] is nan"),
+        ([0.0], [float("inf")], [0.0], {}, "y[0] is inf"),
+        ([[0.0]], [[0.0]], [[0.0]], {}, "1-D"),
+        (["a"], [0.0], [0.0], {}, "must be numbers"),
+        ([0.0], [0.0], [0.0], {"spacing": 0.0}, "spacing"),
+        ([0.0], [0.0], [0.0], {"spacing": float("nan")}, "spacing"),
+        ([0.0], [0.0], [0.0], {"tolerance": -1.0}, "tolerance"),
+    ],
+)
+def test_invalid_input_raises_verification_error(
+    x: ArrayLike, y: ArrayLike, heading: ArrayLike, kwargs: dict[str, Any], message: str
+) -> None:
+    with pytest.raises(VerificationError, match=re.escape(message)) as info:
+        verify(open_scenario(), x, y, heading, **kwargs)
+    assert isinstance(info.value, ValueError) and isinstance(info.value, BusplanError)
+
+
+def test_helpers_validate_their_input_too() -> None:
+    with pytest.raises(VerificationError):
+        interpolate_poses([0.0], [0.0, 1.0], [0.0])
+    with pytest.raises(VerificationError):
+        interpolate_poses([0.0], [0.0], [0.0], spacing=-1.0)
+    with pytest.raises(VerificationError):
+        body_polygons(BUS, [float("nan")], [0.0], [0.0])
+
+
+def test_a_scenario_without_allowed_space_cannot_be_judged() -> None:
+    with pytest.raises(VerificationError, match="no allowed"):
+        verify(scenario(obstacle(WORLD)), [0.0], [0.0], [0.0])
+
+
+def test_to_dict_has_exactly_the_plan_file_keys_rounded() -> None:
+    regions = (drivable(WORLD), obstacle(box(-30, -20, 30, -W2 + 0.3)))
+    d = verify(scenario(*regions), [0.0], [0.0], [0.0]).to_dict()
+    assert set(d) == {
+        "safe",
+        "penetration",
+        "min_clearance",
+        "wheel_exit",
+        "max_overhang_exit",
+        "swept_area_outside_drivable",
+    }
+    assert d["safe"] is False
+    assert all(isinstance(d[k], float) and round(d[k], 6) == d[k] for k in d if k != "safe")
+    assert d["penetration"] == pytest.approx(0.3, abs=1e-4)
