@@ -37,7 +37,7 @@ from busplan.qp import (
     start_block,
 )
 from busplan.regions import CorridorKind, Corridors, CorridorSettings, label_space
-from busplan.scenario import Scenario
+from busplan.scenario import Scenario, StartState
 from busplan.settings import PlannerSettings
 from busplan.vehicle import PointSet
 from busplan.verify import verify
@@ -68,6 +68,7 @@ class _Problem:
     model: BodyModel
     z0: FloatArray
     u0: float
+    fixed: FloatArray  # curvatures u_0..u_{k−1} held fixed [1/m] (k ≥ 1: u_0 is the start curvature)
 
 
 def resolve_settings(scenario: Scenario, settings: PlannerSettings | None) -> PlannerSettings:
@@ -83,21 +84,58 @@ def plan(
     settings: PlannerSettings | None = None,
     *,
     initial_curvature: FloatArray | None = None,
+    corridors: Corridors | None = None,
+    s_start: float = 0.0,
+    horizon: float | None = None,
+    start: StartState | None = None,
+    fixed_curvature: FloatArray | None = None,
 ) -> Plan:
     """Plan a path for ``scenario``; never raises for a scenario that loaded (outcomes are statuses).
 
     initial_curvature: an initial guess ū (N,) [1/m] for the first linearisation; by default a simple
-    path-following controller's curvature along the reference.
+        path-following controller's curvature along the reference.
+    corridors: corridors built once by :func:`build_corridors` (they depend only on the scenario and
+        the settings), to save rebuilding them on every plan of the same scene.
+    s_start: station of the rear axle at the start [m] (default 0); start: the rear-axle state there
+        (default ``scenario.start``). horizon: planned length along the reference [m] (default: until
+        the front bumper reaches the end of the reference).
+    fixed_curvature: curvatures u_0..u_{k−1} [1/m] held fixed (steering continuity when replanning);
+        u_0 must equal the start curvature.
     """
     cfg = resolve_settings(scenario, settings)
     t_start = time.perf_counter()
     timing = {"geometry": 0.0, "assembly": 0.0, "solve": 0.0}
     try:
-        prob = _prepare(scenario, cfg)
+        prob = _prepare(scenario, cfg, corridors, s_start, horizon, start or scenario.start, fixed_curvature)
     except _ClosedError as closed:
         return _failed(scenario, PlanStatus.INFEASIBLE, closed.diagnosis, t_start, timing)
     timing["geometry"] += time.perf_counter() - t_start
     return _sqp(prob, initial_curvature, t_start, timing)
+
+
+def build_corridors(scenario: Scenario, settings: PlannerSettings | None = None) -> Corridors:
+    """The body and wheel corridors of ``scenario`` over the whole reference (and 3 m beyond the bus
+    at both ends), with the between-points window the planner needs for these settings."""
+    cfg = resolve_settings(scenario, settings)
+    bus = scenario.bus
+    spec = body_spec(
+        cfg.body_model, bus, edge_points=cfg.edge_points, face_points=cfg.face_points, step=cfg.step
+    )
+    spacing = float(spec.points.spacing.max())
+    if cfg.wheelbase_constraint and spec.uses_parts:
+        spacing = max(spacing, float(bus.wheelbase_points(cfg.wheelbase_points).spacing.max()))
+    window = 0.6 * max(cfg.step, spacing) + cfg.corridor_spacing
+    space = label_space(scenario.regions, sweepable_is_obstacle=cfg.sweepable_is_obstacle)
+    return Corridors.build(
+        space,
+        scenario.reference,
+        scenario.regions,
+        s_min=-(bus.rear_overhang + 3.0),
+        s_max=scenario.reference.length + 3.0,
+        settings=CorridorSettings(
+            spacing=cfg.corridor_spacing, lateral_range=cfg.lateral_range, window=window
+        ),
+    )
 
 
 # ---------------------------------------------------------------------- preparation
@@ -107,11 +145,21 @@ class _ClosedError(Exception):
         self.diagnosis = diagnosis
 
 
-def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
+def _prepare(
+    scenario: Scenario,
+    cfg: PlannerSettings,
+    corridors: Corridors | None,
+    s_start: float,
+    horizon: float | None,
+    start: StartState,
+    fixed: FloatArray | None,
+) -> _Problem:
     bus = scenario.bus
     path = scenario.reference
     s_end = path.length - bus.front
-    n = math.floor(s_end / cfg.step + 1e-9)
+    if horizon is not None:
+        s_end = min(s_end, s_start + horizon)
+    n = math.floor((s_end - s_start) / cfg.step + 1e-9)
     if n < 2:
         raise _ClosedError(
             Diagnosis(
@@ -122,7 +170,6 @@ def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
                 f"it must be at least {bus.front + 2 * cfg.step:.1f} m so the front bumper can reach its end",
             )
         )
-    start = scenario.start
     if abs(start.curvature) > bus.max_curvature + 1e-12:
         raise _ClosedError(
             Diagnosis(
@@ -133,7 +180,7 @@ def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
                 f"{bus.max_curvature:.4f} 1/m",
             )
         )
-    grid = StationGrid.build(path, 0.0, cfg.step, n)
+    grid = StationGrid.build(path, s_start, cfg.step, n)
 
     spec = body_spec(
         cfg.body_model, bus, edge_points=cfg.edge_points, face_points=cfg.face_points, step=cfg.step
@@ -147,19 +194,8 @@ def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
     px = np.concatenate([p.x for p in sets])
     py = np.concatenate([p.y for p in sets])
 
-    space = label_space(scenario.regions, sweepable_is_obstacle=cfg.sweepable_is_obstacle)
-    spacing = max(float(body.spacing.max()), float(wheels.spacing.max()) if wheels is not None else 0.0)
-    window = 0.6 * max(cfg.step, spacing) + cfg.corridor_spacing
-    corridors = Corridors.build(
-        space,
-        path,
-        scenario.regions,
-        s_min=-(bus.rear_overhang + 3.0),
-        s_max=path.length + 3.0,
-        settings=CorridorSettings(
-            spacing=cfg.corridor_spacing, lateral_range=cfg.lateral_range, window=window
-        ),
-    )
+    if corridors is None:
+        corridors = build_corridors(scenario, cfg)
 
     n_corner = 4 if corners is not None else 0
     lay = Layout(n, n_corner)
@@ -185,14 +221,16 @@ def _prepare(scenario: Scenario, cfg: PlannerSettings) -> _Problem:
         "polishing": True,
         "warm_starting": True,
         "adaptive_rho": True,
-        "raise_error": False,
     }
     workspace = QPWorkspace(structure, P, osqp_settings, method=cfg.qp_solver)
     model = spec.model
     z0 = np.array([start.lateral_offset, start.heading_error])
+    fixed_prefix = np.array([start.curvature]) if fixed is None else np.asarray(fixed, dtype=float)[:n]
+    if len(fixed_prefix) == 0 or abs(fixed_prefix[0] - start.curvature) > 1e-9:
+        raise ValueError("fixed_curvature must start with the start curvature")
     return _Problem(
         scenario, cfg, grid, corridors, body, wheels, corners, px, py, spec.margin, lay, structure, workspace,
-        model, z0, start.curvature,
+        model, z0, start.curvature, fixed_prefix,
     )  # fmt: skip
 
 
@@ -214,7 +252,10 @@ def initial_guess(prob: _Problem) -> FloatArray:
         k = float(kap[i])
         g = max(1.0 - k * ey, 0.05)
         want = k * math.cos(ep) / g - k1 * ey - k2 * ep
-        ui = prob.u0 if i == 0 else min(max(want, prev - du, -umax), prev + du, umax)
+        if i < len(prob.fixed):
+            ui = float(prob.fixed[i])
+        else:
+            ui = min(max(want, prev - du, -umax), prev + du, umax)
         u[i] = ui
         prev = ui
         ey += h * g * math.tan(ep)
@@ -331,8 +372,12 @@ def _bounds(
         ls.append(np.zeros(4 * n))
         us.append(np.full(4 * n, INF))
     umax = bus.max_curvature
-    ls.append(np.full(n, -umax))
-    us.append(np.full(n, umax))
+    lu, uu = np.full(n, -umax), np.full(n, umax)
+    # the held prefix u_1..u_{k−1} (u_0 is fixed by the start rows; repeating it would make the
+    # equality rows linearly dependent)
+    lu[1 : len(prob.fixed)] = uu[1 : len(prob.fixed)] = prob.fixed[1:]
+    ls.append(lu)
+    us.append(uu)
     du = bus.max_curvature_rate * cfg.step
     ls.append(np.full(n - 1, -du))
     us.append(np.full(n - 1, du))
@@ -349,6 +394,8 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
     deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
     t0 = time.perf_counter()
     u_bar = initial_guess(prob) if u_init is None else np.asarray(u_init, dtype=float).copy()
+    if u_bar.shape == (n,):
+        u_bar[: len(prob.fixed)] = prob.fixed
     if u_bar.shape != (n,):
         raise ValueError(f"initial_curvature must have shape ({n},), got {u_bar.shape}")
     try:

@@ -319,7 +319,7 @@ class QPWorkspace:
             self._solver.update(Ax=data, l=lower, u=upper)
             if self._x is not None and self._y is not None:
                 self._solver.warm_start(x=self._x, y=self._y)
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)
         status = str(res.info.status)
         ok = status in ("solved", "solved inaccurate")
         if ok:

@@ -369,6 +369,7 @@ class Lanelet2Map:
         max_turn: float = 200.0,
         min_length: float = 30.0,
         straight_start: float = 12.0,
+        lead_out: float = 15.0,
         max_lanelets: int = 8,
         limit: int | None = 20,
         settings: ImportSettings | None = None,
@@ -377,8 +378,10 @@ class Lanelet2Map:
         at least one lanelet crossing others (an intersection), are at least ``min_length`` [m] long,
         turn by at least ``min_turn`` [deg] and start straight (their first ``straight_start`` [m]
         turn by less than 15°, so that the bus can start aligned with the lane); minimal ones only
-        (dropping the first or last lanelet would break one of these), sorted by |turn| then length.
-        Loops turning more than ``max_turn`` [deg] are left out."""
+        (dropping the first or last lanelet would break one of these), then extended by the straightest
+        successors by at least ``lead_out`` [m], so that the bus completes the turn before its front
+        bumper reaches the end; sorted by |turn| then length. Loops turning more than ``max_turn``
+        [deg] are left out."""
         cfg = settings or ImportSettings(origin=self.origin)
         crossing = {int(ll.id): len(self.graph.conflicting(ll)) > 0 for ll in self.map.laneletLayer}
         lengths: dict[tuple[int, bool], float] = {}
@@ -417,9 +420,36 @@ class Lanelet2Map:
                     for nxt in self.graph.following(chain[-1], False):
                         if all(nxt.id != ll.id for ll in chain):
                             stack.append([*chain, nxt])
-        kept = [c for c in found.values() if abs(c.turn) <= max_turn]
-        out = sorted(kept, key=lambda c: (-abs(c.turn), c.length))
+        extended: dict[str, RouteCandidate] = {}
+        for cand in found.values():
+            longer = self._candidate(self._extend(cand.route, lead_out), cfg, straight_start)
+            best = longer if longer is not None and abs(longer.turn) >= min_turn else cand
+            if abs(best.turn) <= max_turn:
+                extended.setdefault(best.route.label(), best)
+        out = sorted(extended.values(), key=lambda c: (-abs(c.turn), c.length))
         return out if limit is None else out[:limit]
+
+    def _extend(self, route: Route, length: float) -> Route:
+        """``route`` followed by successors (the straightest at each branch) for at least ``length`` [m]."""
+        chain = list(route.lanelets)
+        added = 0.0
+        while added < length:
+            end = _xy(chain[-1].centerline)
+            heading = math.atan2(*(end[-1] - end[-2])[::-1])
+            options = [
+                f for f in self.graph.following(chain[-1], False) if all(f.id != ll.id for ll in chain)
+            ]
+            if not options:
+                break
+
+            def bend(ll: Any) -> float:
+                c = _xy(ll.centerline)
+                return abs(math.remainder(math.atan2(*(c[-1] - c[0])[::-1]) - heading, math.tau))
+
+            nxt = min(options, key=bend)
+            chain.append(nxt)
+            added += _length(nxt)
+        return Route(tuple(chain))
 
     def _candidate(self, route: Route, cfg: ImportSettings, straight_start: float) -> RouteCandidate | None:
         pts, _ = reference_points(
