@@ -27,6 +27,10 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/pytest
 
+## reproduce: the paper's four results → results/ (results.json, table.md, figures)
+reproduce: $(STAMP)
+	$(BIN)/busplan reproduce --out results
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_plan.py
 

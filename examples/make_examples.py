@@ -232,13 +232,53 @@ def tight_passage(
     rect = rectangle(middle, angle / 2, obstacle_length, obstacle_width)
     return scenario(
         "tight-passage",
-        "A left curve with a vehicle stopped on the left of the lane (after Fig. 9 of the paper): "
-        "the gap beside it is narrower than the bus, so the overhang must sweep the low right curb.",
+        "A left curve with a vehicle stopped on the left of the lane (after Fig. 9 of the paper): the "
+        "gap beside it is wider than the bus but narrower than its body sweeps on the curve, so the "
+        "front overhang must sweep the low right curb.",
         route,
         [
             band("drivable", s0, s1, lane[0], lane[1], "lane"),
             band("sweepable", s0, s1, curb_right, lane[0], "low right curb"),
             polygon("obstacle", rect, "stopped vehicle", side="left"),
+        ],
+    )
+
+
+def turn(radius: float = 25.0, half_width: float = 1.75, curb: float = 6.0, angle_deg: float = 90.0) -> str:
+    """The paper's Fig. 8 set-up: a left turn in a 3.5 m lane with sweepable space on both sides, so the
+    effect of the wheelbase constraint and the overhang cost on the body's exit can be measured."""
+    route = Route().straight(25.0).arc(radius, math.radians(angle_deg)).straight(25.0)
+    s0, s1 = whole(route)
+    return scenario(
+        "turn",
+        "A 90-degree left turn on a 25 m radius in a 3.5 m lane with low curbs on both sides (after "
+        "Fig. 8 of the paper): how far the body leaves the lane with and without the wheelbase "
+        "constraint and the overhang cost.",
+        route,
+        [
+            band("drivable", s0, s1, -half_width, half_width, "lane"),
+            band("sweepable", s0, s1, -curb, -half_width, "right curb"),
+            band("sweepable", s0, s1, half_width, curb, "left curb"),
+        ],
+    )
+
+
+def sqp_convergence(
+    radius: float = 15.0, half_width: float = 3.5, van: tuple[float, float] = (-4.5, -1.0), van_length: float = 8.0
+) -> str:
+    """The paper's Fig. 10 set-up: a van parked on the outside of a tight left turn, so the first
+    linearisation (around the lane centre) is far from the solution and early SQP iterates clip it."""
+    route = Route().straight(20.0).mark("arc").arc(radius, math.pi / 2).straight(20.0)
+    s0, s1 = whole(route)
+    mid = route.marks["arc"] + radius * math.pi / 4
+    return scenario(
+        "sqp-convergence",
+        "A van parked on the outside of a 15 m radius left turn (after Fig. 10 of the paper): early "
+        "SQP iterates clip it, the converged path clears it.",
+        route,
+        [
+            band("drivable", s0, s1, -half_width, half_width, "road"),
+            band("obstacle", mid - van_length / 2, mid + van_length / 2, van[0], van[1], "parked van"),
         ],
     )
 
@@ -249,6 +289,8 @@ EXAMPLES = {
     "u_road": u_road,
     "s_bend": s_bend,
     "tight_passage": tight_passage,
+    "turn": turn,
+    "sqp_convergence": sqp_convergence,
 }
 
 

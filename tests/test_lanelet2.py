@@ -7,6 +7,7 @@ import math
 import sys
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -43,9 +44,9 @@ def label_at(scenario: Scenario, x: float, y: float) -> str:
     return "unlabelled"
 
 
-def imported(path: Path, ids: list[int], **settings: object) -> Scenario:
+def imported(path: Path, ids: list[int], **settings: Any) -> Scenario:
     lmap = Lanelet2Map.load(path)
-    return lmap.build(lmap.route_along(ids), ImportSettings(**settings))[1]  # type: ignore[arg-type]
+    return lmap.build(lmap.route_along(ids), ImportSettings(**settings))[1]
 
 
 # ---------------------------------------------------------------------- the tag → label table
@@ -393,6 +394,22 @@ def test_cli_without_lanelet2_says_how_to_install_it(
         Lanelet2Map.load(CURBS)
 
 
+def test_cli_import_with_plot_plans_and_draws_over_the_map(cli: typer.Typer, tmp_path: Path) -> None:
+    out, fig = tmp_path / "curbs.toml", tmp_path / "curbs.png"
+    args = ["import-lanelet2", str(CURBS), "--route", "100,101,102", "-o", str(out), "--plot", str(fig)]
+    result = runner.invoke(cli, args)
+    assert result.exit_code == 0, result.stderr
+    assert "planned: solved" in result.stdout
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert out.read_text().startswith("# Imported by: busplan import-lanelet2 curbs.osm --route 100,101,102")
+
+
+def test_cli_routes_on_a_map_without_intersections_says_so(cli: typer.Typer) -> None:
+    result = runner.invoke(cli, ["routes", str(CURBS)])
+    assert result.exit_code == 0, result.stderr
+    assert "no route" in result.stdout
+
+
 def test_cli_routes_lists_turning_routes(cli: typer.Typer, karlsruhe: Lanelet2Map) -> None:
     result = runner.invoke(cli, ["routes", str(KARLSRUHE), "--min-turn", "80", "--limit", "5"])
     assert result.exit_code == 0, result.stderr
@@ -402,3 +419,97 @@ def test_cli_routes_lists_turning_routes(cli: typer.Typer, karlsruhe: Lanelet2Ma
         length, kappa, turn, ids = row.split(maxsplit=3)
         assert float(length) >= 30.0 and abs(float(turn)) >= 80.0 and float(kappa) > 0
         assert karlsruhe.route_along(parse_ids(ids)).label() == ids  # a valid --route
+
+
+# ---------------------------------------------------------------------- the Karlsruhe map, end to end
+#: Routes through intersections of the bundled Karlsruhe map that turn, as listed by
+#: `busplan routes` (figures in docs/maps.md): name → (ids, import settings, |turn| of the imported
+#: reference [deg] at least).
+KARLSRUHE_ROUTES: dict[str, tuple[str, dict[str, Any], float]] = {
+    "miniroundabout-west-south": ("45350,45348,45346,45318,45314,45316,45320,-43672,-43685,-43694", {}, 80.0),
+    "miniroundabout-north-west": (
+        "45298,45300,45302,45306,45308,45312,-45318,-45346,-45348,-45350",
+        {},
+        80.0,
+    ),
+    "tjunction-south-east": ("45290,45292,45304", {}, 80.0),
+    "roundabout-east-northwest": (
+        "4971743209403573582,6994307814782407283,4667234218878130709,2981562299451081503,"
+        "9191509550669907524,3592489247503589951,1230696026783469716,738566528952162269,984250743551948171",
+        {},
+        90.0,
+    ),
+    "roundabout-two-lanes": (
+        "137834999382935054,4838042488308346637,4828442271883631201,4189184195328241898,"
+        "6051755935835805602,4388755663905652130,5499728065004547155,6923355182620813640,3196075855580673794",
+        {"adjacent": True},
+        150.0,
+    ),
+}
+#: The route whose turn needs the overhang to sweep a low curb (the mini-roundabout's south-west corner).
+SWEEP_ROUTE = "miniroundabout-west-south"
+
+
+def karlsruhe_scenario(lmap: Lanelet2Map, name: str, **extra: Any) -> Scenario:
+    ids, settings, _ = KARLSRUHE_ROUTES[name]
+    _, scenario, _ = lmap.build(
+        lmap.route_along(parse_ids(ids)),
+        ImportSettings(**{**settings, **extra}),
+        name=name,
+    )
+    return scenario
+
+
+def test_the_tested_routes_are_candidates_of_the_routes_search(karlsruhe: Lanelet2Map) -> None:
+    labels = {c.route.label() for c in karlsruhe.candidate_routes(min_turn=60.0, limit=None)}
+    for name, (ids, _, _) in KARLSRUHE_ROUTES.items():
+        assert ids in labels, name
+
+
+@pytest.mark.parametrize("name", list(KARLSRUHE_ROUTES))
+def test_karlsruhe_route_turns_and_plans_to_a_judged_safe_path(karlsruhe: Lanelet2Map, name: str) -> None:
+    """Imported, the route still turns (the reference is not cut before the turn); planned, the
+    Cartesian judge confirms the path."""
+    import busplan
+
+    scenario = karlsruhe_scenario(karlsruhe, name)
+    ref = scenario.reference
+    turn = math.degrees(turn_angle(ref.position(np.linspace(0.0, ref.length, 400))))
+    assert abs(turn) >= KARLSRUHE_ROUTES[name][2]
+    plan = busplan.plan(scenario)
+    assert plan.status == busplan.PlanStatus.SOLVED, plan.message
+    assert plan.verified and plan.verdict is not None and plan.verdict.safe
+    assert plan.verdict.wheel_exit <= 1e-6
+
+
+def test_sweep_route_needs_the_low_curb(karlsruhe: Lanelet2Map) -> None:
+    """With three labels the body sweeps beyond the drivable lanelets (over a low curb) and the plan
+    is solved; counting sweepable space as obstacle, or low curbs as high, leaves no safe path."""
+    import busplan
+
+    scenario = karlsruhe_scenario(karlsruhe, SWEEP_ROUTE)
+    assert {r.label for r in scenario.regions} == set(Label)
+    plan = busplan.plan(scenario)
+    assert plan.status == busplan.PlanStatus.SOLVED, plan.message
+    assert plan.verdict is not None and plan.verdict.max_overhang_exit > 0.01
+
+    binary = busplan.plan(scenario, busplan.PlannerSettings(sweepable_is_obstacle=True))
+    assert binary.status != busplan.PlanStatus.SOLVED
+    high = karlsruhe_scenario(karlsruhe, SWEEP_ROUTE, low_curbs_as_high=True)
+    assert not any(r.label == Label.SWEEPABLE for r in high.regions)
+    assert busplan.plan(high).status != busplan.PlanStatus.SOLVED
+
+
+def test_import_reads_only_the_window_around_the_route(karlsruhe: Lanelet2Map) -> None:
+    """The window holds the route's neighbourhood, not the 3 km map, and the import is fast."""
+    import time
+
+    ids = KARLSRUHE_ROUTES["tjunction-south-east"][0]
+    t0 = time.perf_counter()
+    _, _, window = karlsruhe.build(karlsruhe.route_along(parse_ids(ids)))
+    elapsed = time.perf_counter() - t0
+    assert window.bounds is not None
+    x0, y0, x1, y1 = window.bounds
+    assert x1 - x0 < 150.0 and y1 - y0 < 150.0
+    assert len(window.lines) < len(karlsruhe.map.lineStringLayer) / 5
+    assert elapsed < 2.0

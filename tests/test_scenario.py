@@ -319,7 +319,15 @@ def _generator() -> ModuleType:
     return module
 
 
-EXAMPLE_STEMS = ["straight_stopped_vehicle", "right_turn", "u_road", "s_bend", "tight_passage"]
+EXAMPLE_STEMS = [
+    "straight_stopped_vehicle",
+    "right_turn",
+    "u_road",
+    "s_bend",
+    "tight_passage",
+    "turn",
+    "sqp_convergence",
+]
 
 
 @pytest.mark.parametrize("stem", EXAMPLE_STEMS)

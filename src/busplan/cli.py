@@ -225,6 +225,16 @@ def verify_command(
         raise typer.Exit(1)
 
 
+def _register_commands() -> None:
+    """Commands that live in their own modules (each imports the domain only when run)."""
+    from busplan import cli_reproduce
+
+    cli_reproduce.register(app)
+
+
+_register_commands()
+
+
 def main() -> None:
     """Console entry point: run :data:`app`; any user error left → ``error: ...`` and exit 2."""
     try:

@@ -7,10 +7,14 @@ every command: 0 success, 2 for user errors (missing file, bad ids, no route, la
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import IO, Annotated
 
+import numpy as np
 import typer
+
+from busplan.maps.reference import turn_angle
 
 MapArg = Annotated[
     Path, typer.Argument(metavar="MAP.osm", readable=False, help="Lanelet2 map (OSM XML, lat/lon nodes)")
@@ -111,8 +115,16 @@ def import_lanelet2(
         out = output or Path(f"lanelet2-{r.ids[0]}-{r.ids[-1]}.toml")
         check_output_path(out, map_file)
         doc, scenario, window = lmap.build(r, settings, name=name)
+        options = [f"--route {r.label()}"]
+        if org != DEFAULT_ORIGIN:
+            options.append(f"--origin {org[0]:g},{org[1]:g}")
+        if low_curb_strip != ImportSettings.low_curb_strip:
+            options.append(f"--low-curb-strip {low_curb_strip:g}")
+        if curb_without_subtype != ImportSettings.curb_without_subtype:
+            options.append(f"--curb-without-subtype {curb_without_subtype}")
+        options += ["--low-curbs-as-high"] * low_curbs_as_high + ["--adjacent"] * adjacent
         header = (
-            f"Imported by: busplan import-lanelet2 {map_file.name} --route {r.label()}\n"
+            f"Imported by: busplan import-lanelet2 {map_file.name} {' '.join(options)}\n"
             "Edit freely; 'busplan check' validates the file."
         )
         data = dumps(doc, header=header).encode("utf-8")
@@ -125,8 +137,10 @@ def import_lanelet2(
         label: sum(1 for reg in doc["regions"] if reg["label"] == label)
         for label in ("drivable", "sweepable", "obstacle")
     }
+    ref = scenario.reference
+    turn = math.degrees(turn_angle(ref.position(np.linspace(0.0, ref.length, 400))))
     typer.echo(
-        f"wrote {out}: route {r.label()}, reference {scenario.reference.length:.1f} m, regions "
+        f"wrote {out}: route {r.label()}, reference {ref.length:.1f} m turning {turn:+.0f}°, regions "
         + ", ".join(f"{k} {v}" for k, v in counts.items())
     )
     for note in window.notes:
@@ -140,6 +154,12 @@ def import_lanelet2(
             result = run_plan(scenario)
             save_figure(figure_route(scenario, result, window, settings), plot)
         typer.echo(f"planned: {result.status.value}: {result.message}")
+        v = result.verdict
+        if v is not None:
+            typer.echo(
+                f"  clearance {v.min_clearance:.3f} m, max body exit {v.max_overhang_exit:.3f} m, "
+                f"swept outside drivable {v.swept_area_outside_drivable:.2f} m²"
+            )
         typer.echo(f"wrote {plot}")
 
 

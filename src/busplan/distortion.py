@@ -196,16 +196,18 @@ class RigidFrenet:
 
 @dataclass(frozen=True)
 class Lima2017:
-    """Lima et al. 2017: the body split into rear overhang, wheelbase and front overhang; each part's
-    edges are straight lines in the road-aligned frame,
-
-        ê_y(s_k) = e_y + tan(e_ψ)(s_k − s) ± w cos(e_ψ),
-
-    evaluated at the planning-grid stations s_k just outside the part's extreme corner stations
-    (corner station s + x_c cos e_ψ rounded outwards — down for a part's rear end, up for its front
-    end — to the grid of spacing ``step``), linearised: a = 1, b = (s_k − s)/cos² e_ψ ∓ w sin e_ψ,
-    w the half-width, the sign the side. Its points are the 12 part corners of :func:`lima_points`;
-    ``ends`` holds −1 (rear end) / +1 (front end) for each."""
+    """After Lima et al. 2017: the body split into rear overhang, wheelbase and front overhang, each
+    part's side edges treated as straight lines in the road-aligned frame — the line through the
+    part's two corners, (ŝ_0, ê_0) and (ŝ_1, ê_1) = T(corners) — and evaluated at the planning-grid
+    stations s_k just outside the part's extreme corner stations (ŝ_0 rounded down, ŝ_1 rounded up to
+    the grid of spacing ``step``): ê(s_k) = ê_j + m (s_k − ŝ_j), m the line's slope. Linearised like
+    a rigid line of the bus, ê_y = e_y + tan(e_ψ)(s_k − s) ± w cos(e_ψ): a = 1,
+    b = (s_k − s)/cos² e_ψ ∓ w sin e_ψ (w the half-width, the sign the side). Between and beyond its
+    corners the straight line misses the edge's bow in the road-aligned frame, which the evaluation
+    at the outer grid stations over-compensates at the ends (conservative) but not in the middle.
+    Its points are the 12 part corners of :func:`lima_points`; ``ends`` holds −1 (rear end) / +1
+    (front end) for each, in groups of four per part: (rear, left), (rear, right), (front, left),
+    (front, right)."""
 
     ends: tuple[int, ...]
     step: float = 0.5
@@ -222,20 +224,22 @@ class Lima2017:
     ) -> PointOffsets:
         if len(px) != len(self.ends):
             raise ValueError(f"Lima2017 constrains its own {len(self.ends)} points, got {len(px)}")
+        s_hat, e_hat = exact_offsets(path, s, e_y, e_psi, px, py)
+        n = len(s)
+        sh = s_hat.reshape(n, -1, 2, 2)  # (station, part, end, side)
+        eh = e_hat.reshape(n, -1, 2, 2)
+        ds = sh[:, :, 1, :] - sh[:, :, 0, :]
+        slope = (eh[:, :, 1, :] - eh[:, :, 0, :]) / np.where(np.abs(ds) > 1e-9, ds, 1e-9)
+        s_k = np.empty_like(sh)
+        s_k[:, :, 0, :] = np.floor(sh[:, :, 0, :] / self.step + 1e-9) * self.step
+        s_k[:, :, 1, :] = np.ceil(sh[:, :, 1, :] / self.step - 1e-9) * self.step
+        e_k = eh + slope[:, :, None, :] * (s_k - sh)
+        s_k = s_k.reshape(n, -1)
+        e_k = e_k.reshape(n, -1)
         c = np.cos(e_psi)[:, None]
-        sn = np.sin(e_psi)[:, None]
-        corner = s[:, None] + px[None, :] * c
-        front_end = np.asarray(self.ends)[None, :] > 0
-        s_k = (
-            np.where(front_end, np.ceil(corner / self.step - 1e-9), np.floor(corner / self.step + 1e-9))
-            * self.step
-        )
         side = np.sign(py)[None, :]
-        w = np.abs(py)[None, :]
-        ds = s_k - s[:, None]
-        e_hat = e_y[:, None] + np.tan(e_psi)[:, None] * ds + side * w * c
-        b = ds / c**2 - side * w * sn
-        return PointOffsets(s_k, e_hat, np.ones_like(e_hat), b)
+        b = (s_k - s[:, None]) / c**2 - side * np.abs(py)[None, :] * np.sin(e_psi)[:, None]
+        return PointOffsets(s_k, e_k, np.ones_like(e_k), b)
 
 
 def lima_points(bus: Bus) -> tuple[PointSet, tuple[int, ...]]:

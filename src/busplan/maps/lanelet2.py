@@ -31,7 +31,7 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -50,16 +50,17 @@ from busplan.maps.labelling import (
     label_map,
     pieces_for,
 )
-from busplan.maps.reference import FloatArray, arc_length, discrete_curvature, reference_points, turn_angle
+from busplan.maps.reference import FloatArray, arc_length, reference_points
 from busplan.maps.settings import DEFAULT_ORIGIN, ImportSettings
 from busplan.maps.span import usable_span
 from busplan.scenario import Label, Scenario, scenario_from_dict
 from busplan.vehicle import Bus
 
+if TYPE_CHECKING:
+    from busplan.maps.routes import RouteCandidate, RouteSearch
+
 #: The vehicle preset written into imported scenarios.
 PRESET = "citybus-12m"
-#: Candidate routes turn by less than this [deg] over their first metres (they start straight).
-STRAIGHT_START_TURN = 15.0
 
 
 def require_lanelet2() -> Any:
@@ -78,7 +79,8 @@ def require_lanelet2() -> Any:
     return lanelet2
 
 
-def _xy(points: Iterable[Any]) -> FloatArray:
+def points_xy(points: Iterable[Any]) -> FloatArray:
+    """Lanelet2 points → an N×2 array [m]."""
     return np.array([(p.x, p.y) for p in points], dtype=float).reshape(-1, 2)
 
 
@@ -106,19 +108,7 @@ class Route:
         return ",".join(_signed(ll) for ll in self.lanelets)
 
     def centrelines(self) -> list[FloatArray]:
-        return [_xy(ll.centerline) for ll in self.lanelets]
-
-
-@dataclass(frozen=True)
-class RouteCandidate:
-    """A candidate bus route: the route, its length [m], the reference's max |curvature| [1/m], the
-    signed turn (left positive) [deg], and how many of its lanelets cross others (intersection lanelets)."""
-
-    route: Route
-    length: float
-    max_curvature: float
-    turn: float
-    crossing: int
+        return [points_xy(ll.centerline) for ll in self.lanelets]
 
 
 class Lanelet2Map:
@@ -245,10 +235,25 @@ class Lanelet2Map:
                     if nxt.id in on_route or any(nxt.id == o.id for o in out):
                         continue
                     out.append(nxt)
-                    frontier.append((nxt, depth + _length(nxt)))
+                    frontier.append((nxt, depth + lanelet_length(nxt)))
             return out
 
         return walk(route.lanelets[0], self.graph.previous), walk(route.lanelets[-1], self.graph.following)
+
+    def beside(self, lanelet: Any) -> list[Any]:
+        """The lanelets beside ``lanelet`` in the same direction, with or without a lane change
+        allowed (lanelet2's left/right and adjacentLeft/adjacentRight relations, repeated)."""
+        g = self.graph
+        out: list[Any] = []
+        frontier = [lanelet]
+        while frontier:
+            ll = frontier.pop()
+            for step in (g.left, g.right, g.adjacentLeft, g.adjacentRight):
+                other = step(ll)
+                if other is not None and other.id != lanelet.id and all(other.id != o.id for o in out):
+                    out.append(other)
+                    frontier.append(other)
+        return out
 
     def window(self, route: Route, settings: ImportSettings | None = None) -> MapWindow:
         """The map around ``route`` as plain data (see :class:`~busplan.maps.labelling.MapWindow`)."""
@@ -260,7 +265,7 @@ class Lanelet2Map:
         if cfg.adjacent:
             seen = {ll.id for ll, _ in drivable}
             for ll in list(route.lanelets):
-                for other in self.graph.besides(ll):
+                for other in self.beside(ll):
                     if other.id not in seen:
                         drivable.append((other, "beside the route"))
                         seen.add(other.id)
@@ -277,12 +282,12 @@ class Lanelet2Map:
             if _tag(ll.attributes, "subtype") in ROAD_SUBTYPES
         ]
         lines = [
-            MapLine(int(ls.id), _tag(ls.attributes, "type"), _tag(ls.attributes, "subtype"), _xy(ls))
+            MapLine(int(ls.id), _tag(ls.attributes, "type"), _tag(ls.attributes, "subtype"), points_xy(ls))
             for ls in self.map.lineStringLayer.search(box)
         ]
         areas = []
         for ar in self.map.areaLayer.search(box):
-            poly = Polygon(_xy(ar.outerBoundPolygon()), [_xy(h) for h in ar.innerBoundPolygons()])
+            poly = Polygon(points_xy(ar.outerBoundPolygon()), [points_xy(h) for h in ar.innerBoundPolygons()])
             areas.append(MapArea(int(ar.id), _tag(ar.attributes, "subtype"), poly))
         notes = [] if before else [f"lanelet {route.lanelets[0].id} has no predecessor in the map"]
         return MapWindow(
@@ -362,115 +367,13 @@ class Lanelet2Map:
         return doc, scenario, window
 
     # ------------------------------------------------------------------ candidate routes
-    def candidate_routes(
-        self,
-        *,
-        min_turn: float = 60.0,
-        max_turn: float = 200.0,
-        min_length: float = 30.0,
-        straight_start: float = 12.0,
-        lead_out: float = 15.0,
-        max_lanelets: int = 8,
-        limit: int | None = 20,
-        settings: ImportSettings | None = None,
-    ) -> list[RouteCandidate]:
-        """Bus routes of 2–``max_lanelets`` lanelets (following relations, no lane changes) that pass
-        at least one lanelet crossing others (an intersection), are at least ``min_length`` [m] long,
-        turn by at least ``min_turn`` [deg] and start straight (their first ``straight_start`` [m]
-        turn by less than 15°, so that the bus can start aligned with the lane); minimal ones only
-        (dropping the first or last lanelet would break one of these), then extended by the straightest
-        successors by at least ``lead_out`` [m], so that the bus completes the turn before its front
-        bumper reaches the end; sorted by |turn| then length. Loops turning more than ``max_turn``
-        [deg] are left out."""
-        cfg = settings or ImportSettings(origin=self.origin)
-        crossing = {int(ll.id): len(self.graph.conflicting(ll)) > 0 for ll in self.map.laneletLayer}
-        lengths: dict[tuple[int, bool], float] = {}
-        cache: dict[str, RouteCandidate | None] = {}
+    def candidate_routes(self, search: RouteSearch | None = None, **fields: Any) -> list[RouteCandidate]:
+        """Candidate bus routes that turn through intersections: :func:`busplan.maps.routes.candidate_routes`
+        with a :class:`~busplan.maps.routes.RouteSearch` (or its fields as keywords)."""
+        from busplan.maps.routes import RouteSearch, candidate_routes
 
-        def qualifying(chain: Sequence[Any]) -> RouteCandidate | None:
-            """The candidate of ``chain`` if it meets length, intersection and turn, else None."""
-            if len(chain) < 2 or not any(crossing[int(ll.id)] for ll in chain):
-                return None
-            for ll in chain:
-                key = (int(ll.id), bool(ll.inverted()))
-                if key not in lengths:
-                    lengths[key] = _length(ll)
-            if sum(lengths[(int(ll.id), bool(ll.inverted()))] for ll in chain) < min_length:
-                return None
-            route = Route(tuple(chain))
-            label = route.label()
-            if label not in cache:
-                cand = self._candidate(route, cfg, straight_start)
-                ok = cand is not None and cand.length >= min_length and abs(cand.turn) >= min_turn
-                cache[label] = cand if ok else None
-            return cache[label]
-
-        found: dict[str, RouteCandidate] = {}
-        starts = [x for ll in self.map.laneletLayer for x in (ll, ll.invert()) if self.rules.canPass(x)]
-        for start in starts:
-            stack: list[list[Any]] = [[start]]
-            while stack:
-                chain = stack.pop()
-                cand = qualifying(chain)
-                if cand is not None:  # record it if minimal; longer chains through it are not
-                    if qualifying(chain[1:]) is None and qualifying(chain[:-1]) is None:
-                        found.setdefault(cand.route.label(), cand)
-                    continue
-                if len(chain) < max_lanelets:
-                    for nxt in self.graph.following(chain[-1], False):
-                        if all(nxt.id != ll.id for ll in chain):
-                            stack.append([*chain, nxt])
-        extended: dict[str, RouteCandidate] = {}
-        for cand in found.values():
-            longer = self._candidate(self._extend(cand.route, lead_out), cfg, straight_start)
-            best = longer if longer is not None and abs(longer.turn) >= min_turn else cand
-            if abs(best.turn) <= max_turn:
-                extended.setdefault(best.route.label(), best)
-        out = sorted(extended.values(), key=lambda c: (-abs(c.turn), c.length))
-        return out if limit is None else out[:limit]
-
-    def _extend(self, route: Route, length: float) -> Route:
-        """``route`` followed by successors (the straightest at each branch) for at least ``length`` [m]."""
-        chain = list(route.lanelets)
-        added = 0.0
-        while added < length:
-            end = _xy(chain[-1].centerline)
-            heading = math.atan2(*(end[-1] - end[-2])[::-1])
-            options = [
-                f for f in self.graph.following(chain[-1], False) if all(f.id != ll.id for ll in chain)
-            ]
-            if not options:
-                break
-
-            def bend(ll: Any) -> float:
-                c = _xy(ll.centerline)
-                return abs(math.remainder(math.atan2(*(c[-1] - c[0])[::-1]) - heading, math.tau))
-
-            nxt = min(options, key=bend)
-            chain.append(nxt)
-            added += _length(nxt)
-        return Route(tuple(chain))
-
-    def _candidate(self, route: Route, cfg: ImportSettings, straight_start: float) -> RouteCandidate | None:
-        pts, _ = reference_points(
-            route.centrelines(),
-            step=cfg.reference_step,
-            sigma=cfg.smoothing,
-            max_curvature=cfg.max_reference_curvature,
-        )
-        if len(pts) < 4:
-            return None
-        lead = pts[: max(int(straight_start / cfg.reference_step) + 1, 3)]
-        if abs(turn_angle(lead)) > math.radians(STRAIGHT_START_TURN):
-            return None
-        crossing = sum(1 for ll in route.lanelets if len(self.graph.conflicting(ll)) > 0)
-        return RouteCandidate(
-            route=route,
-            length=float(arc_length(pts)[-1]),
-            max_curvature=float(np.max(np.abs(discrete_curvature(pts)))),
-            turn=math.degrees(turn_angle(pts)),
-            crossing=crossing,
-        )
+        cfg = search or RouteSearch(**fields)
+        return candidate_routes(self, cfg, ImportSettings(origin=self.origin))
 
 
 # ---------------------------------------------------------------------- helpers
@@ -478,19 +381,20 @@ def _lanelet_data(ll: Any, clip: BaseGeometry | None = None) -> MapLanelet:
     return MapLanelet(
         id=int(ll.id),
         subtype=_tag(ll.attributes, "subtype"),
-        left=_xy(ll.leftBound),
-        right=_xy(ll.rightBound),
+        left=points_xy(ll.leftBound),
+        right=points_xy(ll.rightBound),
         inverted=bool(ll.inverted()),
         clip=clip,
     )
 
 
-def _length(ll: Any) -> float:
-    return float(arc_length(_xy(ll.centerline))[-1])
+def lanelet_length(ll: Any) -> float:
+    """Length of a lanelet's centreline [m]."""
+    return float(arc_length(points_xy(ll.centerline))[-1])
 
 
 def _path_length(path: Iterable[Any]) -> float:
-    return sum(_length(ll) for ll in path)
+    return sum(lanelet_length(ll) for ll in path)
 
 
 def parse_ids(text: str) -> list[int]:

@@ -30,6 +30,8 @@ from busplan.vehicle import Bus
 #: Longitudinal room beyond the bumpers [m] and lateral room beside the body [m] of the fit check.
 REACH = 1.0
 MARGIN = 0.05
+#: The reference is cut by at most this much [m] at either end; beyond, the route is refused.
+MAX_CUT = 15.0
 
 
 def _rectangle(x0: float, x1: float, half: float) -> list[tuple[float, float]]:
@@ -78,11 +80,14 @@ def usable_span(
     drivable: BaseGeometry,
     *,
     step: float = 0.5,
+    max_cut: float = MAX_CUT,
 ) -> tuple[float, float]:
     """(s_start, s_end) [m]: the first station where the bus fits with its rear axle on the
     reference, and the last station where its front overhang fits (module docstring).
 
-    Raises :class:`MapError` if no start and end at least a bus length apart exist."""
+    Raises :class:`MapError` if no start and end at least a bus length apart exist within
+    ``max_cut`` [m] of the reference's ends (cutting more would drop the part of the route that
+    matters, typically the turn)."""
     front = bus.wheelbase + bus.front_overhang
     length = path.length
 
@@ -90,14 +95,16 @@ def usable_span(
         p = path.position(s)
         return float(p[0]), float(p[1]), float(path.heading(s))
 
-    stations = np.arange(0.0, length + 1e-9, step)
+    stations = np.arange(0.0, min(max_cut, length) + 1e-9, step)
     start = next(
         (float(s) for s in stations if s + front <= length and fits(bus, pose(s), allowed, drivable)), None
     )
     if start is None:
         raise MapError(
-            f"the bus ({bus.length:.1f} m × {bus.width:.2f} m) fits nowhere on the route's reference "
-            f"({length:.1f} m) with its wheels in the drivable lanelets; the lanes are too narrow or curved"
+            f"the bus ({bus.length:.1f} m × {bus.width:.2f} m) does not fit aligned with the reference "
+            f"anywhere in the route's first {max_cut:g} m with its wheels in the drivable lanelets (the "
+            "lane is too narrow or curved there); start the route a lanelet earlier, or make the lanes "
+            "beside it drivable (--adjacent)"
         )
     end = None
     for s in length - stations:
@@ -108,7 +115,8 @@ def usable_span(
             break
     if end is None:
         raise MapError(
-            f"the route is too short for the bus: starting at s = {start:.1f} m of {length:.1f} m, "
-            f"no place to stop at least a bus length ({bus.length:.1f} m) further on; extend the route"
+            f"the route is too short or ends too narrow for the bus: starting at s = {start:.1f} m of "
+            f"{length:.1f} m, its front bumper finds no room to stop a bus length further on and within "
+            f"{max_cut:g} m of the end; extend the route by a lanelet"
         )
     return start, end
