@@ -125,10 +125,6 @@ class StationGrid:
 _NEWTON = 6
 
 
-def _sinc(x: float) -> float:
-    return math.sin(x) / x if abs(x) > 1e-8 else 1.0 - x * x / 6.0
-
-
 def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Drive the bus over the grid with curvature u_i on [s_i, s_{i+1}] (exact arcs).
 
@@ -163,7 +159,7 @@ def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[Floa
         sig = ((gx - px) * tx + (gy - py) * ty) / cos_rel
         for _ in range(_NEWTON):
             half = 0.5 * ui * sig
-            chord = sig * _sinc(half)
+            chord = sig * (math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
             f = (px + chord * math.cos(th + half) - gx) * tx + (py + chord * math.sin(th + half) - gy) * ty
             fp = math.cos(th + ui * sig - psi[i + 1])
             if fp < 0.05:
@@ -173,7 +169,7 @@ def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[Floa
             if abs(d) < 1e-12:
                 break
         half = 0.5 * ui * sig
-        chord = sig * _sinc(half)
+        chord = sig * (math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
         px, py = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
         th += ui * sig
         ey = (py - gy) * tx - (px - gx) * ty
@@ -288,6 +284,12 @@ class Rollout:
 def rollout(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> Rollout:
     """Integrate the nonlinear model with curvature u (N,) from z0 and convert to Cartesian poses."""
     z, sigma = rollout_states(grid, z0, u)
+    return rollout_from_states(grid, z, sigma, u)
+
+
+def rollout_from_states(grid: StationGrid, z: FloatArray, sigma: FloatArray, u: ArrayLike) -> Rollout:
+    """The :class:`Rollout` of road states z (N+1, 2) and arc lengths σ already computed by
+    :func:`rollout_states` for curvature u (no second integration)."""
     s = grid.stations
     x, y, th = pose_from_road(grid.path, s, z[:, 0], z[:, 1])
     uu = np.asarray(u, dtype=float)

@@ -18,7 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from busplan.distortion import BodyModel, PointOffsets, body_spec
-from busplan.model import ModelError, Rollout, StationGrid, discretize, rollout, rollout_states
+from busplan.model import (
+    ModelError,
+    Rollout,
+    StationGrid,
+    discretize,
+    rollout_from_states,
+    rollout_states,
+)
 from busplan.plan import Diagnosis, IterationRecord, Plan, PlanStatus, Timing
 from busplan.qp import (
     INF,
@@ -488,7 +495,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         history.append(
             IterationRecord(d_lat, d_head, cost, res.status, res.iterations, time.perf_counter() - t_it)
         )
-        iterates.append(rollout(grid, prob.z0, u_bar))
+        iterates.append(rollout_from_states(grid, z_bar, sigma_bar, u_bar))
         if d_lat <= cfg.tol_lateral and d_head <= cfg.tol_heading and alpha == 1.0 and d_lat < 0.5 * trust:
             converged = True
             break
@@ -497,7 +504,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         status = PlanStatus.NOT_CONVERGED
         status_msg = f"no convergence in {cfg.max_iterations} SQP iterations"
 
-    path = rollout(grid, prob.z0, u_bar) if iterates else None
+    path = iterates[-1] if iterates else None
     verdict = None
     verified = False
     if converged and path is not None:
