@@ -53,6 +53,8 @@ FloatArray = NDArray[np.float64]
 
 #: Bounds are clipped to ±BIG [m] before they reach OSQP (a closed corridor is detected before).
 BIG = 1e3
+#: How often an infeasible QP at a later SQP iterate sends the linearisation halfway back.
+MAX_BACKOFFS = 3
 
 
 @dataclass
@@ -416,6 +418,8 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
     history: list[IterationRecord] = []
     iterates: list[Rollout] = []
     trust = math.inf  # trust radius on |z − z̄| [m or rad], tightened when the SQP oscillates
+    u_prev: FloatArray | None = None  # the previous linearisation's curvature (for back-offs)
+    backoffs = 0
     converged = False
     status_msg = ""
     diagnosis: tuple[Diagnosis, ...] = ()
@@ -461,13 +465,27 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         if res.status not in ("solved", "solved inaccurate"):
             rec = IterationRecord(math.nan, math.nan, math.nan, res.status, res.iterations, t3 - t_it)
             history.append(rec)
+            if "infeasible" in res.status and u_prev is not None and backoffs < MAX_BACKOFFS:
+                # the linearisation at the last iterate may be what is infeasible: go back halfway
+                backoffs += 1
+                try:
+                    u_half = 0.5 * (u_prev + u_bar)
+                    z_half, sigma_half = rollout_states(grid, prob.z0, u_half)
+                    u_bar, z_bar, sigma_bar = u_half, z_half, sigma_half
+                    continue
+                except ModelError:
+                    pass
             if "infeasible" in res.status:
                 status = PlanStatus.INFEASIBLE
+                if not np.any(res.infeasibility_certificate):
+                    res = prob.workspace.certificate(values, lower, upper)
                 diagnosis = _diagnose(prob, res, off)
                 status_msg = diagnosis[0].text if diagnosis else f"the QP is {res.status}"
             else:
                 status = PlanStatus.NOT_CONVERGED
-                status_msg = f"OSQP stopped with status '{res.status}' at SQP iteration {len(history)}"
+                status_msg = (
+                    f"the QP solver stopped with status '{res.status}' at SQP iteration {len(history)}"
+                )
             break
         x = res.x
         ey_new = x[lay.ey(np.arange(n + 1))]
@@ -490,6 +508,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
             status = PlanStatus.NOT_CONVERGED
             status_msg = "the planned curvature leaves the road-aligned frame; no usable iterate"
             break
+        u_prev = u_bar
         u_bar, z_bar, sigma_bar = u_try, z_try, sigma_try
         timing["geometry"] += time.perf_counter() - t4
         history.append(
@@ -607,18 +626,22 @@ def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnos
         rows = np.flatnonzero(active & (st.row_block == k))
         if len(rows) == 0 or b.name in ("dynamics", "slack", "trust", "corners"):
             continue
+        # the rows that carry 90 % of this block's weight in the certificate: where it binds
+        order = rows[np.argsort(-ya[rows])]
+        mass = np.cumsum(ya[order])
+        rows = order[: int(np.searchsorted(mass, 0.9 * mass[-1])) + 1]
         local = rows - st.offsets[b.name]
         if b.name in ("body", "wheelbase"):
             npts = nb if b.name == "body" else nw
             first = 0 if b.name == "body" else nb
             i_st = local // npts
             j_pt = local % npts
-            s_hat = off.s_hat[i_st, first + j_pt]
-            lo, hi = float(s_hat.min()), float(s_hat.max())
+            where = off.s_hat[i_st, first + j_pt]  # rows are sorted by weight: where[0] binds most
         else:
-            stations = b.station[local]
-            lo, hi = float(s[stations].min()), float(s[stations].max())
-        out.append(Diagnosis(b.name, lo, hi, f"{words[b.name]} at s = {lo:.1f}–{hi:.1f} m"))
+            where = s[b.station[local]]
+        lo, hi, peak = float(where.min()), float(where.max()), float(where[0])
+        text = f"{words[b.name]} at s = {lo:.1f}–{hi:.1f} m (most binding at s = {peak:.1f} m)"
+        out.append(Diagnosis(b.name, lo, hi, text))
     # the geometric reasons first; the start state and the limits take part in every certificate
     order = {"body": 0, "wheelbase": 1, "curvature": 2, "rate": 3, "start": 4}
     out.sort(key=lambda d: order.get(d.kind, 5))

@@ -277,7 +277,7 @@ class QPWorkspace:
                 deadline=t0 + limit,
             )
             spent = time.perf_counter() - t0
-            if res.status in ("solved", "run time limit reached"):
+            if res.status in ("solved", "run time limit reached", "primal infeasible"):
                 if res.status == "solved":
                     self._active = (res.active_rows, res.active_sides)
                     self._x, self._y = res.x.copy(), res.y.copy()
@@ -300,6 +300,11 @@ class QPWorkspace:
             out.infeasibility_certificate,
             "osqp",
         )
+
+    def certificate(self, values: FloatArray, lower: FloatArray, upper: FloatArray) -> QPResult:
+        """OSQP on these values and bounds, for its primal infeasibility certificate (the diagnosis of
+        a QP the active-set method found infeasible; that method gives no certificate)."""
+        return self._solve_osqp(values[self.structure.perm], lower, upper, None)
 
     def _solve_osqp(
         self, data: FloatArray, lower: FloatArray, upper: FloatArray, x_guess: FloatArray | None
