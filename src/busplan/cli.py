@@ -190,7 +190,7 @@ def plan(
     t = result.timing
     typer.echo(
         f"  {len(result.iterations)} SQP iterations, {1e3 * t.total_s:.1f} ms (geometry "
-        f"{1e3 * t.geometry_s:.1f}, assembly {1e3 * t.assembly_s:.1f}, OSQP {1e3 * t.solve_s:.1f})"
+        f"{1e3 * t.geometry_s:.1f}, assembly {1e3 * t.assembly_s:.1f}, QP {1e3 * t.solve_s:.1f})"
     )
     for out in (output, plot):
         if out is not None:

@@ -198,8 +198,8 @@ class Lanelet2Map:
                 succ = sorted({_signed(f) for c in chains for f in self.graph.following(c[-1], False)})
                 raise MapError(
                     f"{self.path}: the route is not connected: lanelet {ids[k]} does not follow lanelet "
-                    f"{ids[k - 1]} (position {k} of {len(ids)}); the bus can continue from {ids[k - 1]} to: "
-                    f"{', '.join(succ) if succ else 'nowhere (a dead end)'}"
+                    f"{ids[k - 1]} (position {k + 1} of {len(ids)}); the bus can continue from "
+                    f"{ids[k - 1]} to: {', '.join(succ) if succ else 'nowhere (a dead end)'}"
                 )
             chains = grown
         return Route(tuple(chains[0]))
@@ -348,13 +348,18 @@ class Lanelet2Map:
             for label, piece_name, ring in pieces_for(pieces)
         ]
         title = name or f"lanelet2-{route.lanelets[0].id}-{route.lanelets[-1].id}"
+        curbs = (
+            "all curbs counted as high"
+            if cfg.low_curbs_as_high
+            else f"curbstone without subtype counted as {cfg.curb_without_subtype}, "
+            f"low-curb strip {cfg.low_curb_strip:g} m"
+        )
         doc: dict[str, Any] = {
             "name": title,
             "description": (
                 f"Imported from {self.path.name} (origin {self.origin[0]:g}, {self.origin[1]:g}): bus route "
-                f"along lanelets {route.label()}; {len(regions)} regions from the map "
-                f"(curbstone without subtype counted as {cfg.curb_without_subtype}, "
-                f"low-curb strip {cfg.low_curb_strip:g} m, smoothing {sigma:g} m)."
+                f"along lanelets {route.label()}{' and the lanes beside it' * cfg.adjacent}; "
+                f"{len(regions)} regions from the map ({curbs}; smoothing {sigma:g} m)."
             ),
             "vehicle": {"preset": PRESET},
             "reference": {"points": np.round(points, 3).tolist()},

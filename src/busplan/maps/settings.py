@@ -20,8 +20,9 @@ CURB_KINDS = ("high", "low")
 class ImportSettings:
     """How a Lanelet2 map becomes a scenario.
 
-    origin: (latitude, longitude) [deg] of the UTM projection origin; default (49.0, 8.4), the bundled
-        Karlsruhe map's.
+    origin: (latitude, longitude) [deg] of the UTM projection origin the map is loaded with
+        (:meth:`Lanelet2Map.load <busplan.maps.lanelet2.Lanelet2Map.load>` takes it); default
+        (49.0, 8.4), the bundled Karlsruhe map's.
     low_curb_strip: width [m] of the sweepable strip beyond a low curb where the map has no area
         there (default 2.0).
     obstacle_strip: width [m] of the obstacle strip beyond a high curb, road border, wall, fence or
