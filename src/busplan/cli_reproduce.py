@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import IO, Annotated, Any
 
 import typer
 
@@ -61,6 +61,11 @@ def register(app: typer.Typer) -> None:
             data = public(results)
             write_json(out / "results.json", data)
             text = table(data)
-            atomic_write(out / "table.md", lambda fh: fh.write(text.encode("utf-8")) and None)
+            encoded = text.encode("utf-8")
+
+            def write_table(fh: IO[bytes]) -> None:
+                fh.write(encoded)
+
+            atomic_write(out / "table.md", write_table)
         typer.echo(text)
         typer.echo(f"wrote {out / 'results.json'}, {out / 'table.md'} and the figures in {out}")

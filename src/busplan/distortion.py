@@ -233,13 +233,12 @@ class Lima2017:
         s_k = np.empty_like(sh)
         s_k[:, :, 0, :] = np.floor(sh[:, :, 0, :] / self.step + 1e-9) * self.step
         s_k[:, :, 1, :] = np.ceil(sh[:, :, 1, :] / self.step - 1e-9) * self.step
-        e_k = eh + slope[:, :, None, :] * (s_k - sh)
-        s_k = s_k.reshape(n, -1)
-        e_k = e_k.reshape(n, -1)
+        s_flat = s_k.reshape(n, -1)
+        e_flat = (eh + slope[:, :, None, :] * (s_k - sh)).reshape(n, -1)
         c = np.cos(e_psi)[:, None]
         side = np.sign(py)[None, :]
-        b = (s_k - s[:, None]) / c**2 - side * np.abs(py)[None, :] * np.sin(e_psi)[:, None]
-        return PointOffsets(s_k, e_k, np.ones_like(e_k), b)
+        b = (s_flat - s[:, None]) / c**2 - side * np.abs(py)[None, :] * np.sin(e_psi)[:, None]
+        return PointOffsets(s_flat, e_flat, np.ones_like(e_flat), b)
 
 
 def lima_points(bus: Bus) -> tuple[PointSet, tuple[int, ...]]:

@@ -643,8 +643,8 @@ def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnos
         text = f"{words[b.name]} at s = {lo:.1f}–{hi:.1f} m (most binding at s = {peak:.1f} m)"
         out.append(Diagnosis(b.name, lo, hi, text))
     # the geometric reasons first; the start state and the limits take part in every certificate
-    order = {"body": 0, "wheelbase": 1, "curvature": 2, "rate": 3, "start": 4}
-    out.sort(key=lambda d: order.get(d.kind, 5))
+    rank = {"body": 0, "wheelbase": 1, "curvature": 2, "rate": 3, "start": 4}
+    out.sort(key=lambda d: rank.get(d.kind, 5))
     if len(out) > 1 and out[-1].kind == "start":
         out.pop()
     if not out:
