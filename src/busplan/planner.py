@@ -53,6 +53,9 @@ FloatArray = NDArray[np.float64]
 
 #: Bounds are clipped to ±BIG [m] before they reach OSQP (a closed corridor is detected before).
 BIG = 1e3
+#: The road-aligned frame must be regular within half the bus width plus SINGULAR_REACH [m] of the
+#: reference (1 − κ e_y > 0 there); a reference path turning tighter is rejected.
+SINGULAR_REACH = 1.0
 #: How often an infeasible QP at a later SQP iterate sends the linearisation halfway back.
 MAX_BACKOFFS = 3
 
@@ -177,6 +180,22 @@ def _prepare(
                 path.length,
                 f"the reference path ({path.length:.1f} m) is too short for the bus ({bus.length:.1f} m): "
                 f"it must be at least {bus.front + 2 * cfg.step:.1f} m so the front bumper can reach its end",
+            )
+        )
+    s_check = np.linspace(max(s_start - bus.rear_overhang, 0.0), min(s_end + bus.front, path.length), 4000)
+    kappa = np.abs(path.curvature(s_check))
+    reach = bus.half_width + SINGULAR_REACH
+    worst = int(np.argmax(kappa))
+    if kappa[worst] * reach >= 1.0:
+        raise _ClosedError(
+            Diagnosis(
+                "reference",
+                float(s_check[worst]),
+                float(s_check[worst]),
+                f"the reference path turns on a radius of {1 / kappa[worst]:.2f} m at "
+                f"s = {s_check[worst]:.1f} m: the road-aligned frame is singular within {reach:.2f} m of "
+                "the reference there (half the bus width plus 1 m), so body points near the bus cannot be "
+                "placed on it; smooth the reference",
             )
         )
     if abs(start.curvature) > bus.max_curvature + 1e-12:

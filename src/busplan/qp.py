@@ -326,6 +326,22 @@ class QPWorkspace:
                 self._solver.warm_start(x=self._x, y=self._y)
         res = self._solver.solve(raise_error=False)
         status = str(res.info.status)
+        iterations = int(res.info.iter)
+        run_time = float(res.info.run_time)
+        if (
+            status in ("solved inaccurate", "maximum iterations reached")
+            and "time_limit" not in self.settings
+        ):
+            # OSQP stopped short of its tolerances: continue once from where it stopped, with four
+            # times the iterations and polishing, before the status is reported as it is
+            max_iter = int(self.settings.get("max_iter", 4000))
+            self._solver.update_settings(max_iter=4 * max_iter, polishing=True)
+            self._solver.warm_start(x=res.x, y=res.y)
+            res = self._solver.solve(raise_error=False)
+            self._solver.update_settings(max_iter=max_iter)
+            status = str(res.info.status)
+            iterations += int(res.info.iter)
+            run_time += float(res.info.run_time)
         ok = status in ("solved", "solved inaccurate")
         if ok:
             self._x = np.asarray(res.x).copy()
@@ -335,8 +351,8 @@ class QPWorkspace:
             status=status,
             x=np.asarray(res.x, dtype=float),
             y=np.asarray(res.y, dtype=float),
-            iterations=int(res.info.iter),
-            time_s=float(res.info.run_time),
+            iterations=iterations,
+            time_s=run_time,
             infeasibility_certificate=(
                 np.asarray(cert, dtype=float) if cert is not None else np.zeros(self.structure.n_rows)
             ),
