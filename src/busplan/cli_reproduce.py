@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import IO, Annotated, Any
+from typing import Annotated, Any
 
 import typer
 
@@ -62,10 +62,6 @@ def register(app: typer.Typer) -> None:
             write_json(out / "results.json", data)
             text = table(data)
             encoded = text.encode("utf-8")
-
-            def write_table(fh: IO[bytes]) -> None:
-                fh.write(encoded)
-
-            atomic_write(out / "table.md", write_table)
+            atomic_write(out / "table.md", lambda fh: fh.write(encoded))
         typer.echo(text)
         typer.echo(f"wrote {out / 'results.json'}, {out / 'table.md'} and the figures in {out}")

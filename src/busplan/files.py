@@ -14,7 +14,7 @@ from typing import IO, Any
 from busplan.errors import InputFileError
 
 
-def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> Path:
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> Path:
     """Call ``write(fh)`` on a temporary file next to ``path``, then rename it over ``path``.
 
     An interrupted run leaves either the old file or the new one, never half a file. Raises
@@ -44,11 +44,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
     """Write ``data`` as indented JSON, atomically; NaN or inf anywhere is refused (ValueError)."""
     encoded = (json.dumps(data, indent=1, allow_nan=False) + "\n").encode("utf-8")
-
-    def write(fh: IO[bytes]) -> None:
-        fh.write(encoded)
-
-    return atomic_write(path, write)
+    return atomic_write(path, lambda fh: fh.write(encoded))
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
