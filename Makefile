@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench reproduce clean
+.PHONY: demo test lint bench bench-quick reproduce clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,8 +31,13 @@ test: lint
 reproduce: $(STAMP)
 	$(BIN)/busplan reproduce --out results
 
+## bench: safety/conservativeness and speed of every body model → results/bench.json, docs/benchmarks.md
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_plan.py
+	$(BIN)/busplan bench --out results
+
+## bench-quick: the same in under a minute (smoke run)
+bench-quick: $(STAMP)
+	$(BIN)/busplan bench --quick --out results
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
