@@ -20,6 +20,7 @@ from busplan.errors import (
     VehicleError,
 )
 from busplan.geometry import ReferencePath
+from busplan.online import OnlinePlanner, OnlineSettings
 from busplan.plan import Plan, PlanStatus
 from busplan.planner import plan
 from busplan.scenario import Label, Region, Scenario, StartState, load_scenario
@@ -34,6 +35,8 @@ __all__ = [
     "GeometryError",
     "InputFileError",
     "Label",
+    "OnlinePlanner",
+    "OnlineSettings",
     "Plan",
     "PlanStatus",
     "PlannerSettings",

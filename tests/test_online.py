@@ -1,0 +1,167 @@
+"""OnlinePlanner: warm starts continue the previous plan exactly, deviations reset, failures fall back
+to the previous plan or to a stop plan, and every safety claim is confirmed by the Cartesian judge."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+import busplan
+from busplan.geometry import ReferencePath
+from busplan.model import Rollout
+from busplan.online import OnlinePlanner, OnlineSettings, ReplanAction
+from busplan.plan import Diagnosis, Plan, PlanStatus, Timing
+from busplan.planner import plan as real_plan
+from busplan.scenario import Label, Region, Scenario, StartState
+from busplan.settings import PlannerSettings
+from busplan.vehicle import Bus
+
+
+def straight(obstacles: tuple[Region, ...] = (), length: float = 60.0) -> Scenario:
+    ref = ReferencePath.from_points(np.c_[np.linspace(0, length, 31), np.zeros(31)])
+    regions = (
+        Region(Label.DRIVABLE, box(-10, -2.5, length + 15, 2.5), "lane"),
+        Region(Label.SWEEPABLE, box(-10, -3.5, length + 15, -2.5), "curb"),
+        *obstacles,
+    )
+    return Scenario("straight", Bus(), ref, regions, StartState())
+
+
+def pose_at(path: Rollout, i: int) -> tuple[float, float, float]:
+    return float(path.x[i]), float(path.y[i]), float(path.heading[i])
+
+
+def failing(*args: Any, **kwargs: Any) -> Plan:
+    """A planner that never finds a path (what a timeout or an infeasible QP returns)."""
+    scenario = args[0]
+    return Plan(
+        status=PlanStatus.INFEASIBLE,
+        message="forced failure",
+        scenario=scenario.name,
+        bus=scenario.bus,
+        path=None,
+        verdict=None,
+        iterations=(),
+        timing=Timing(),
+        diagnosis=(Diagnosis("unknown", 0.0, 0.0, "forced failure"),),
+    )
+
+
+def judge_safe(scenario: Scenario, path: Rollout, end: int) -> bool:
+    return busplan.verify(
+        scenario, path.x[:end], path.y[:end], path.heading[:end], check_kinematics=False
+    ).safe
+
+
+def test_warm_replan_starts_on_the_previous_plan_and_holds_its_first_curvatures() -> None:
+    sc = busplan.load_scenario("examples/right_turn.toml")
+    op = OnlinePlanner(sc, online=OnlineSettings(fixed_steps=3))
+    first = op.replan(sc.start_pose(), 0.0)
+    assert first is not None and first.path is not None and op.last is not None and not op.last.warm
+    p0 = first.path
+    i = 20  # the bus drove 10 m exactly along the plan
+    second = op.replan(pose_at(p0, i), float(p0.curvature[i]))
+    rec = op.last
+    assert rec is not None and rec.warm and rec.action is ReplanAction.NEW_PLAN
+    assert second is not None and second.solved and second.path is not None
+    p1 = second.path
+    assert p1.s[0] == pytest.approx(p0.s[i])
+    # held curvatures, and hence the same poses for the first k stations (exact arcs)
+    np.testing.assert_allclose(p1.curvature[:3], p0.curvature[i : i + 3], atol=1e-12)
+    np.testing.assert_allclose(p1.x[:4], p0.x[i : i + 4], atol=1e-9)
+    np.testing.assert_allclose(p1.y[:4], p0.y[i : i + 4], atol=1e-9)
+    # the window reaches the horizon ahead of the rear axle, or the end of the route
+    assert p1.s[-1] >= min(p0.s[i] + 60.0, op.route_end - op.settings.step) - 1e-6
+
+
+def test_plans_keep_the_margins_for_tracking() -> None:
+    """Plans use 90 % of the steering limits and keep the tracking margin from obstacles."""
+    sc = busplan.load_scenario("examples/tight_passage.toml")
+    op = OnlinePlanner(sc, online=OnlineSettings(tracking_margin=0.04, limit_margin=0.9))
+    p = op.replan(sc.start_pose(), 0.0)
+    assert p is not None and p.path is not None and p.verdict is not None
+    v = busplan.verify(sc, p.path.x, p.path.y, p.path.heading)
+    assert v.safe and v.min_clearance >= 0.04 + PlannerSettings().clearance_margin - 2e-3
+    assert v.max_curvature_rate <= 0.9 * sc.bus.max_curvature_rate + 1e-6
+
+
+def test_a_bus_off_the_plan_resets_to_a_cold_start_from_its_measured_pose() -> None:
+    sc = straight()
+    op = OnlinePlanner(sc)
+    p0 = op.replan(sc.start_pose(), 0.0)
+    assert p0 is not None and p0.path is not None
+    x, y, h = pose_at(p0.path, 10)
+    p1 = op.replan((x, y + 0.5, h), 0.0)
+    rec = op.last
+    assert rec is not None and not rec.warm and "deviates" in rec.reason
+    assert p1 is not None and p1.path is not None
+    assert p1.path.e_y[0] == pytest.approx(y + 0.5, abs=1e-6)  # starts where the bus is
+
+
+def test_a_failed_replan_keeps_the_previous_plan_while_it_is_safe_then_resets() -> None:
+    sc = straight()
+    calls: list[dict[str, Any]] = []
+
+    def sometimes_failing(*args: Any, **kwargs: Any) -> Plan:
+        calls.append(kwargs)
+        return failing(*args, **kwargs) if len(calls) in (2, 3) else real_plan(*args, **kwargs)
+
+    op = OnlinePlanner(sc, planner=sometimes_failing)
+    p0 = op.replan(sc.start_pose(), 0.0)
+    assert p0 is not None and p0.path is not None
+    kept = op.replan(pose_at(p0.path, 4), float(p0.path.curvature[4]))
+    rec = op.last
+    assert (
+        rec is not None and rec.action is ReplanAction.KEEP_PREVIOUS and rec.status is PlanStatus.INFEASIBLE
+    )
+    assert kept is p0 and "keeping the previous plan" in rec.message
+    # the warm attempt failed and was retried at once without the held prefix: two calls
+    assert len(calls) == 3 and len(calls[1]["fixed_curvature"]) == 3
+    assert len(calls[2]["fixed_curvature"]) == 1 and calls[2]["initial_curvature"] is not None
+    after = op.replan(pose_at(p0.path, 6), float(p0.path.curvature[6]))
+    rec = op.last
+    assert rec is not None and not rec.warm and rec.reason == "the last replan failed"
+    assert after is not None and after is not p0 and after.solved
+
+
+def test_an_obstacle_appearing_ahead_gives_a_stop_plan_at_the_last_safe_station() -> None:
+    sc = straight()
+    op = OnlinePlanner(sc)
+    p0 = op.replan(sc.start_pose(), 0.0)
+    assert p0 is not None and p0.path is not None
+    wall = Region(Label.OBSTACLE, box(40.0, -4.0, 41.0, 4.0), "fallen tree")
+    blocked = dataclasses.replace(sc, regions=(*sc.regions, wall))
+    op.update_scenario(blocked)
+    stop = op.replan(pose_at(p0.path, 4), float(p0.path.curvature[4]))
+    rec = op.last
+    assert rec is not None and rec.action is ReplanAction.STOP and "stopping there" in rec.message
+    assert stop is not None and stop.path is not None
+    end = len(stop.path.s)
+    # the judge, in the new scene: the stop plan is clear, one more station of the old plan is not
+    assert judge_safe(blocked, stop.path, end)
+    assert not judge_safe(blocked, p0.path, end + 1)
+    assert stop.path.x[-1] + sc.bus.front < 40.0
+
+
+def test_without_any_plan_the_bus_is_told_to_stay() -> None:
+    sc = straight()
+    op = OnlinePlanner(sc, planner=failing)
+    assert op.replan(sc.start_pose(), 0.0) is None
+    rec = op.last
+    assert rec is not None and rec.action is ReplanAction.STOP and "no previous plan" in rec.message
+
+
+def test_settings_and_scene_updates_are_validated() -> None:
+    with pytest.raises(busplan.SettingsError, match="horizon"):
+        OnlineSettings(horizon=-1.0)
+    with pytest.raises(busplan.SettingsError, match="limit_margin"):
+        OnlineSettings(limit_margin=1.5)
+    with pytest.raises(busplan.SettingsError, match="fixed_steps"):
+        OnlineSettings(fixed_steps=0)
+    op = OnlinePlanner(straight())
+    with pytest.raises(busplan.ScenarioError, match="reference"):
+        op.update_scenario(straight(length=70.0))
