@@ -561,6 +561,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
             sweepable_is_obstacle=cfg.sweepable_is_obstacle,
             require_wheels_in_drivable=cfg.wheelbase_constraint,
             spacing=cfg.judge_spacing,
+            space=prob.corridors.space,
         )
         verified = True
         timing["geometry"] += time.perf_counter() - t5
@@ -597,6 +598,10 @@ def _limit_rate_per_distance(prob: _Problem, sigma: FloatArray, lower: FloatArra
     seg = np.diff(sigma)
     travel = 0.5 * (seg[:-1] + seg[1:])
     du = prob.scenario.bus.max_curvature_rate * travel * (1.0 - 1e-3)
+    # between two held curvatures there is nothing to decide (and the travel per station of this
+    # plan may differ slightly from the plan that chose them): no rate row there
+    k = len(prob.fixed)
+    du[: max(k - 1, 0)] = INF
     lower[rows] = -du
     upper[rows] = du
 

@@ -143,7 +143,9 @@ class Corridors:
         bounds: dict[CorridorKind, _KindBounds],
         window_cells: int,
         pad: int,
+        space: LabelledSpace | None = None,
     ) -> None:
+        self.space = space  # the labelled space the corridors were cut from
         self.stations = stations
         self.settings = settings
         self.s_min = float(stations[0])
@@ -275,7 +277,7 @@ class Corridors:
                 win_lower=_sliding(cl, m, pad, -np.inf, maximum_filter1d),
                 win_upper=_sliding(cu, m, pad, np.inf, minimum_filter1d),
             )
-        return cls(_frozen(stations), settings, bounds, m, pad)
+        return cls(_frozen(stations), settings, bounds, m, pad, space)
 
     # ------------------------------------------------------------------ queries
     def lower(self, kind: CorridorKind) -> FloatArray:
