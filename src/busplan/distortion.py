@@ -178,7 +178,11 @@ def _rigid(s: FloatArray, e_y: FloatArray, e_psi: FloatArray, px: FloatArray, py
 @dataclass(frozen=True)
 class RigidFrenet:
     """A passenger-car planner's body: the rectangle placed rigidly in the road-aligned frame, which
-    ignores the distortion of T (exact on straight roads, wrong on curves)."""
+    ignores the distortion of T (exact on straight roads, wrong on curves). The same rigid offsets
+    serve the point-and-radius models (``circles``: Autoware path_optimizer's
+    ``fitting_uniform_circle``, :func:`circle_centres`, each centre inside the corridor shrunk by the
+    radius; ``half-width``: Apollo piecewise-jerk style, the rear axle inside the corridor shrunk by
+    half the width), which differ only in their points and margins (:func:`body_spec`)."""
 
     name: str = "rigid-frenet"
 
@@ -266,50 +270,11 @@ def lima_points(bus: Bus) -> tuple[PointSet, tuple[int, ...]]:
     return pts, tuple(ends)
 
 
-@dataclass(frozen=True)
-class Circles:
-    """Autoware path_optimizer's ``fitting_uniform_circle``: n circles whose centres run from the rear
-    bumper to the front bumper (spacing length/(n−1)), radius width/2 (plus the mirror asymmetry,
-    zero here). Each centre's lateral offset is linearised rigidly (as :class:`RigidFrenet`) and must
-    stay inside the corridor shrunk by the radius (the margin :func:`body_spec` returns)."""
-
-    name: str = "circles"
-
-    def offsets(
-        self,
-        path: ReferencePath,
-        s: FloatArray,
-        e_y: FloatArray,
-        e_psi: FloatArray,
-        px: FloatArray,
-        py: FloatArray,
-    ) -> PointOffsets:
-        return _rigid(s, e_y, e_psi, px, py)
-
-
 def circle_centres(bus: Bus, n: int = 3) -> tuple[FloatArray, float]:
     """Autoware's fitting-uniform-circle centres x_i = i·length/(n−1) − rear_overhang [m] and the
     radius width/2 [m]."""
     unit = bus.length / (n - 1)
     return np.asarray(unit * np.arange(n) - bus.rear_overhang, dtype=np.float64), bus.half_width
-
-
-@dataclass(frozen=True)
-class HalfWidth:
-    """Apollo piecewise-jerk style: the rear axle as a point, the corridor shrunk by half the width."""
-
-    name: str = "half-width"
-
-    def offsets(
-        self,
-        path: ReferencePath,
-        s: FloatArray,
-        e_y: FloatArray,
-        e_psi: FloatArray,
-        px: FloatArray,
-        py: FloatArray,
-    ) -> PointOffsets:
-        return _rigid(s, e_y, e_psi, px, py)
 
 
 @dataclass(frozen=True)
@@ -344,8 +309,8 @@ def body_spec(name: str, bus: Bus, *, edge_points: int, face_points: int, step: 
         xc, r = circle_centres(bus)
         n = len(xc)
         pts = PointSet(xc, np.zeros(n), bus.part_of(xc), np.zeros(n, np.int8), np.zeros(n))
-        return BodySpec(Circles(), pts, np.full(n, r), False)
+        return BodySpec(RigidFrenet(name="circles"), pts, np.full(n, r), False)
     if name == "half-width":
         pts = PointSet(np.zeros(1), np.zeros(1), bus.part_of(np.zeros(1)), np.zeros(1, np.int8), np.zeros(1))
-        return BodySpec(HalfWidth(), pts, np.full(1, bus.half_width), False)
+        return BodySpec(RigidFrenet(name="half-width"), pts, np.full(1, bus.half_width), False)
     raise ValueError(f"unknown body model {name!r}; known: {', '.join(BODY_MODELS)}")

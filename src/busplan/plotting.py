@@ -11,9 +11,7 @@ rendered with the Agg canvas; :func:`save_figure` writes them atomically.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -30,6 +28,7 @@ from matplotlib.patches import Polygon as PolygonPatch
 from numpy.typing import NDArray
 
 from busplan.errors import InputFileError
+from busplan.files import atomic_write
 from busplan.geometry import ReferencePath
 from busplan.scenario import BAND_MARGIN, Label, Region, Scenario, place
 from busplan.vehicle import Bus
@@ -209,26 +208,4 @@ def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
             f"{out}: unsupported figure type {out.suffix or '(none)'!r}; use one of "
             + ", ".join(f".{f}" for f in FORMATS)
         )
-    directory = out.parent
-    if not directory.is_dir():
-        raise InputFileError(f"{out}: the output directory {str(directory)!r} does not exist")
-    if out.is_dir():
-        raise InputFileError(f"{out}: is a directory")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=directory)
-    except OSError as exc:
-        raise InputFileError(f"{out}: cannot write into {str(directory)!r}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format=fmt)
-        os.chmod(tmp, out.stat().st_mode & 0o777 if out.exists() else 0o644)
-        os.replace(tmp, out)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise InputFileError(f"{out}: cannot write the figure: {exc.strerror or exc}") from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return out
+    return atomic_write(out, lambda fh: fig.savefig(fh, format=fmt))
