@@ -551,6 +551,14 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
     path = iterates[-1] if iterates else None
     verdict = None
     verified = False
+    if converged and time.perf_counter() > deadline:
+        # no time left to judge the converged path: it is returned, but never as solved
+        converged = False
+        status = PlanStatus.NOT_CONVERGED
+        status_msg = (
+            f"converged in {len(history)} SQP iterations, but the time limit {cfg.time_limit} s was "
+            "reached before the Cartesian judge could check the path: not verified"
+        )
     if converged and path is not None:
         t5 = time.perf_counter()
         verdict = verify(

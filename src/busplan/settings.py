@@ -26,7 +26,10 @@ class PlannerSettings:
     tol_heading: ... and max |e_ψ − ē_ψ| ≤ tol_heading [rad] (default 0.001).
     max_iterations: SQP iteration limit (default 20).
     time_limit: wall-clock limit of one plan [s], or None (default None). When it is reached the
-        plan returns ``not_converged`` with its best iterate, unverified.
+        plan returns ``not_converged`` with its last iterate, unverified (also when the SQP converged
+        but no time is left for the Cartesian judge: a plan is never solved without the judge). It is
+        checked before every QP and after the last; the one-time corridor construction (~0.1–0.3 s
+        per 100 m) is not interruptible: pass corridors from ``build_corridors`` for real-time use.
     wheelbase_constraint: keep the wheelbase points inside the drivable corridor (default True).
     overhang_cost: penalise the corners outside the drivable corridor (default True).
     sweepable_is_obstacle: count sweepable space as obstacle: the binary labelling (default False).
