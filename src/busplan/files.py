@@ -33,8 +33,9 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
-        # mkstemp creates the file private (0600): keep the old file's mode, or the usual 0644
-        os.chmod(tmp, out.stat().st_mode & 0o777 if out.exists() else 0o644)
+        # mkstemp creates the file private (0600): keep the old file's mode, or what open() would
+        # give a new file (0666 less the umask)
+        os.chmod(tmp, out.stat().st_mode & 0o777 if out.exists() else 0o666 & ~_umask())
         os.replace(tmp, out)
     except OSError as exc:
         with contextlib.suppress(OSError):
@@ -45,6 +46,12 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
             os.unlink(tmp)
         raise
     return out
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
