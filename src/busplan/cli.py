@@ -68,6 +68,25 @@ def check_output_path(output: Path, *inputs: Path) -> None:
             same = os.path.samefile(output, src)
         if same:
             raise InputFileError(f"{output}: this is the input file {src}; refusing to overwrite it")
+    directory = output.parent
+    if not directory.is_dir():
+        raise InputFileError(f"{output}: the output directory {str(directory)!r} does not exist")
+    if output.is_dir():
+        raise InputFileError(f"{output}: is a directory")
+    if not os.access(directory, os.W_OK):
+        raise InputFileError(f"{output}: the output directory {str(directory)!r} is not writable")
+
+
+def check_figure_path(output: Path, *inputs: Path) -> None:
+    """:func:`check_output_path`, and the figure type must be one busplan writes."""
+    from busplan.plotting import FORMATS
+
+    check_output_path(output, *inputs)
+    if output.suffix.lower().lstrip(".") not in FORMATS:
+        raise InputFileError(
+            f"{output}: unsupported figure type {output.suffix or '(none)'!r}; use one of "
+            + ", ".join(f".{f}" for f in FORMATS)
+        )
 
 
 def describe_scenario(sc: Scenario) -> str:
@@ -132,7 +151,7 @@ def show(
     from busplan.plotting import figure_scenario, save_figure  # matplotlib only when drawing
 
     with user_errors():
-        check_output_path(output, scenario)
+        check_figure_path(output, scenario)
         sc = load_scenario(scenario)
         written = save_figure(figure_scenario(sc), output)
     typer.echo(f"wrote {written}")
@@ -158,9 +177,10 @@ def plan(
     from busplan.planner import resolve_settings
 
     with user_errors():
-        for out in (output, plot):
-            if out is not None:
-                check_output_path(out, scenario)
+        if output is not None:
+            check_output_path(output, scenario)
+        if plot is not None:
+            check_figure_path(plot, scenario)
         sc = load_scenario(scenario)
         overrides: dict[str, str] = {}
         for item in settings or []:
