@@ -247,10 +247,11 @@ def verify_command(
 
 def _register_commands() -> None:
     """Commands that live in their own modules (each imports the domain only when run)."""
-    from busplan import cli_bench, cli_drive, cli_maps, cli_reproduce
+    from busplan import cli_bench, cli_drive, cli_fuzz, cli_maps, cli_reproduce
 
     cli_reproduce.register(app)
     cli_bench.register(app)
+    cli_fuzz.register(app)
     cli_drive.register(app)
     cli_maps.register(app)
 

@@ -436,7 +436,15 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         z_bar, sigma_bar = rollout_states(grid, prob.z0, u_bar)
     except ModelError as exc:
         timing["geometry"] += time.perf_counter() - t0
-        diag = Diagnosis("start state", 0.0, float(s[exc.station]), f"the initial guess fails: {exc}")
+        diag = Diagnosis(
+            "start state",
+            float(s[0]),
+            float(s[exc.station]),
+            f"from the start state (e_y = {prob.z0[0]:.2f} m, e_psi = {prob.z0[1]:.3f} rad, curvature "
+            f"{prob.u0:.3f} 1/m) the bus cannot be steered back towards the reference within its "
+            f"curvature and rate limits before s = {s[exc.station]:.1f} m: start closer to the lane "
+            "centre, better aligned, or with less curvature",
+        )
         return _failed(prob.scenario, PlanStatus.INFEASIBLE, diag, t_start, timing)
     timing["geometry"] += time.perf_counter() - t0
 
@@ -578,6 +586,12 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
             status_msg = (
                 f"converged in {len(history)} SQP iterations; clearance {verdict.min_clearance:.3f} m"
             )
+            inexact = [k + 1 for k, it in enumerate(history) if it.qp_status == "solved inaccurate"]
+            if inexact:
+                status_msg += (
+                    f" (OSQP reported 'solved inaccurate' at SQP iteration(s) "
+                    f"{', '.join(map(str, inexact))}; the judge checked the path)"
+                )
         else:
             status = PlanStatus.UNSAFE
             status_msg = "converged, but the Cartesian judge rejects the path: " + "; ".join(verdict.problems)
@@ -650,7 +664,7 @@ def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnos
         "wheelbase": "the wheelbase does not fit the drivable corridor",
         "curvature": "the curvature limit of the bus",
         "rate": "the curvature rate limit of the bus",
-        "start": "the start state",
+        "start": "the start state (its offset, heading and curvature cannot be unwound within the limits)",
         "dynamics": "the vehicle model",
         "corners": "the corner overhang rows",
         "slack": "the overhang slacks",
@@ -681,7 +695,12 @@ def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnos
         text = f"{words[b.name]} at s = {lo:.1f}–{hi:.1f} m (most binding at s = {peak:.1f} m)"
         out.append(Diagnosis(b.name, lo, hi, text))
     # the geometric reasons first; the start state and the limits take part in every certificate
+    # the geometric reasons first, unless the start state carries much of the certificate's weight
+    start_rows = st.row_block == next(k for k, b in enumerate(st.blocks) if b.name == "start")
+    start_share = float(ya[start_rows].sum() / max(ya.sum(), 1e-300))
     rank = {"body": 0, "wheelbase": 1, "curvature": 2, "rate": 3, "start": 4}
+    if start_share >= 0.3:
+        rank["start"] = -1
     out.sort(key=lambda d: rank.get(d.kind, 5))
     if len(out) > 1 and out[-1].kind == "start":
         out.pop()
