@@ -11,9 +11,7 @@ the target, then renamed over it.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +23,7 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from busplan.errors import InputFileError
+from busplan.files import atomic_write
 from busplan.plotting import BUS_COLOUR, COLOURS, UNLABELLED, draw_bus, draw_reference, draw_regions
 from busplan.scenario import Label
 from busplan.simulate import DriveResult
@@ -139,28 +138,14 @@ def animate_drive(
             a.remove()
     for a in ax.patches[:]:
         a.remove()
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".gif", dir=directory)
-    except OSError as exc:
-        raise InputFileError(f"{out}: cannot write into {str(directory)!r}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            images[0].save(
-                fh,
-                format="GIF",
-                save_all=True,
-                append_images=images[1:],
-                duration=round(1000 / fps),
-                loop=0,
-            )
-        os.chmod(tmp, out.stat().st_mode & 0o777 if out.exists() else 0o644)
-        os.replace(tmp, out)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise InputFileError(f"{out}: cannot write the animation: {exc.strerror or exc}") from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return out
+    return atomic_write(
+        out,
+        lambda fh: images[0].save(
+            fh,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=round(1000 / fps),
+            loop=0,
+        ),
+    )
