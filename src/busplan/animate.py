@@ -18,14 +18,18 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch
 from numpy.typing import NDArray
 from PIL import Image
 
 from busplan.errors import InputFileError
-from busplan.files import atomic_write
-from busplan.plotting import BUS_COLOUR, COLOURS, UNLABELLED, draw_bus, draw_reference, draw_regions
-from busplan.scenario import Label
+from busplan.files import atomic_write, check_writable
+from busplan.plotting import (
+    bus_legend_handles,
+    draw_bus,
+    draw_reference,
+    draw_regions,
+    scene_legend_handles,
+)
 from busplan.simulate import DriveResult
 
 PLAN_COLOUR = "#1f4fb4"
@@ -66,11 +70,7 @@ def animate_drive(
     out = Path(path)
     if out.suffix.lower() != ".gif":
         raise InputFileError(f"{out}: an animation must be a .gif, got {out.suffix or '(no extension)'!r}")
-    directory = out.parent
-    if not directory.is_dir():
-        raise InputFileError(f"{out}: the output directory {str(directory)!r} does not exist")
-    if out.is_dir():
-        raise InputFileError(f"{out}: is a directory")
+    check_writable(out)
 
     world, bus, d = result.world, result.world.bus, result.driven
     bounds = np.array([r.polygon.bounds for r in world.regions])
@@ -89,15 +89,10 @@ def animate_drive(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     handles = [
-        Patch(facecolor=COLOURS[Label.DRIVABLE], label="drivable"),
-        Patch(facecolor=COLOURS[Label.SWEEPABLE], label="sweepable"),
-        Patch(facecolor=COLOURS[Label.OBSTACLE], label="obstacle"),
-        Patch(facecolor=UNLABELLED, edgecolor="0.6", label="unlabelled (obstacle)"),
-        Line2D([], [], color="black", linestyle="--", label="reference"),
+        *scene_legend_handles(),
         Line2D([], [], color=PLAN_COLOUR, linewidth=2.0, label="planned path ahead"),
         Line2D([], [], color=TRACE_COLOUR, linewidth=1.0, label="driven (rear axle)"),
-        Patch(facecolor=BUS_COLOUR, alpha=0.35, edgecolor=BUS_COLOUR, label="bus body"),
-        Patch(fill=False, hatch="////", edgecolor=BUS_COLOUR, label="wheelbase"),
+        *bus_legend_handles("bus body"),
     ]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     (trace,) = ax.plot([], [], color=TRACE_COLOUR, linewidth=1.0, zorder=6, animated=True)

@@ -20,6 +20,7 @@ import typer
 from pydantic import ValidationError
 
 from busplan.errors import BusplanError, InputFileError, SettingsError
+from busplan.files import check_writable
 from busplan.scenario import Label, Scenario, load_scenario
 
 #: Exit status of user errors (the same as typer's usage errors).
@@ -68,13 +69,7 @@ def check_output_path(output: Path, *inputs: Path) -> None:
             same = os.path.samefile(output, src)
         if same:
             raise InputFileError(f"{output}: this is the input file {src}; refusing to overwrite it")
-    directory = output.parent
-    if not directory.is_dir():
-        raise InputFileError(f"{output}: the output directory {str(directory)!r} does not exist")
-    if output.is_dir():
-        raise InputFileError(f"{output}: is a directory")
-    if not os.access(directory, os.W_OK):
-        raise InputFileError(f"{output}: the output directory {str(directory)!r} is not writable")
+    check_writable(output)
 
 
 def check_figure_path(output: Path, *inputs: Path) -> None:

@@ -14,6 +14,20 @@ from typing import IO, Any
 from busplan.errors import InputFileError
 
 
+def check_writable(path: str | os.PathLike[str]) -> Path:
+    """The directory of output ``path``, after checking it exists and is writable and that ``path``
+    is not a directory (:class:`InputFileError` otherwise). Returns the directory."""
+    out = Path(path)
+    directory = out.parent
+    if not directory.is_dir():
+        raise InputFileError(f"{out}: the output directory {str(directory)!r} does not exist")
+    if out.is_dir():
+        raise InputFileError(f"{out}: is a directory")
+    if not os.access(directory, os.W_OK):
+        raise InputFileError(f"{out}: the output directory {str(directory)!r} is not writable")
+    return directory
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> Path:
     """Call ``write(fh)`` on a temporary file next to ``path``, then rename it over ``path``.
 
@@ -21,11 +35,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     :class:`InputFileError` if the directory is missing or not writable, or ``path`` is a directory.
     """
     out = Path(path)
-    directory = out.parent
-    if not directory.is_dir():
-        raise InputFileError(f"{out}: the output directory {str(directory)!r} does not exist")
-    if out.is_dir():
-        raise InputFileError(f"{out}: is a directory")
+    directory = check_writable(out)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=directory)
     except OSError as exc:

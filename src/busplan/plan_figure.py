@@ -7,12 +7,19 @@ import numpy as np
 import shapely
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.patches import Polygon as PolygonPatch
 
 from busplan.plan import Plan
-from busplan.plotting import BUS_COLOUR, COLOURS, UNLABELLED, draw_bus, draw_reference, draw_regions
+from busplan.plotting import (
+    BUS_COLOUR,
+    COLOURS,
+    bus_legend_handles,
+    draw_bus,
+    draw_reference,
+    draw_regions,
+    scene_legend_handles,
+)
 from busplan.regions import label_space
 from busplan.scenario import Label, Scenario
 from busplan.verify import body_polygons, interpolate_poses
@@ -73,13 +80,8 @@ def figure_plan(
     )
     ax.set_title(f"{scenario.name}: {plan.status.value} — {plan.message}{extra}", fontsize=9, wrap=True)
     handles = [
-        Patch(facecolor=COLOURS[Label.DRIVABLE], label="drivable"),
-        Patch(facecolor=COLOURS[Label.SWEEPABLE], label="sweepable"),
-        Patch(facecolor=COLOURS[Label.OBSTACLE], label="obstacle"),
-        Patch(facecolor=UNLABELLED, edgecolor="0.6", label="unlabelled (obstacle)"),
-        Line2D([], [], color="black", linestyle="--", label="reference"),
-        Patch(facecolor=BUS_COLOUR, alpha=0.3, label="body footprints"),
-        Patch(fill=False, hatch="////", edgecolor=BUS_COLOUR, label="wheelbase"),
+        *scene_legend_handles(),
+        *bus_legend_handles("body footprints", alpha=0.3),
         Patch(facecolor="#c79a00", label="body outside drivable"),
     ]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)

@@ -131,16 +131,27 @@ def draw_bus_road(
 
 
 # ---------------------------------------------------------------------- figures
-def _legend(ax: Axes) -> None:
-    handles = [
+def scene_legend_handles() -> list[Artist]:
+    """Legend entries of the scene: the three labels, unlabelled space and the reference."""
+    return [
         Patch(facecolor=COLOURS[Label.DRIVABLE], label="drivable"),
         Patch(facecolor=COLOURS[Label.SWEEPABLE], label="sweepable"),
         Patch(facecolor=COLOURS[Label.OBSTACLE], label="obstacle"),
         Patch(facecolor=UNLABELLED, edgecolor="0.6", label="unlabelled (obstacle)"),
         Line2D([], [], color="black", linestyle="--", label="reference"),
-        Patch(facecolor=BUS_COLOUR, alpha=0.35, edgecolor=BUS_COLOUR, label="bus body at start"),
+    ]
+
+
+def bus_legend_handles(body_label: str, alpha: float = 0.35) -> list[Artist]:
+    """Legend entries of the bus body (filled) and its wheelbase (hatched)."""
+    return [
+        Patch(facecolor=BUS_COLOUR, alpha=alpha, edgecolor=BUS_COLOUR, label=body_label),
         Patch(fill=False, hatch="////", edgecolor=BUS_COLOUR, label="wheelbase"),
     ]
+
+
+def _legend(ax: Axes) -> None:
+    handles = [*scene_legend_handles(), *bus_legend_handles("bus body at start")]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
 
 
