@@ -45,3 +45,10 @@ class ScenarioError(BusplanError, ValueError):
 
 class InputFileError(BusplanError, OSError):
     """An input or output path is missing, unreadable, a directory, or not writable."""
+
+
+class TimeLimitReached(BusplanError, TimeoutError):
+    """A computation given a deadline (``time.perf_counter()`` value) passed it before finishing.
+
+    Raised inside busplan by work that checks a deadline (corridor construction); the planner turns
+    it into a ``not_converged`` plan, so it does not reach a caller of :func:`busplan.plan`."""
