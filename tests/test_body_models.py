@@ -22,6 +22,7 @@ from busplan.distortion import (
     ArcCircle,
     BodyModel,
     BodySpec,
+    ExactLine,
     FiniteDifference,
     PointOffsets,
     RigidFrenet,
@@ -330,6 +331,41 @@ def test_finite_difference_partials_match_a_brute_force_central_difference(road:
             a, b = road.fixed_station_partials(*state, xs[j], ys[j])
             assert fd.a[0, j] == pytest.approx(a, rel=1e-4, abs=1e-4)
             assert fd.b[0, j] == pytest.approx(b, rel=1e-4, abs=1e-4)
+
+
+@pytest.mark.parametrize("road", (STRAIGHT, *CURVES), ids=["straight", "left", "right"])
+def test_exact_partials_match_a_brute_force_central_difference(road: Road) -> None:
+    """ExactLine's closed form a = cos ē_ψ/cos φ, b = x_q/cos φ against the brute-force partials of
+    the analytic T (station held by root finding), every edge, face and corner point."""
+    sp = spec("exact")
+    xs, ys = sp.points.x, sp.points.y
+    for state in random_states(3, seed=13):
+        ex = offsets(ExactLine(), road, state, xs, ys)
+        for j in range(len(xs)):
+            a, b = road.fixed_station_partials(*state, xs[j], ys[j])
+            assert ex.a[0, j] == pytest.approx(a, rel=1e-4, abs=1e-4)
+            assert ex.b[0, j] == pytest.approx(b, rel=1e-4, abs=1e-4)
+
+
+def test_exact_partials_agree_with_finite_differences_where_the_curvature_changes() -> None:
+    """At a curve exit (κ = 1/15 1/m to 0 under the bus), where the arc-circle's κ at the rear axle is
+    wrong for the front corners, the closed form still equals the numerical partials of the exact T."""
+    pts = [(x, 0.0) for x in np.arange(-20.0, 0.0, 1.0)]
+    r = 15.0
+    pts += [(r * math.sin(a), r - r * math.cos(a)) for a in np.linspace(0.0, math.pi / 2, 40)[1:]]
+    pts += [(r, r + y) for y in np.arange(1.0, 40.0, 1.0)]
+    path = ReferencePath.from_points(np.array(pts))
+    sp = spec("exact")
+    s = np.linspace(15.0, 30.0, 7)  # the rear axle from inside the curve to past its exit
+    ey = np.linspace(-0.4, 0.3, 7)
+    ep = np.linspace(0.08, -0.05, 7)
+    ex = ExactLine().offsets(path, s, ey, ep, sp.points.x, sp.points.y)
+    fd = FiniteDifference().offsets(path, s, ey, ep, sp.points.x, sp.points.y)
+    assert np.array_equal(ex.e_hat, fd.e_hat)
+    np.testing.assert_allclose(ex.a, fd.a, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(ex.b, fd.b, rtol=1e-4, atol=1e-4)
+    arc = ArcCircle().offsets(path, s, ey, ep, sp.points.x, sp.points.y)
+    assert np.max(np.abs(arc.b - fd.b) / np.abs(fd.b).clip(1.0)) > 0.1  # where the exact form matters
 
 
 def test_every_strategy_has_a_body_spec() -> None:

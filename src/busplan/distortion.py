@@ -159,6 +159,44 @@ class FiniteDifference:
         return PointOffsets(s_hat, e_hat, de_y - m * ds_y, de_p - m * ds_p)
 
 
+@dataclass(frozen=True)
+class ExactLine:
+    """The exact partials of the fixed-ŝ offset, in closed form (no approximation of the road).
+
+    The line through the point p̂ with the bus's direction d = (cos θ, sin θ), θ = θ_r(s̄) + ē_ψ,
+    meets the normal of the reference at ŝ in r(ŝ) + e·n(ŝ) = p + λd (λ = 0 at the reference,
+    because ŝ is p̂'s own foot point). Differentiating with ŝ fixed and taking the component along
+    d⊥ = Jd (J the rotation by +90°): (n(ŝ)·d⊥) de = d⊥·dp, with n(ŝ)·d⊥ = cos φ,
+    φ = θ − θ_r(ŝ) the bus's heading relative to the road at the point's own station. The rear axle
+    moves by dp = n(s̄) de_y (d⊥·n(s̄) = cos ē_ψ), and a rotation about it moves the point by
+    dp = J R(θ) q de_ψ (d⊥·J R(θ) q = x_q), so
+
+        a = ∂ê_y/∂e_y = cos ē_ψ / cos φ,    b = ∂ê_y/∂e_ψ = x_q / cos φ.
+
+    On a straight road φ = ē_ψ, and these are the arc-circle's straight-road limits; on a curve the
+    arc-circle models the same line as a circle of curvature κ_r(s̄), which is 25–50 % off at the
+    front corners where the curvature changes between s̄ and ŝ. The finite-difference model computes
+    the same two numbers numerically (tests/test_body_models.py checks one against the other). A
+    point facing across the road (cos φ ≤ 0.05) has its partials clipped at 1/0.05.
+    """
+
+    name: str = "exact"
+
+    def offsets(
+        self,
+        path: ReferencePath,
+        s: FloatArray,
+        e_y: FloatArray,
+        e_psi: FloatArray,
+        px: FloatArray,
+        py: FloatArray,
+    ) -> PointOffsets:
+        s_hat, e_hat = exact_offsets(path, s, e_y, e_psi, px, py)
+        phi = (path.heading(s) + e_psi)[:, None] - path.heading(s_hat)
+        c = np.maximum(np.cos(phi), 0.05)
+        return PointOffsets(s_hat, e_hat, np.cos(e_psi)[:, None] / c, px[None, :] / c)
+
+
 # ====================================================================== baselines (issue 6)
 # Other ways planners represent a vehicle body, behind the same interface. Each returns the points
 # it constrains (vehicle frame), an extra margin per point [m] (a circle's radius), and whether the
@@ -289,7 +327,15 @@ class BodySpec:
 
 
 #: The body-approximation strategies by name.
-BODY_MODELS = ("arc-circle", "finite-difference", "lima2017", "rigid-frenet", "circles", "half-width")
+BODY_MODELS = (
+    "arc-circle",
+    "exact",
+    "finite-difference",
+    "lima2017",
+    "rigid-frenet",
+    "circles",
+    "half-width",
+)
 
 
 def body_spec(name: str, bus: Bus, *, edge_points: int, face_points: int, step: float) -> BodySpec:
@@ -298,6 +344,8 @@ def body_spec(name: str, bus: Bus, *, edge_points: int, face_points: int, step: 
     zero = np.zeros(len(edges))
     if name == "arc-circle":
         return BodySpec(ArcCircle(), edges, zero, True)
+    if name == "exact":
+        return BodySpec(ExactLine(), edges, zero, True)
     if name == "finite-difference":
         return BodySpec(FiniteDifference(), edges, zero, True)
     if name == "rigid-frenet":

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from busplan.model import Rollout, body_to_cartesian
 from busplan.plan import Plan
-from busplan.planner import plan
+from busplan.planner import plan, resolve_settings
 from busplan.regions import label_space
 from busplan.scenario import Scenario, load_scenario
 from busplan.settings import PlannerSettings
@@ -104,6 +104,12 @@ def _quiet(_: str) -> None:
     return None
 
 
+def _paper(sc: Scenario, **overrides: Any) -> PlannerSettings:
+    """The scenario's settings with the paper's body model (the arc-circle partials; the library's
+    default is the exact closed form) and ``overrides``."""
+    return replace(resolve_settings(sc, None), **{"body_model": "arc-circle", **overrides})
+
+
 def u_road(progress: Progress = _quiet) -> dict[str, Any]:
     sc = load_scenario(EXAMPLES / "u_road.toml")
     s0, s1 = _curve_span(sc)
@@ -111,7 +117,7 @@ def u_road(progress: Progress = _quiet) -> dict[str, Any]:
     plans: dict[str, Plan] = {}
     for key, model in (("lima2017", "lima2017"), ("arc_circle", "arc-circle")):
         progress(f"u-road: {model}")
-        p = plan(sc, PlannerSettings(body_model=model, wheelbase_constraint=False, overhang_cost=False))
+        p = plan(sc, _paper(sc, body_model=model, wheelbase_constraint=False, overhang_cost=False))
         plans[key] = p
         if p.path is None or not p.solved:
             out[f"{key}_min_corner_distance"] = None
@@ -138,7 +144,7 @@ def turn(progress: Progress = _quiet) -> dict[str, Any]:
     plans = {}
     for key, kw in TURN_RUNS.items():
         progress(f"turn: {key}")
-        p = plan(sc, PlannerSettings(**kw))
+        p = plan(sc, _paper(sc, **kw))
         plans[key] = p
         v = (
             verify(sc, p.path.x, p.path.y, p.path.heading, require_wheels_in_drivable=False)
@@ -161,9 +167,9 @@ def turn(progress: Progress = _quiet) -> dict[str, Any]:
 def tight_passage(progress: Progress = _quiet) -> dict[str, Any]:
     sc = load_scenario(EXAMPLES / "tight_passage.toml")
     progress("tight passage: three labels")
-    three = plan(sc)
+    three = plan(sc, _paper(sc))
     progress("tight passage: binary labelling")
-    binary = plan(sc, PlannerSettings(sweepable_is_obstacle=True))
+    binary = plan(sc, _paper(sc, sweepable_is_obstacle=True))
     v = three.verdict
     return {
         "with_sweepable": three.status.value,
@@ -178,7 +184,7 @@ def tight_passage(progress: Progress = _quiet) -> dict[str, Any]:
 def sqp_convergence(progress: Progress = _quiet) -> dict[str, Any]:
     sc = load_scenario(EXAMPLES / "sqp_convergence.toml")
     progress("SQP convergence")
-    p = plan(sc)
+    p = plan(sc, _paper(sc))
     corner = [round(max(0.0, -float(corner_track(sc, it).distance.min())), 4) for it in p.iterates]
     body = [
         round(verify(sc, it.x, it.y, it.heading, check_kinematics=False).penetration, 4) for it in p.iterates

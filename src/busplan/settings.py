@@ -33,9 +33,14 @@ class PlannerSettings:
     wheelbase_constraint: keep the wheelbase points inside the drivable corridor (default True).
     overhang_cost: penalise the corners outside the drivable corridor (default True).
     sweepable_is_obstacle: count sweepable space as obstacle: the binary labelling (default False).
-    body_model: how the body is represented (busplan.distortion.BODY_MODELS): "arc-circle" (default,
-        the paper), "finite-difference", "lima2017", "rigid-frenet", "circles", "half-width"; the last
-        four use the body corridor only (no wheelbase or overhang rows).
+    body_model: how the body is represented (busplan.distortion.BODY_MODELS): "exact" (default: the
+        exact partials of the fixed-ŝ offset in closed form, busplan.distortion.ExactLine),
+        "arc-circle" (the paper's approximation of the same partials; its reproduction uses it),
+        "finite-difference" (the same partials numerically), "lima2017", "rigid-frenet", "circles",
+        "half-width"; the last four use the body corridor only (no wheelbase or overhang rows).
+        All use the exact constant term, so they converge to the same path; "exact" needs fewer SQP
+        iterations where the curvature changes along the bus (5 instead of 8 on
+        benchmarks/bench_plan.py).
     qp_solver: "active-set" (default: an exact dual active-set method, busplan.active_set, with OSQP
         for infeasibility certificates) or "osqp" (OSQP alone: one workspace per plan updated in place).
     clearance_margin: distance kept from obstacle space by every body point [m] (default 0.01).
@@ -61,7 +66,7 @@ class PlannerSettings:
     wheelbase_constraint: bool = True
     overhang_cost: bool = True
     sweepable_is_obstacle: bool = False
-    body_model: str = "arc-circle"
+    body_model: str = "exact"
     qp_solver: str = "active-set"
     clearance_margin: float = 0.01
     wheel_margin: float = 0.005
