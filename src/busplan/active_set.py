@@ -241,7 +241,7 @@ class DualActiveSet:
 
         x = np.zeros(n)
         try:
-            lu = spla.splu(K, permc_spec="MMD_ATA")
+            lu = spla.splu(K, permc_spec="COLAMD")
         except RuntimeError:  # singular: dependent equality rows
             return result("numerical failure")
         base = lu.solve(np.concatenate([-qv, 0.5 * (lower[eq_rows] + upper[eq_rows])]))

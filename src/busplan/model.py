@@ -185,18 +185,23 @@ def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[Floa
     return out[:, :2], out[:, 2]
 
 
-def step_map(grid: StationGrid, z: FloatArray, u: FloatArray) -> FloatArray:
+def step_map(grid: StationGrid, z: FloatArray, u: FloatArray, repeat: int = 1) -> FloatArray:
     """F(z_i, u_i): the exact state at s_{i+1} from z_i at s_i with curvature u_i, for all i at once.
 
-    z: (N, 2), u: (N,). Vectorised form of one step of :func:`rollout_states` (no domain checks:
-    the caller linearises around a valid rollout).
+    z: (repeat·N, 2), u: (repeat·N,): ``repeat`` sets of N station states, one after the other.
+    Vectorised form of one step of :func:`rollout_states` (no domain checks: the caller linearises
+    around a valid rollout).
     """
     g0, t0, g1, t1 = grid.gamma[:-1], grid.tangent[:-1], grid.gamma[1:], grid.tangent[1:]
     psi1 = grid.psi[1:]
+    psi0 = grid.psi[:-1]
+    if repeat > 1:
+        g0, t0, g1, t1 = (np.tile(a, (repeat, 1)) for a in (g0, t0, g1, t1))
+        psi0, psi1 = np.tile(psi0, repeat), np.tile(psi1, repeat)
     ey, ep = z[:, 0], z[:, 1]
     px = g0[:, 0] - ey * t0[:, 1]
     py = g0[:, 1] + ey * t0[:, 0]
-    th = grid.psi[:-1] + ep
+    th = psi0 + ep
     cos_rel = np.maximum(np.cos(th - psi1), 0.05)
     sig = ((g1[:, 0] - px) * t1[:, 0] + (g1[:, 1] - py) * t1[:, 1]) / cos_rel
     for _ in range(_NEWTON):
@@ -227,13 +232,17 @@ def discretize(
     """
     zb = np.asarray(z_bar, dtype=float)[: grid.n]
     ub = np.asarray(u_bar, dtype=float)[: grid.n]
-    F = step_map(grid, zb, ub)
-    A = np.empty((grid.n, 2, 2))
-    for j in range(2):
-        dz = np.zeros(2)
-        dz[j] = h
-        A[:, :, j] = (step_map(grid, zb + dz, ub) - step_map(grid, zb - dz, ub)) / (2 * h)
-    B = (step_map(grid, zb, ub + h) - step_map(grid, zb, ub - h)) / (2 * h)
+    # the seven evaluations (centre, ±h in e_y, e_ψ and u) in one vectorised call
+    dz = np.array([[0, 0, 0], [h, 0, 0], [-h, 0, 0], [0, h, 0], [0, -h, 0], [0, 0, h], [0, 0, -h]])
+    n = grid.n
+    z7 = (zb[None, :, :] + dz[:, None, :2]).reshape(-1, 2)
+    u7 = (ub[None, :] + dz[:, 2:3]).ravel()
+    F7 = step_map(grid, z7, u7, repeat=7).reshape(7, n, 2)
+    F = F7[0]
+    A = np.empty((n, 2, 2))
+    A[:, :, 0] = (F7[1] - F7[2]) / (2 * h)
+    A[:, :, 1] = (F7[3] - F7[4]) / (2 * h)
+    B = (F7[5] - F7[6]) / (2 * h)
     G = F - np.einsum("nij,nj->ni", A, zb) - B * ub[:, None]
     return A, B, G, F
 

@@ -162,14 +162,17 @@ def cost_matrix(lay: Layout, step: float, w: CostWeights) -> sp.csc_matrix:
         diag[lay.sigma(np.repeat(np.arange(1, n + 1), lay.n_corner), np.tile(np.arange(lay.n_corner), n))] = (
             2.0 * w.overhang * step
         )
-    P = sp.diags(diag, format="csc")
+    rows, cols, vals = [np.arange(lay.n_var)], [np.arange(lay.n_var)], [diag]
     if n >= 2:
-        D = sp.diags([-np.ones(n - 1), np.ones(n - 1)], [0, 1], shape=(n - 1, n))
-        S = (2.0 * w.smooth / step) * (D.T @ D)
-        Pu = sp.lil_matrix((lay.n_var, lay.n_var))
-        u0 = lay.u(0)
-        Pu[u0 : u0 + n, u0 : u0 + n] = S
-        P = P + Pu.tocsc()
+        # (2 w_smooth/Δs)·DᵀD, D the first difference of u: 1, 2, …, 2, 1 on the diagonal, −1 beside it
+        k = 2.0 * w.smooth / step
+        u = lay.u(np.arange(n))
+        rows += [u, u[:-1]]
+        cols += [u, u[1:]]
+        vals += [k * np.r_[1.0, np.full(n - 2, 2.0), 1.0], np.full(n - 1, -k)]
+    P = sp.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(lay.n_var, lay.n_var)
+    )
     return sp.triu(P, format="csc")
 
 
@@ -204,6 +207,48 @@ class QPStructure:
         self.row_station = np.concatenate([b.station for b in blocks])
         self.row_block = np.concatenate([np.full(b.n_rows, k) for k, b in enumerate(blocks)])
 
+        # (block, station, occurrence) of every row: the k-th row of block b at station i has
+        # occurrence k, a name for the row that does not depend on the number of stations
+        order = np.lexsort((np.arange(self.n_rows), self.row_station, self.row_block))
+        b_s, st_s = self.row_block[order], self.row_station[order]
+        new_group = np.r_[True, (b_s[1:] != b_s[:-1]) | (st_s[1:] != st_s[:-1])]
+        first = np.maximum.accumulate(np.where(new_group, np.arange(self.n_rows), 0))
+        self.row_occurrence = np.empty(self.n_rows, np.intp)
+        self.row_occurrence[order] = np.arange(self.n_rows) - first
+        self._key_order = np.argsort(self._keys(self.row_block, self.row_station, self.row_occurrence))
+        self._keys_sorted = self._keys(self.row_block, self.row_station, self.row_occurrence)[self._key_order]
+
+    def _keys(self, block: IntArray, station: IntArray, occurrence: IntArray) -> IntArray:
+        n_st = int(self.row_station.max(initial=0)) + 2
+        n_occ = int(max(self.n_var, self.n_rows)) + 1
+        return (np.asarray(block, np.int64) * n_st + station) * n_occ + occurrence
+
+    def describe(self, rows: IntArray, sides: IntArray, stations: FloatArray) -> ActiveRows:
+        """The rows of an active set by block name, station position s [m] (``stations`` of this
+        QP's grid) and occurrence, so that a QP over another window can find them."""
+        rows = np.asarray(rows, np.intp)
+        names = np.array([b.name for b in self.blocks])
+        return ActiveRows(
+            names[self.row_block[rows]],
+            np.asarray(stations, float)[self.row_station[rows]],
+            self.row_occurrence[rows].copy(),
+            np.asarray(sides, np.intp).copy(),
+        )
+
+    def locate(self, active: ActiveRows, stations: FloatArray, step: float) -> tuple[IntArray, IntArray]:
+        """(rows, sides) in this QP of the rows of ``active`` (see :meth:`describe`) that exist here:
+        same block, the station at the same s (within 1 % of the grid step ``step`` [m]) and the same
+        occurrence. Rows beyond this QP's window are left out."""
+        index = {b.name: k for k, b in enumerate(self.blocks)}
+        block = np.array([index.get(str(name), -1) for name in active.block], np.intp)
+        pos = (np.asarray(active.s) - float(stations[0])) / step
+        st = np.rint(pos).astype(np.intp)
+        ok = (block >= 0) & (np.abs(pos - st) < 0.01) & (st >= 0) & (st < len(stations))
+        keys = self._keys(block[ok], st[ok], active.occurrence[ok])
+        at = np.minimum(np.searchsorted(self._keys_sorted, keys), max(len(self._keys_sorted) - 1, 0))
+        found = self._keys_sorted[at] == keys if len(self._keys_sorted) else np.zeros(len(keys), bool)
+        return self._key_order[at[found]], active.side[ok][found]
+
     def matrix(self, values: FloatArray) -> sp.csc_matrix:
         """The CSC matrix for COO-ordered values (zeros kept as explicit entries)."""
         return sp.csc_matrix((values[self.perm], self.indices, self.indptr), shape=(self.n_rows, self.n_var))
@@ -212,6 +257,20 @@ class QPStructure:
         off = self.offsets[name]
         b = next(b for b in self.blocks if b.name == name)
         return slice(off, off + b.n_rows)
+
+
+@dataclass(frozen=True)
+class ActiveRows:
+    """An active set of one QP described by what its rows mean, not by their numbers (which depend
+    on the number of stations): block name, the arc length s [m] of the row's station, the row's
+    occurrence among its block's rows at that station, and the side (+1 upper bound, −1 lower).
+    A replan over a shifted window starts its dual active-set method from it
+    (:meth:`QPStructure.locate`)."""
+
+    block: NDArray[np.str_]
+    s: FloatArray
+    occurrence: IntArray
+    side: IntArray
 
 
 @dataclass(frozen=True)
@@ -254,6 +313,16 @@ class QPWorkspace:
         self._active: tuple[IntArray, IntArray] | None = None
         self._x: FloatArray | None = None
         self._y: FloatArray | None = None
+
+    @property
+    def active(self) -> tuple[IntArray, IntArray] | None:
+        """(rows, sides) of the active set of the last QP the active-set method solved, or None."""
+        return self._active
+
+    def prefer(self, rows: IntArray, sides: IntArray) -> None:
+        """Start the next active-set solve from these rows (e.g. a previous plan's, located in this QP
+        by :meth:`QPStructure.locate`); a wrong guess costs time, never exactness."""
+        self._active = (np.asarray(rows, np.intp), np.asarray(sides, np.intp))
 
     def solve(
         self, values: FloatArray, lower: FloatArray, upper: FloatArray, x_guess: FloatArray | None = None
