@@ -304,14 +304,16 @@ class OnlinePlanner:
         return math.floor((s_end - s_start) / self.settings.step + 1e-9)
 
     def _plan_warm(self, prev: Rollout, m: int, s_b: float, hold: int) -> Plan:
-        """Plan from the previous plan's station m, its curvature shifted by m as the initial guess
-        and its first ``hold`` curvatures from there held."""
+        """Plan from the previous plan's station m, its curvature shifted by m as the initial guess,
+        its first ``hold`` curvatures from there held, and its last QP's active set as the first QP's
+        starting guess."""
         s_start = float(prev.s[m])
         horizon = self._horizon(s_start, s_b)
         n = self._n_stations(s_start, horizon)
         start = StartState(float(prev.e_y[m]), float(prev.e_psi[m]), float(prev.curvature[m]))
         guess = self._shifted_curvature(prev, m, n)
         fixed = guess[: min(hold, max(n, 1))]
+        active = self.current.active_set if self.current is not None else None
         return self._planner(
             self.planning_scenario,
             self.settings,
@@ -321,6 +323,7 @@ class OnlinePlanner:
             start=start,
             initial_curvature=guess if n >= 2 else None,
             fixed_curvature=fixed,
+            warm_start=active,
         )
 
     def _shifted_curvature(self, prev: Rollout, m: int, n: int) -> FloatArray:

@@ -12,6 +12,7 @@ from enum import StrEnum
 from typing import Any
 
 from busplan.model import Rollout
+from busplan.qp import ActiveRows
 from busplan.vehicle import Bus
 from busplan.verify import Verdict
 
@@ -97,6 +98,8 @@ class Plan:
     diagnosis: tuple[Diagnosis, ...] = ()
     iterates: tuple[Rollout, ...] = field(default=(), repr=False)
     verified: bool = False
+    #: the active constraints of the last QP (by meaning, not row number), to warm-start a replan
+    active_set: ActiveRows | None = field(default=None, repr=False)
 
     @property
     def solved(self) -> bool:

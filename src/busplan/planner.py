@@ -30,6 +30,7 @@ from busplan.model import (
 from busplan.plan import Diagnosis, IterationRecord, Plan, PlanStatus, Timing
 from busplan.qp import (
     INF,
+    ActiveRows,
     Block,
     CostWeights,
     Layout,
@@ -102,6 +103,7 @@ def plan(
     horizon: float | None = None,
     start: StartState | None = None,
     fixed_curvature: FloatArray | None = None,
+    warm_start: ActiveRows | None = None,
 ) -> Plan:
     """Plan a path for ``scenario``; never raises for a scenario that loaded (outcomes are statuses).
 
@@ -114,6 +116,9 @@ def plan(
         the front bumper reaches the end of the reference).
     fixed_curvature: curvatures u_0..u_{k−1} [1/m] held fixed (steering continuity when replanning);
         u_0 must equal the start curvature.
+    warm_start: the ``active_set`` of an earlier plan of the same scene and settings (e.g. the plan
+        being followed, over a window that started earlier): the first QP's active-set method starts
+        from those of its constraints that lie in this window. It changes the time, not the answer.
     """
     cfg = resolve_settings(scenario, settings)
     t_start = time.perf_counter()
@@ -128,6 +133,9 @@ def plan(
         except _ClosedError as closed:
             return _failed(scenario, PlanStatus.INFEASIBLE, closed.diagnosis, t_start, timing)
         timing["geometry"] += time.perf_counter() - t_start
+        if warm_start is not None and cfg.qp_solver == "active-set":
+            rows, sides = prob.structure.locate(warm_start, prob.grid.stations, cfg.step)
+            prob.workspace.prefer(rows, sides)
         return _sqp(prob, initial_curvature, t_start, timing)
 
 
@@ -610,6 +618,11 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         diagnosis=diagnosis,
         iterates=tuple(iterates),
         verified=verified,
+        active_set=(
+            prob.structure.describe(*prob.workspace.active, grid.stations)
+            if prob.workspace.active is not None
+            else None
+        ),
     )
 
 
