@@ -33,7 +33,9 @@ INF = np.inf
 @dataclass(frozen=True)
 class ActiveSetResult:
     """Outcome of :meth:`DualActiveSet.solve`: status "solved", "primal infeasible", "maximum iterations
-    reached", "run time limit reached" or "numerical failure"; x, y as in :class:`QPResult`; the
+    reached", "run time limit reached" or "numerical failure"; x, y as in :class:`QPResult` (when
+    primal infeasible, y is the certificate: multipliers y with Σ y_i a_i = 0 over the rows, y ≥ 0 on
+    upper and ≤ 0 on lower bounds of the inequality rows involved, that no x can satisfy); the
     active set as (row, side) with side +1 (upper bound) or −1 (lower bound); iterations = steps
     (each adds or drops one constraint)."""
 
@@ -292,7 +294,15 @@ class DualActiveSet:
                         k = int(np.argmin(ratios))
                         t_drop, jd = float(ratios[k]), int(dec[k])
                     if t_full == INF and t_drop == INF:
-                        return result("primal infeasible")
+                        # the dual ray λ_p = 1, λ_W = −vv (≥ 0), with the equality multipliers' rate,
+                        # leaves x unchanged and raises the dual objective without bound: a Farkas
+                        # certificate that g_p and the working set cannot hold together
+                        ray = np.zeros(m)
+                        ray[eq_rows] = (W.Hw[n:, :w] @ vv - hp[n:]) if w else -hp[n:]
+                        wa = np.asarray(W.idx, dtype=np.intp)
+                        np.add.at(ray, crow[wa], csgn[wa] * -vv)
+                        ray[crow[p]] += csgn[p]
+                        return result("primal infeasible", ray)
                     t = min(t_full, t_drop)
                     if t_full < INF:
                         sn += (t * scale) * (A @ z)[crow]

@@ -350,13 +350,14 @@ class QPWorkspace:
                 if res.status == "solved":
                     self._active = (res.active_rows, res.active_sides)
                     self._x, self._y = res.x.copy(), res.y.copy()
+                infeasible = res.status == "primal infeasible"
                 return QPResult(
                     res.status,
                     res.x,
-                    res.y,
+                    np.zeros(self.structure.n_rows) if infeasible else res.y,
                     res.iterations,
                     spent,
-                    np.zeros(self.structure.n_rows),
+                    res.y if infeasible else np.zeros(self.structure.n_rows),
                     "active-set",
                 )
         out = self._solve_osqp(data, lower, upper, x_guess)

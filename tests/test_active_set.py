@@ -1,0 +1,126 @@
+"""The dual active-set QP solver against independent truths: the KKT conditions written out here,
+OSQP at tight tolerances, and Farkas' lemma for the infeasibility certificate."""
+
+from __future__ import annotations
+
+import numpy as np
+import osqp
+import pytest
+import scipy.sparse as sp
+
+from busplan.active_set import DualActiveSet
+
+
+def random_qp(
+    seed: int, n: int = 30, m: int = 60
+) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix, np.ndarray, np.ndarray]:
+    """A strictly convex QP with sparse rows, 4 equality rows and two-sided, one-sided and free rows,
+    feasible by construction (the bounds bracket A x₀ for a random x₀)."""
+    rng = np.random.default_rng(seed)
+    M = sp.random(n, n, density=0.1, random_state=rng) + sp.eye(n)
+    P = sp.triu((M @ M.T).tocsc(), format="csc")
+    q = rng.normal(size=n)
+    A = sp.random(m, n, density=0.08, random_state=rng, data_rvs=rng.standard_normal).tocsc()
+    A = (A + sp.csc_matrix((rng.normal(size=m), (np.arange(m), rng.integers(0, n, m))), shape=(m, n))).tocsc()
+    A.sum_duplicates()
+    A.sort_indices()
+    ax = A @ rng.normal(size=n)
+    lower = ax - rng.uniform(0.0, 0.5, m)
+    upper = ax + rng.uniform(0.0, 0.5, m)
+    lower[:4] = upper[:4] = ax[:4]  # equalities
+    lower[rng.random(m) < 0.2] = -np.inf
+    upper[rng.random(m) < 0.2] = np.inf
+    return P, q, A, lower, upper
+
+
+def check_kkt(
+    P: sp.csc_matrix,
+    q: np.ndarray,
+    A: sp.csc_matrix,
+    lo: np.ndarray,
+    up: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    tol: float = 1e-7,
+) -> None:
+    Pf = P + sp.triu(P, 1).T
+    ax = A @ x
+    assert np.all(ax >= lo - tol) and np.all(ax <= up + tol), "primal feasibility"
+    assert np.abs(Pf @ x + q + A.T @ y).max() <= tol * (1 + np.abs(q).max()), "stationarity"
+    assert np.all(y[ax < up - tol] <= tol) and np.all(y[ax > lo + tol] >= -tol), "complementarity / sign"
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_solution_satisfies_kkt_and_matches_osqp(seed: int) -> None:
+    P, q, A, lo, up = random_qp(seed)
+    res = DualActiveSet(P, A).solve(A.data.copy(), lo, up, q)
+    assert res.status == "solved"
+    check_kkt(P, q, A, lo, up, res.x, res.y)
+    solver = osqp.OSQP()
+    solver.setup(
+        P, q, A, lo, up, verbose=False, eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True
+    )
+    ref = solver.solve(raise_error=False)
+    np.testing.assert_allclose(res.x, ref.x, atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_preferred_active_set_gives_the_same_optimum(seed: int) -> None:
+    """A warm start from a good, a perturbed and a wrong guess changes the steps, not the answer."""
+    P, q, A, lo, up = random_qp(seed)
+    qp = DualActiveSet(P, A)
+    cold = qp.solve(A.data.copy(), lo, up, q)
+    rng = np.random.default_rng(seed)
+    rows, sides = cold.active_rows, cold.active_sides
+    guesses = [
+        (rows, sides),
+        (rows[: len(rows) // 2], sides[: len(rows) // 2]),
+        (rng.integers(0, A.shape[0], 10), rng.choice([-1, 1], 10)),
+    ]
+    for guess in guesses:
+        warm = qp.solve(A.data.copy(), lo, up, q, prefer=guess)
+        assert warm.status == "solved"
+        np.testing.assert_allclose(warm.x, cold.x, atol=1e-9)
+    assert qp.solve(A.data.copy(), lo, up, q, prefer=guesses[0]).iterations <= 1
+
+
+def test_an_infeasible_qp_comes_with_a_farkas_certificate() -> None:
+    """x₁ + x₂ ≤ 1, x₁ ≥ 1, x₂ ≥ 1 (and a free third variable): no x; the returned y has Aᵀy = 0 and
+    uᵀy⁺ + lᵀy⁻ < 0, which proves it (Farkas), and it involves exactly the three rows."""
+    P = sp.identity(3, format="csc")
+    A = sp.csc_matrix(np.array([[1.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]))
+    lo = np.array([-np.inf, 1.0, 1.0, -5.0])
+    up = np.array([1.0, np.inf, np.inf, 5.0])
+    res = DualActiveSet(P, A).solve(A.data.copy(), lo, up, np.zeros(3))
+    assert res.status == "primal infeasible"
+    y = res.y
+    assert np.abs(A.T @ y).max() <= 1e-12
+    bound = np.sum(np.where(y > 0, up, 0.0) * np.maximum(y, 0)) + np.sum(
+        np.where(y < 0, lo, 0.0) * np.minimum(y, 0)
+    )
+    assert bound < -1e-9
+    assert np.count_nonzero(y[:3]) == 3 and y[3] == 0.0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_certificates_of_random_infeasible_qps_are_valid(seed: int) -> None:
+    """Random QPs made infeasible by one row whose bounds contradict the others (a row equal to the
+    sum of two other rows, bounded above below their lower bounds' sum)."""
+    P, q, A, lo, up = random_qp(seed)
+    m = A.shape[0]
+    i, j = 10, 11
+    lo[[i, j]] = np.where(np.isfinite(lo[[i, j]]), lo[[i, j]], -1.0)
+    up[[i, j]] = np.inf
+    extra = A[[i]] + A[[j]]
+    A2 = sp.vstack([A, extra]).tocsc()
+    A2.sort_indices()
+    lo2 = np.r_[lo, -np.inf]
+    up2 = np.r_[up, lo[i] + lo[j] - 0.5]
+    res = DualActiveSet(P, A2).solve(A2.data.copy(), lo2, up2, q)
+    assert res.status == "primal infeasible"
+    y = res.y
+    assert np.abs(A2.T @ y).max() <= 1e-8 * max(1.0, np.abs(y).max())
+    lo_f, up_f = np.where(np.isfinite(lo2), lo2, 0.0), np.where(np.isfinite(up2), up2, 0.0)
+    assert np.all(y[~np.isfinite(up2)] <= 1e-12) and np.all(y[~np.isfinite(lo2)] >= -1e-12)
+    assert np.sum(up_f * np.maximum(y, 0)) + np.sum(lo_f * np.minimum(y, 0)) < 0
+    assert y[m] > 0
