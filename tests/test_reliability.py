@@ -31,10 +31,11 @@ from hypothesis import strategies as st
 import busplan
 from busplan import PlannerSettings, PlanStatus
 from busplan import fuzz as fz
-from busplan.errors import ScenarioError
+from busplan.distortion import body_spec, exact_offsets
 from busplan.files import atomic_write
 from busplan.qp import QPResult, QPWorkspace
 from busplan.scenario import load_scenario, scenario_from_dict
+from busplan.vehicle import PointSet
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -258,16 +259,25 @@ def test_time_limit_is_honoured_by_the_judge(monkeypatch: pytest.MonkeyPatch) ->
 #: Regression files with an expectation of their own, and the strict-xfail reason while it fails.
 #: Every other file in tests/data/regressions (e.g. a case saved by `busplan fuzz`) is replayed
 #: with the full invariant check.
-def _rejected_for_singular_frame(path: Path) -> None:
-    try:
-        sc = load_scenario(path)
-    except ScenarioError as exc:
-        assert "curvature" in str(exc) or "radius" in str(exc), str(exc)
-        return
+def _regular_where_the_body_is(path: Path) -> None:
+    """A reference kink tighter than the bus can turn (radius 2.46 m, the bus needs 5.6 m) in a wide
+    plaza: the reference check passes (the frame is regular within half the bus width + 1 m of it),
+    and the corridors end at t = 0.9/|κ| on the inside, so the planner keeps every body point it
+    constrains where the frame is regular: 1 − κ(ŝ)ê_y ≥ 0.1 at the converged path (the plan is
+    then as valid as any other, and the Cartesian judge confirms it)."""
+    sc = load_scenario(path)
     result = busplan.plan(sc)
-    assert not result.solved, "planned through a reference the road-aligned frame cannot represent"
-    text = result.message.lower()
-    assert "radius" in text or "centre of curvature" in text or "singular" in text, result.message
+    assert result.status is PlanStatus.SOLVED and result.path is not None, result.message
+    cfg = PlannerSettings()
+    spec = body_spec(
+        cfg.body_model, sc.bus, edge_points=cfg.edge_points, face_points=cfg.face_points, step=cfg.step
+    )
+    pts = PointSet.concat(spec.points, sc.bus.wheelbase_points(cfg.wheelbase_points))
+    p = result.path
+    s_hat, e_hat = exact_offsets(sc.reference, p.s[1:], p.e_y[1:], p.e_psi[1:], pts.x, pts.y)
+    regular = 1.0 - sc.reference.curvature(s_hat) * e_hat
+    assert regular.min() >= 0.1 - 1e-3, f"1 − κ ê_y = {regular.min():.3f}"
+    assert not fz.check_plan(sc, result, elapsed=0.0)
 
 
 def _names_the_start_state(path: Path) -> None:
@@ -303,38 +313,13 @@ def _full_check(path: Path) -> None:
 
 
 SPECIAL = {
-    "singular-frame-kink.json": (
-        _rejected_for_singular_frame,
-        "a reference kink of radius 2.5 m in a wide plaza is planned and 'solved' (the judge finds it "
-        "safe, 22 m clearance) although the bus's body reaches beyond the centre of curvature where "
-        "the road-aligned frame is singular; expected: rejected (ScenarioError or a non-solved plan) "
-        "with a message naming the radius of curvature and the station",
-    ),
-    "start-unrecoverable.json": (
-        _names_the_start_state,
-        "the message blames 'the body does not fit the obstacle-free corridor at s = 6.8–10.8 m' "
-        "in a 4.6 m lane with nothing in it; the cause is the start state (curvature 0.18 1/m, heading "
-        "error 0.1 rad) that the curvature-rate limit cannot unwind in time (the certificate's 'start' "
-        "rows are dropped by planner._diagnose); expected: the message names the start state",
-    ),
-    "narrow-gate-on-curve.json": (
-        _names_the_gate_quickly,
-        "a 2.46 m gate (the bus is 2.54 m) at s = 67.4 m on a curving road, nothing else in the way: "
-        "infeasible after ~12 s (OSQP computing the infeasibility certificate, qp.QPWorkspace.certificate) "
-        "and blamed on 'the body ... at s = -2.2–134.9 m (most binding at s = -2.1 m)'; expected: the gate "
-        "named at s ≈ 67 m (a straight road's gate is: test_diagnosis_names_a_gap_narrower_than_the_bus), "
-        "within ~1 s",
-    ),
-    "unsafe-front-corner-curve-exit.json": (
-        _solved_and_safe,
-        "converged but 'unsafe': the front-right corner ends 2.7 cm outside the lane (3.7 cm inside "
-        "the 1 cm clearance the QP enforced) on a curve exit, because the arc-circle slope "
-        "b = ∂ê_y/∂e_ψ there is 63 m/rad against 12.4 m/rad from finite differences of the exact T "
-        "(distortion.arc_circle_slope uses κ(s̄) = 0.11 while κ(ŝ) = 0.076, so the circle barely "
-        "reaches ŝ); the SQP's last 0.9 mrad step then moves the corner 4 cm less than the QP "
-        "believes. 33 of 10,000 fuzz cases; all solved with body_model = 'finite-difference' or "
-        "tol_heading = 1e-4. Expected: solved",
-    ),
+    "singular-frame-kink.json": (_regular_where_the_body_is, None),
+    # fixed: the start state is named when the geometry carries little of the certificate
+    "start-unrecoverable.json": (_names_the_start_state, None),
+    # fixed: the active-set method's own Farkas certificate names the gate (was OSQP's, ~12 s)
+    "narrow-gate-on-curve.json": (_names_the_gate_quickly, None),
+    # fixed by the exact partials (distortion.ExactLine, the default body model): solved and safe
+    "unsafe-front-corner-curve-exit.json": (_solved_and_safe, None),
     "start-initial-guess-fails.json": (_names_the_start_state, None),
 }
 

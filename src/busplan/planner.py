@@ -706,17 +706,35 @@ def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnos
             where = s[b.station[local]]
         lo, hi, peak = float(where.min()), float(where.max()), float(where[0])
         text = f"{words[b.name]} at s = {lo:.1f}–{hi:.1f} m (most binding at s = {peak:.1f} m)"
+        if b.name == "start":
+            text = (
+                f"the start state (e_y = {prob.z0[0]:.2f} m, e_psi = {prob.z0[1]:.3f} rad, curvature "
+                f"{prob.u0:.3f} 1/m) cannot be unwound within the bus's curvature and rate limits"
+            )
         out.append(Diagnosis(b.name, lo, hi, text))
-    # the geometric reasons first; the start state and the limits take part in every certificate
+
     # the geometric reasons first, unless the start state carries much of the certificate's weight
-    start_rows = st.row_block == next(k for k, b in enumerate(st.blocks) if b.name == "start")
-    start_share = float(ya[start_rows].sum() / max(ya.sum(), 1e-300))
+    # or the geometry little of it (shares outside the dynamics rows, which take part in every one)
+    def share(*names: str) -> float:
+        rows = np.isin(st.row_block, [k for k, b in enumerate(st.blocks) if b.name in names])
+        return float(ya[rows].sum())
+
+    total = max(ya.sum() - share("dynamics"), 1e-300)
     rank = {"body": 0, "wheelbase": 1, "curvature": 2, "rate": 3, "start": 4}
-    if start_share >= 0.3:
+    if share("start") >= 0.3 * total or share("body", "wheelbase") < 0.05 * total:
         rank["start"] = -1
     out.sort(key=lambda d: rank.get(d.kind, 5))
     if len(out) > 1 and out[-1].kind == "start":
         out.pop()
+    if out and out[0].kind == "start":
+        first, geometric = out[0], [d for d in out if d.kind in ("body", "wheelbase")]
+        text = first.text
+        if geometric:
+            what = {"body": "the body leaves the obstacle-free", "wheelbase": "the wheels leave the drivable"}
+            g = geometric[0]
+            text += f" before s = {g.s_from:.1f} m, where {what[g.kind]} corridor"
+        text += ": start closer to the lane centre, better aligned, or with less curvature"
+        out[0] = Diagnosis(first.kind, first.s_from, first.s_to, text)
     if not out:
         out.append(Diagnosis("unknown", 0.0, 0.0, f"the QP is {res.status}"))
     return tuple(out)
