@@ -49,10 +49,11 @@ def main() -> None:
     space = label_space(regions)
     settings = CorridorSettings(spacing=0.1, window=0.5)
     times = []
-    for _ in range(5):
+    for _ in range(22):  # the first run is a warm-up
         t0 = time.perf_counter()
         c = Corridors.build(space, path, regions, s_min=-3.0, s_max=path.length + 3.0, settings=settings)
         times.append(time.perf_counter() - t0)
+    times = times[1:]
     print(f"road {path.length:.1f} m, {len(c.stations)} stations, 3 obstacles")
     print(f"build (BODY + WHEELS): best {min(times) * 1e3:.1f} ms, median {np.median(times) * 1e3:.1f} ms")
 

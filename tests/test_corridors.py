@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import math
+import time
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from busplan.errors import GeometryError, ScenarioError, SettingsError
+from busplan import corridor_cuts
+from busplan.errors import GeometryError, ScenarioError, SettingsError, TimeLimitError
 from busplan.geometry import ReferencePath
 from busplan.regions import CorridorKind, Corridors, CorridorSettings, LabelledSpace, label_space
 from busplan.scenario import Label, Region
@@ -405,3 +410,56 @@ def test_nan_query_is_rejected() -> None:
     c = build(band_regions())
     with pytest.raises(GeometryError, match="NaN"):
         c.bounds(BODY, np.array([1.0, np.nan]))
+
+
+def test_road_coming_back_near_itself_with_a_wide_lateral_range() -> None:
+    """The U-turn plaza of the test above with R = 15 m: the stretch of path within reach of the
+    spike's vertices runs from branch 1 round the turn into branch 2, yet branch 1 still sees the
+    spike's tip (t = 6) and its corridor there is free (shapely)."""
+    th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, 16)[1:-1]
+    pts = np.vstack(
+        [
+            np.c_[np.arange(0.0, 30.01, 1.0), np.zeros(31)],
+            np.c_[30.0 + 5.0 * np.cos(th), 5.0 + 5.0 * np.sin(th)],
+            np.c_[np.arange(30.0, -0.01, -1.0), np.full(31, 10.0)],
+        ]
+    )
+    path = ReferencePath.from_points(pts)
+    tip = path.position(15.05) + 6.0 * path.normal(15.05)
+    spike = shapely.Polygon([(tip[0] - 0.02, 13.5), (tip[0] + 0.02, 13.5), tuple(tip)])
+    regions = [Region(Label.DRIVABLE, shapely.box(-10, -3, 50, 13)), obstacle(spike)]
+    space = label_space(regions)
+    settings_ = CorridorSettings(lateral_range=15.0, window=1.0)
+    c = Corridors.build(space, path, regions, s_min=-4.0, s_max=path.length + 2.0, settings=settings_)
+    s_tip = float(path.to_road(tip, s_hint=15.05)[0])
+    _, upper = c.bounds(BODY, np.array([s_tip]))
+    assert upper[0] == pytest.approx(6.0, abs=1e-6)
+    s, t = _claimed_points(c, BODY, 20_000, 6)
+    xy = path.to_cartesian(s, t)
+    assert shapely.contains_xy(space.allowed.buffer(1e-6), xy[:, 0], xy[:, 1]).all()
+
+
+# ---------------------------------------------------------------------- deadline
+def test_a_passed_deadline_raises_and_an_infinite_one_changes_nothing() -> None:
+    regions = band_regions(obstacle(shapely.box(40.0, -0.5, 45.0, 1.0)))
+    space, path = label_space(regions), straight_path()
+    with pytest.raises(TimeLimitError, match="time limit reached while building corridors"):
+        Corridors.build(space, path, regions, s_min=0.0, s_max=100.0, deadline=time.perf_counter() - 1.0)
+    a = Corridors.build(space, path, regions, s_min=0.0, s_max=100.0)
+    b = Corridors.build(space, path, regions, s_min=0.0, s_max=100.0, deadline=math.inf)
+    for kind in (BODY, WHEELS):
+        np.testing.assert_array_equal(a.lower(kind), b.lower(kind))
+        np.testing.assert_array_equal(a.upper(kind), b.upper(kind))
+        for x, y in zip(a.cell_bounds(kind), b.cell_bounds(kind), strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_the_deadline_is_checked_within_the_foot_point_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A clock that ticks once per look: the third check is the first step of the foot-point search,
+    which on a 300 m road (3000 stations, two steps) reports the stations done so far."""
+    ticks = iter(range(1, 100))
+    monkeypatch.setattr(corridor_cuts, "time", SimpleNamespace(perf_counter=lambda: float(next(ticks))))
+    regions = [Region(Label.DRIVABLE, shapely.box(-50, -2, 350, 2))]
+    path = straight_path(300.0)
+    with pytest.raises(TimeLimitError, match=r"foot points: s = 0\.00–150\.40 m done"):
+        Corridors.build(label_space(regions), path, regions, s_min=0.0, s_max=300.0, deadline=2.5)

@@ -47,7 +47,7 @@ class InputFileError(BusplanError, OSError):
     """An input or output path is missing, unreadable, a directory, or not writable."""
 
 
-class TimeLimitReached(BusplanError, TimeoutError):
+class TimeLimitError(BusplanError, TimeoutError):
     """A computation given a deadline (``time.perf_counter()`` value) passed it before finishing.
 
     Raised inside busplan by work that checks a deadline (corridor construction); the planner turns

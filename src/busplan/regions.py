@@ -9,17 +9,29 @@ obstacle overlaps drivable or sweepable, obstacle wins; drivable wins over sweep
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
+from functools import cached_property
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
-from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
+from busplan.corridor_cuts import (
+    TOL,
+    Boundary,
+    Deadline,
+    Frame,
+    clear_cells,
+    edge_feet,
+    find_feet,
+    segment_cuts,
+    station_intervals,
+)
 from busplan.errors import GeometryError, ScenarioError, SettingsError
 from busplan.geometry import FloatArray, ReferencePath
 from busplan.scenario import Label, Region
@@ -30,12 +42,26 @@ class LabelledSpace:
     """allowed: where the body may be (drivable ∪ sweepable, minus obstacles);
     drivable: where the wheels may be (drivable minus obstacles);
     sweepable: allowed minus drivable (where only the overhangs may go);
-    obstacles: the union of obstacle polygons (unlabelled space is also obstacle)."""
+    obstacles: the union of obstacle polygons (unlabelled space is also obstacle).
+
+    ``sweepable`` and ``obstacles`` are computed on first use (the corridors need neither)."""
 
     allowed: BaseGeometry
     drivable: BaseGeometry
-    sweepable: BaseGeometry
-    obstacles: BaseGeometry
+    obstacle_union: BaseGeometry = field(repr=False)  # the obstacle polygons
+    swept_as_obstacle: BaseGeometry | None = field(default=None, repr=False)  # sweepable union, if obstacle
+
+    @cached_property
+    def sweepable(self) -> BaseGeometry:
+        if self.swept_as_obstacle is not None:
+            return shapely.Polygon()
+        return self.allowed.difference(self.drivable)
+
+    @cached_property
+    def obstacles(self) -> BaseGeometry:
+        if self.swept_as_obstacle is None:
+            return self.obstacle_union
+        return self.obstacle_union.union(self.swept_as_obstacle.difference(self.drivable))
 
 
 #: Seams narrower than 2·SEAM [m] between touching drivable/sweepable polygons are closed. Regions
@@ -57,21 +83,20 @@ def label_space(regions: Iterable[Region], *, sweepable_is_obstacle: bool = Fals
     Gaps narrower than 2 mm between drivable/sweepable polygons are closed first (:data:`SEAM`)."""
     regions = list(regions)
 
-    def union(label: Label) -> BaseGeometry:
-        return shapely.union_all([r.polygon for r in regions if r.label == label])
+    def union(*labels: Label) -> BaseGeometry:
+        return shapely.union_all([r.polygon for r in regions if r.label in labels])
 
     obstacles = union(Label.OBSTACLE)
     drivable_raw = union(Label.DRIVABLE)
-    free_raw = drivable_raw if sweepable_is_obstacle else drivable_raw.union(union(Label.SWEEPABLE))
+    sweep_raw = union(Label.SWEEPABLE)
+    # one cascaded union of all free polygons: 3-4× faster than drivable ∪ sweepable where a lane
+    # and a curb band share a long edge sampled at different stations (the same set to 1e-15 m²)
+    free_raw = drivable_raw if sweepable_is_obstacle else union(Label.DRIVABLE, Label.SWEEPABLE)
     drivable = _close_seams(drivable_raw).difference(obstacles)
     allowed = _close_seams(free_raw).difference(obstacles)
-    sweep = allowed.difference(drivable)
-    if sweepable_is_obstacle:
-        obstacles = obstacles.union(union(Label.SWEEPABLE).difference(drivable))
-        sweep = shapely.Polygon()
     for g in (allowed, drivable):
         shapely.prepare(g)
-    return LabelledSpace(allowed=allowed, drivable=drivable, sweepable=sweep, obstacles=obstacles)
+    return LabelledSpace(allowed, drivable, obstacles, sweep_raw if sweepable_is_obstacle else None)
 
 
 # ====================================================================== lateral corridors
@@ -123,9 +148,6 @@ class _KindBounds:
     win_upper: FloatArray  # padded: min of cell_upper over the m cells starting at each index
 
 
-_TOL = 1e-9  # [m] merge gap / tie tolerance of interval endpoints
-
-
 class Corridors:
     """Lateral bounds lower(s) ≤ t ≤ upper(s) [m] along the reference path, per :class:`CorridorKind`.
 
@@ -167,6 +189,7 @@ class Corridors:
         s_min: float,
         s_max: float,
         settings: CorridorSettings = CorridorSettings(),
+        deadline: float = math.inf,
     ) -> Corridors:
         """Cut the normals of ``path`` on stations s_min..s_max [m] with ``space``.
 
@@ -174,10 +197,16 @@ class Corridors:
            with R = lateral_range on the outside of the curve and min(R, μ/|κ(s_j)|) on the inside
            (left if κ > 0, right if κ < 0), is cut with ``space.allowed`` (BODY) and
            ``space.drivable`` (WHEELS), all stations at once: its crossings with the region's
-           boundary edges split it, and each piece is kept iff its midpoint is inside the region
-           (details in ``_cut_intervals``). The kept pieces give disjoint intervals [t_lo, t_hi]
-           (pieces closer than 1e-9 m are merged). Where the region reaches the end of the segment
-           the bound is that end (finite).
+           boundary edges split it, and each piece is kept iff its midpoint is inside the region.
+           The boundary rings (exteriors and holes) are split into edges of length ≤ h/2, and each
+           vertex v gets its foot points on the path, one per stretch of the path within reach (so
+           a road that comes back near itself sees the vertex in each branch): the bracket
+           [s_j, s_{j+1}) with d_j(v) ≥ 0 > d_{j+1}(v), d_j(v) = (v − γ(s_j))·τ(s_j), then the exact
+           projection (``to_road``). Since d_j decreases with j wherever κ·e < 1, an edge can cross
+           only the normals between its ends' brackets; a crossing is interpolated from the d_j of
+           the edge's ends, exact to rounding (details in :mod:`busplan.corridor_cuts`). The kept
+           pieces give disjoint intervals [t_lo, t_hi] (pieces closer than 1e-9 m are merged).
+           Where the region reaches the end of the segment the bound is that end (finite).
         2. Choice of the interval (the "side" rule), BODY:
            - the interval containing t = 0 (the reference), if any;
            - otherwise (something on the reference) the interval nearest to 0, distance
@@ -192,11 +221,8 @@ class Corridors:
            where the body is closed.
         3. Cells. The bound on the open cell (s_j, s_{j+1}) × (lower, upper) starts as the tightest
            of its two stations, [max(lo_j, lo_{j+1}), min(hi_j, hi_{j+1})], and is then cleared of
-           every piece of the region's boundary inside it. The boundary rings (exteriors and holes)
-           are split into edges of length ≤ h/2, each edge is mapped to (s, t) by the exact
-           projection of its ends (``to_road``; the ends of one edge are projected from the same
-           foot point, and a k-d tree pairs each vertex with every stretch of the path within
-           reach, so a road that comes back near itself sees the vertex in each branch) and cut at
+           every piece of the region's boundary inside it: the edges of step 1, mapped to (s, t)
+           by the exact projections of their ends (both in the same branch), are cut at
            the cell ends. A piece with t-range [a, b] (widened by δ below) that enters the cell
            interval tightens it: reaching the upper bound → upper = a − δ; reaching the lower bound
            → lower = b + δ; reaching both (something crosses the corridor between the stations)
@@ -218,65 +244,71 @@ class Corridors:
             polygons must also be obstacles of ``space``).
         s_min, s_max: first and last station [m]; may lie outside [0, path.length] (the path
             continues straight there).
+        deadline: a ``time.perf_counter()`` value [s]; it is checked before the first stage, between
+            stages and after every :data:`~busplan.corridor_cuts.GROUP` blocks of stations
+            (~200 m at h = 0.1 m) of the foot-point search.
 
-        Raises :class:`SettingsError` for s_min ≥ s_max or non-finite stations, and
-        :class:`ScenarioError` for a region side other than "left", "right" or None.
+        Raises :class:`SettingsError` for s_min ≥ s_max or non-finite stations,
+        :class:`ScenarioError` for a region side other than "left", "right" or None, and
+        :class:`TimeLimitError` once the deadline has passed (the message names the stage and the
+        stations done).
         """
+        clock = Deadline(deadline, float(s_min))
+        clock.check("start", float(s_min))
         if not (np.isfinite(s_min) and np.isfinite(s_max) and s_min < s_max):
             raise SettingsError(f"corridor stations need finite s_min < s_max, got [{s_min!r}, {s_max!r}] m")
         sides = _side_regions(regions)
         n = max(1, int(np.ceil((s_max - s_min) / settings.spacing - 1e-9)))
         stations = np.linspace(float(s_min), float(s_max), n + 1)
-        p = path.position(stations)
-        tau = path.tangent(stations)
-        nrm = np.stack([-tau[:, 1], tau[:, 0]], axis=1)
-        kappa = path.curvature(stations)
         R, mu = settings.lateral_range, settings.singular_margin
-        cap = np.divide(mu, np.abs(kappa), out=np.full_like(kappa, np.inf), where=kappa != 0)
-        reach_l = np.where(kappa > 0, np.minimum(R, cap), R)
-        reach_r = np.where(kappa < 0, np.minimum(R, cap), R)
-        seg = shapely.linestrings(np.stack([p - reach_r[:, None] * nrm, p + reach_l[:, None] * nrm], axis=1))
-        frame = _Frame(stations, p, tau, nrm, seg, reach_l, reach_r, kappa)
-
+        frame = Frame.of(path, stations, R, mu)
         lo_cap = np.full(n + 1, -np.inf)
         hi_cap = np.full(n + 1, np.inf)
         for region in sides:
-            st, t = _cut_points(region.polygon, frame)
+            st, t = segment_cuts(region.polygon, frame)
             if region.side == "left":
                 np.minimum.at(hi_cap, st, t)
             else:
                 np.maximum.at(lo_cap, st, t)
+        clock.check("side regions", float(s_min))
 
+        geoms = (space.allowed, space.drivable)  # BODY, WHEELS
+        max_edge = 0.5 * frame.h
+        ring = Boundary.of(geoms, max_edge)
+        feet = find_feet(ring, frame, path, R + 2.0 * max_edge, mu, clock)
+        edges = edge_feet(ring, feet, frame, path, max_edge, R, mu)
+        clock.check("edge feet", float(s_max))
+        (st, lo, hi), (st_w, lo_w, hi_w) = station_intervals(geoms, ring, edges, frame)
         zero = np.zeros(n + 1)
-        geoms = {CorridorKind.BODY: space.allowed, CorridorKind.WHEELS: space.drivable}
-        rings = {kind: _Rings.of(g) for kind, g in geoms.items()}
-        st, lo, hi = _cut_intervals(space.allowed, rings[CorridorKind.BODY], frame)
-        ok = (hi <= hi_cap[st] + _TOL) & (lo >= lo_cap[st] - _TOL)
+        ok = (hi <= hi_cap[st] + TOL) & (lo >= lo_cap[st] - TOL)
         body_lo, body_hi = _choose(st, lo, hi, ok, zero, n + 1)
         open_ = body_lo <= body_hi
         held = np.clip(zero, np.where(open_, body_lo, 0.0), np.where(open_, body_hi, 0.0))
-        st, lo, hi = _cut_intervals(space.drivable, rings[CorridorKind.WHEELS], frame)
-        ok = open_[st] & (lo >= body_lo[st] - _TOL) & (hi <= body_hi[st] + _TOL)
-        wheel_lo, wheel_hi = _choose(st, lo, hi, ok, held, n + 1)
+        ok = open_[st_w] & (lo_w >= body_lo[st_w] - TOL) & (hi_w <= body_hi[st_w] + TOL)
+        wheel_lo, wheel_hi = _choose(st_w, lo_w, hi_w, ok, held, n + 1)
+        clock.check("station intervals", float(s_max))
 
-        q = settings.window / (frame.stations[1] - frame.stations[0])
+        st_lo, st_hi = np.stack([body_lo, wheel_lo]), np.stack([body_hi, wheel_hi])
+        cl = np.maximum(st_lo[:, :-1], st_lo[:, 1:])
+        cu = np.minimum(st_hi[:, :-1], st_hi[:, 1:])
+        clear_cells(ring, edges, frame, cl, cu, mu)
+        closed = cl > cu
+        cl[closed], cu[closed] = np.inf, -np.inf
+
+        q = settings.window / frame.h
         m = int(np.floor(q + q + 1e-9)) + 1  # cells in the shortest window
         pad = int(np.ceil(q)) + 2
-        bounds = {}
-        for kind, lo_st, hi_st in (
-            (CorridorKind.BODY, body_lo, body_hi),
-            (CorridorKind.WHEELS, wheel_lo, wheel_hi),
-        ):
-            fine = _Rings.of(geoms[kind], max_edge=0.5 * (frame.stations[1] - frame.stations[0]))
-            cl, cu = _cells(fine, path, frame, lo_st, hi_st, settings)
-            bounds[kind] = _KindBounds(
-                lower=_frozen(lo_st),
-                upper=_frozen(hi_st),
-                cell_lower=_frozen(cl),
-                cell_upper=_frozen(cu),
-                win_lower=_sliding(cl, m, pad, -np.inf, maximum_filter1d),
-                win_upper=_sliding(cu, m, pad, np.inf, minimum_filter1d),
+        bounds = {
+            kind: _KindBounds(
+                lower=_frozen(st_lo[i]),
+                upper=_frozen(st_hi[i]),
+                cell_lower=_frozen(cl[i]),
+                cell_upper=_frozen(cu[i]),
+                win_lower=_sliding(cl[i], m, pad, -np.inf, maximum_filter1d),
+                win_upper=_sliding(cu[i], m, pad, np.inf, minimum_filter1d),
             )
+            for i, kind in enumerate((CorridorKind.BODY, CorridorKind.WHEELS))
+        }
         return cls(_frozen(stations), settings, bounds, m, pad, space)
 
     # ------------------------------------------------------------------ queries
@@ -315,18 +347,6 @@ class Corridors:
 
 
 # ---------------------------------------------------------------------- helpers
-@dataclass(frozen=True)
-class _Frame:
-    stations: FloatArray  # (n+1,)
-    p: FloatArray  # (n+1, 2) γ(s_j)
-    tau: FloatArray  # (n+1, 2) unit tangents
-    nrm: FloatArray  # (n+1, 2) left normals
-    seg: NDArray[np.object_]  # (n+1,) normal segments (shapely LineStrings)
-    reach_l: FloatArray  # (n+1,) left end t of each segment [m]
-    reach_r: FloatArray  # (n+1,) right end −t of each segment [m]
-    kappa: FloatArray  # (n+1,) κ(s_j) [1/m]
-
-
 def _frozen(a: FloatArray) -> FloatArray:
     a = np.ascontiguousarray(a, dtype=float)
     a.setflags(write=False)
@@ -348,68 +368,6 @@ def _side_regions(regions: Sequence[Region]) -> list[Region]:
     return out
 
 
-def _cut_points(geom: BaseGeometry, f: _Frame) -> tuple[NDArray[np.intp], FloatArray]:
-    """Station index and lateral offset t [m] of every coordinate of normal-segment ∩ geom."""
-    xy, st = shapely.get_coordinates(shapely.intersection(f.seg, geom), return_index=True)
-    return st, ((xy - f.p[st]) * f.nrm[st]).sum(axis=1)
-
-
-def _cut_intervals(
-    geom: BaseGeometry, ring: _Rings, f: _Frame
-) -> tuple[NDArray[np.intp], FloatArray, FloatArray]:
-    """Disjoint free intervals [lo, hi] [m] of the normal segments in ``geom``, sorted by (station, lo).
-
-    Breakpoints on each segment are its two ends and its crossings with the boundary edges (an
-    STRtree pairs the edges with 2 m pieces of the normals by bounding box; a crossing is found by
-    interpolating the signed distances d = (x − γ)·τ of the edge's ends, exact to rounding; an edge
-    lying on the normal adds both its ends). Each piece between consecutive breakpoints is free iff
-    its midpoint lies in the interior of ``geom``; free pieces that touch are merged. Extra
-    breakpoints only split pieces, so near-degenerate crossings (through a vertex, along an edge)
-    are counted generously and cannot be missed.
-    """
-    n = len(f.stations)
-    st_b, t_b = [np.arange(n), np.arange(n)], [-f.reach_r, f.reach_l]
-    if len(ring.xy):
-        # pair edges with ~2 m pieces of the normals (small boxes: few false pairs)
-        pieces = max(1, int(np.ceil(float(np.max(f.reach_l + f.reach_r)) / 2.0)))
-        u = np.linspace(0.0, 1.0, pieces + 1)
-        t_ends = -f.reach_r[:, None] + u[None, :] * (f.reach_l + f.reach_r)[:, None]  # (n, pieces+1)
-        ends = f.p[:, None, :] + t_ends[:, :, None] * f.nrm[:, None, :]
-        sub = shapely.linestrings(np.stack([ends[:, :-1], ends[:, 1:]], axis=2).reshape(-1, 2, 2))
-        j, k = ring.tree.query(sub)
-        i = j // pieces
-        px, py, tx, ty = f.p[i, 0], f.p[i, 1], f.tau[i, 0], f.tau[i, 1]
-        Px, Py = ring.xy[k, 0] - px, ring.xy[k, 1] - py
-        w = ring.nxt[k]
-        Qx, Qy = ring.xy[w, 0] - px, ring.xy[w, 1] - py
-        dP, dQ = Px * tx + Py * ty, Qx * tx + Qy * ty
-        cross = (dP * dQ <= 0.0) & (dP != dQ)
-        on = (np.abs(dP) <= _TOL) & (np.abs(dQ) <= _TOL)
-        keep = cross | on
-        i, dP, dQ, cross, on = i[keep], dP[keep], dQ[keep], cross[keep], on[keep]
-        Px, Py, Qx, Qy, tx, ty = Px[keep], Py[keep], Qx[keep], Qy[keep], tx[keep], ty[keep]
-        tP, tQ = Py * tx - Px * ty, Qy * tx - Qx * ty  # n = (−τy, τx)
-        frac = dP[cross] / (dP[cross] - dQ[cross])
-        st_b += [i[cross], i[on], i[on]]
-        t_b += [tP[cross] + frac * (tQ[cross] - tP[cross]), tP[on], tQ[on]]
-    st, t = np.concatenate(st_b), np.concatenate(t_b)
-    inside = (t >= -f.reach_r[st]) & (t <= f.reach_l[st])
-    st, t = st[inside], t[inside]
-    order = np.lexsort((t, st))
-    st, t = st[order], t[order]
-    same = (st[1:] == st[:-1]) & (t[1:] - t[:-1] > 1e-12)
-    st, lo, hi = st[:-1][same], t[:-1][same], t[1:][same]
-    mid = 0.5 * (lo + hi)
-    xy = f.p[st] + mid[:, None] * f.nrm[st]
-    free = shapely.contains_xy(geom, xy[:, 0], xy[:, 1])
-    st, lo, hi = st[free], lo[free], hi[free]
-    if len(st) == 0:
-        return st, lo, hi
-    new = np.r_[True, (st[1:] != st[:-1]) | (lo[1:] > hi[:-1] + _TOL)]
-    g = np.flatnonzero(new)
-    return st[g], lo[g], np.maximum.reduceat(hi, g)
-
-
 def _choose(
     st: NDArray[np.intp], lo: FloatArray, hi: FloatArray, ok: NDArray[np.bool_], held: FloatArray, n: int
 ) -> tuple[FloatArray, FloatArray]:
@@ -420,159 +378,14 @@ def _choose(
     if len(st) == 0:
         return lower, upper
     h = held[st]
-    dist = np.round(np.maximum(np.maximum(lo - h, h - hi), 0.0) / _TOL)
-    width = np.round((hi - lo) / _TOL)
+    dist = np.round(np.maximum(np.maximum(lo - h, h - hi), 0.0) / TOL)
+    width = np.round((hi - lo) / TOL)
     order = np.lexsort((-lo, -width, dist, ~ok, st))
     s_sorted = st[order]
     best = order[np.r_[True, s_sorted[1:] != s_sorted[:-1]]]
     best = best[ok[best]]
     lower[st[best]], upper[st[best]] = lo[best], hi[best]
     return lower, upper
-
-
-def _cells(
-    ring: _Rings, path: ReferencePath, f: _Frame, lo: FloatArray, hi: FloatArray, settings: CorridorSettings
-) -> tuple[FloatArray, FloatArray]:
-    """Conservative cell bounds: both end stations, cleared of the boundary pieces inside the cell
-    (step 3 of :meth:`Corridors.build`)."""
-    cl = np.maximum(lo[:-1], lo[1:])
-    cu = np.minimum(hi[:-1], hi[1:])
-    n = len(cl)
-    s0, h = f.stations[0], f.stations[1] - f.stations[0]
-    R = settings.lateral_range
-    v = ring.xy
-    if len(v):
-        # vertex feet, once per branch of the path within reach
-        step = max(1, round(max(2.0, R / 3.0) / h))
-        coarse = np.unique(np.r_[np.arange(0, n + 1, step), n])
-        near = step * h
-        pairs = cKDTree(v).sparse_distance_matrix(cKDTree(f.p[coarse]), R + near, output_type="ndarray")
-        iv, jj, dist = pairs["i"].astype(np.intp), pairs["j"].astype(np.intp), pairs["v"]
-        # per vertex, runs of consecutive coarse stations are one branch: keep each run's nearest
-        order = np.lexsort((jj, iv))
-        iv, jj, dist = iv[order], jj[order], dist[order]
-        run = np.cumsum(np.r_[True, (iv[1:] != iv[:-1]) | (jj[1:] != jj[:-1] + 1)][: len(iv)])
-        best = np.lexsort((dist, run))
-        best = best[np.r_[True, run[best][1:] != run[best][:-1]][: len(iv)]]
-        iv, J = iv[best], coarse[jj[best]]
-        sv, ev = path.to_road(v[iv], s_hint=f.stations[J] + ((v[iv] - f.p[J]) * f.tau[J]).sum(axis=1))
-        ok = (np.abs(sv - f.stations[J]) <= near) & (sv > s0 - near) & (sv < f.stations[-1] + near)
-        iv, sv, ev = iv[ok], sv[ok], ev[ok]
-        foot = np.floor((sv - s0) / h).astype(np.intp) + step + 2
-        _, first = np.unique(iv * (n + 2 * step + 4) + foot, return_index=True)
-        iv, sv, ev = iv[first], sv[first], ev[first]
-        # the edge v → next(v), its far end projected from the same foot
-        sw, ew = path.to_road(v[ring.nxt[iv]], s_hint=sv)
-        ok = ~(((ev > R) & (ew > R)) | ((ev < -R) & (ew < -R)))
-        iv, sv, ev, sw, ew = iv[ok], sv[ok], ev[ok], sw[ok], ew[ok]
-        c0 = np.maximum(np.floor((np.minimum(sv, sw) - s0) / h).astype(np.intp), 0)
-        c1 = np.minimum(np.floor((np.maximum(sv, sw) - s0) / h).astype(np.intp), n - 1)
-        count = np.maximum(c1 - c0 + 1, 0)
-        k = np.repeat(np.arange(len(c0)), count)
-        c = c0[k] + np.arange(len(k)) - np.repeat(np.cumsum(count) - count, count)
-        iv, sv, ev, sw, ew = iv[k], sv[k], ev[k], sw[k], ew[k]
-        # clip each edge to its cell: u ∈ [u0, u1] along v → w, t-range [a, b] widened by δ
-        ds = sw - sv
-        flat = ds == 0.0
-        safe = np.where(flat, 1.0, ds)
-        ua, ub = (f.stations[c] - sv) / safe, (f.stations[c + 1] - sv) / safe
-        u0 = np.where(flat, 0.0, np.clip(np.minimum(ua, ub), 0.0, 1.0))
-        u1 = np.where(flat, 1.0, np.clip(np.maximum(ua, ub), 0.0, 1.0))
-        valid = np.where(flat, (sv >= f.stations[c]) & (sv <= f.stations[c + 1]), u1 > u0)
-        ta, tb = ev + u0 * (ew - ev), ev + u1 * (ew - ev)
-        a, b = np.minimum(ta, tb), np.maximum(ta, tb)
-        kap = np.where(np.abs(f.kappa[c]) >= np.abs(f.kappa[c + 1]), f.kappa[c], f.kappa[c + 1])
-        qa, qb = 1.0 - kap * a, 1.0 - kap * b
-        q_min = np.maximum(np.minimum(qa, qb), 1.0 - settings.singular_margin)
-        q_max = np.maximum(qa, qb)
-        delta = 2.0 * np.abs(kap) * (q_max**2 * (ds * (u1 - u0)) ** 2 + 2.0 * (b - a) ** 2) / (8.0 * q_min)
-        a, b = a - delta, b + delta
-        hit = valid & (b > cl[c] + _TOL) & (a < cu[c] - _TOL)
-        _clear(cl, cu, c[hit], iv[hit], sv[hit], a[hit], b[hit], ring, f.stations)
-    closed = cl > cu
-    cl[closed], cu[closed] = np.inf, -np.inf
-    return cl, cu
-
-
-def _clear(
-    cl: FloatArray,
-    cu: FloatArray,
-    c: NDArray[np.intp],
-    k: NDArray[np.intp],
-    sk: FloatArray,
-    a: FloatArray,
-    b: FloatArray,
-    ring: _Rings,
-    stations: FloatArray,
-) -> None:
-    """Tighten the cell intervals (cl, cu) in place so that no boundary piece lies inside them.
-
-    Piece i is the part of edge k[i] (starting at the vertex with foot station sk[i]) in cell c[i],
-    with t-range [a[i], b[i]]. Pieces of consecutive edges of a ring meeting at a vertex inside the
-    cell form one chain (labelled by pointer doubling); a chain reaching the upper bound caps it at
-    the chain's lowest t, one reaching the lower bound raises it to the highest t, one reaching both
-    closes the cell, and one reaching neither is moved out on the side of the midpoint."""
-    m = len(c)
-    if m == 0:
-        return
-    V = len(ring.xy)
-    key = c.astype(np.int64) * V + k
-    order = np.argsort(key, kind="stable")
-    skey = key[order]
-    want = c.astype(np.int64) * V + ring.prev[k]
-    j = np.minimum(np.searchsorted(skey, want), m - 1)
-    found = (skey[j] == want) & (sk >= stations[c]) & (sk <= stations[c + 1])
-    pred = np.where(found, order[j], np.arange(m))
-    head, low = pred.copy(), np.arange(m)
-    for _ in range(int(np.ceil(np.log2(m))) + 1):
-        low = np.minimum(low, low[head])
-        head = head[head]
-    chain = np.where(pred[head] == head, head, low)  # chains: their head; cycles: their least member
-    top = np.zeros(m, bool)
-    bottom = np.zeros(m, bool)
-    np.logical_or.at(top, chain, b >= cu[c] - _TOL)
-    np.logical_or.at(bottom, chain, a <= cl[c] + _TOL)
-    lo_t, hi_t = np.full(m, np.inf), np.full(m, -np.inf)
-    np.minimum.at(lo_t, chain, a)
-    np.maximum.at(hi_t, chain, b)
-    g = np.unique(chain)
-    cg, top, bottom, lo_t, hi_t = c[g], top[g], bottom[g], lo_t[g], hi_t[g]
-    above = np.where(top | bottom, top, lo_t + hi_t > cl[cg] + cu[cg])
-    cross = top & bottom
-    np.minimum.at(cu, cg[above & ~cross], lo_t[above & ~cross])
-    np.maximum.at(cl, cg[~above & ~cross], hi_t[~above & ~cross])
-    cl[cg[cross]] = np.inf
-
-
-@dataclass(frozen=True)
-class _Rings:
-    """The boundary of a polygonal region: xy (V, 2) ring vertices [m] (closing duplicates dropped),
-    nxt / prev the next / previous vertex on the same ring (edge v → nxt[v]), tree an STRtree of the edges."""
-
-    xy: FloatArray
-    nxt: NDArray[np.intp]
-    prev: NDArray[np.intp]
-    tree: shapely.STRtree
-
-    @classmethod
-    def of(cls, geom: BaseGeometry, max_edge: float | None = None) -> _Rings:
-        """Rings of the polygons of ``geom``, edges split to ≤ ``max_edge`` [m] if given."""
-        parts = shapely.get_parts(geom)
-        polys = parts[shapely.get_type_id(parts) == 3]
-        if max_edge is not None:
-            polys = shapely.segmentize(polys, max_edge)
-        xy, ring = shapely.get_coordinates(shapely.get_rings(polys), return_index=True)
-        if len(xy) == 0:
-            return cls(np.zeros((0, 2)), np.zeros(0, np.intp), np.zeros(0, np.intp), shapely.STRtree([]))
-        closing = np.r_[ring[1:] != ring[:-1], True]
-        xy, ring = xy[~closing], ring[~closing]
-        idx = np.arange(len(xy))
-        start = np.maximum.accumulate(np.where(np.r_[True, ring[1:] != ring[:-1]], idx, 0))
-        size = np.bincount(ring)[ring]
-        nxt = start + (idx - start + 1) % size
-        prev = start + (idx - start - 1) % size
-        tree = shapely.STRtree(shapely.linestrings(np.stack([xy, xy[nxt]], axis=1)))
-        return cls(xy=xy, nxt=nxt, prev=prev, tree=tree)
 
 
 def _sliding(
