@@ -12,13 +12,17 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
+from busplan.active_set import DualActiveSet
 from busplan.distortion import BodyModel, PointOffsets, body_spec
+from busplan.errors import TimeLimitError
 from busplan.model import (
     ModelError,
     Rollout,
@@ -125,13 +129,23 @@ def plan(
     timing = {"geometry": 0.0, "assembly": 0.0, "solve": 0.0}
     # The QPs' dense factorisations are small: BLAS threads only contend for the cores (measured: a
     # 200×200 Cholesky 0.5 ms on one thread, 28 ms with OpenBLAS's threads on a busy 2-core machine).
+    deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
     with threadpool_limits(limits=1, user_api="blas"):
         try:
             prob = _prepare(
-                scenario, cfg, corridors, s_start, horizon, start or scenario.start, fixed_curvature
+                scenario, cfg, corridors, s_start, horizon, start or scenario.start, fixed_curvature, deadline
             )
         except _ClosedError as closed:
             return _failed(scenario, PlanStatus.INFEASIBLE, closed.diagnosis, t_start, timing)
+        except TimeLimitError as late:
+            why = Diagnosis(
+                "time limit",
+                s_start,
+                s_start,
+                f"time limit {cfg.time_limit} s reached before the first SQP iteration ({late}); no path: "
+                "build the corridors once with build_corridors and pass them to plan()",
+            )
+            return _failed(scenario, PlanStatus.NOT_CONVERGED, why, t_start, timing)
         timing["geometry"] += time.perf_counter() - t_start
         if warm_start is not None and cfg.qp_solver == "active-set":
             rows, sides = prob.structure.locate(warm_start, prob.grid.stations, cfg.step)
@@ -139,9 +153,14 @@ def plan(
         return _sqp(prob, initial_curvature, t_start, timing)
 
 
-def build_corridors(scenario: Scenario, settings: PlannerSettings | None = None) -> Corridors:
+def build_corridors(
+    scenario: Scenario, settings: PlannerSettings | None = None, *, deadline: float = math.inf
+) -> Corridors:
     """The body and wheel corridors of ``scenario`` over the whole reference (and 3 m beyond the bus
-    at both ends), with the between-points window the planner needs for these settings."""
+    at both ends), with the between-points window the planner needs for these settings.
+
+    deadline: a ``time.perf_counter()`` value; past it the construction stops with
+    :class:`busplan.errors.TimeLimitError`."""
     cfg = resolve_settings(scenario, settings)
     bus = scenario.bus
     spec = body_spec(
@@ -161,6 +180,7 @@ def build_corridors(scenario: Scenario, settings: PlannerSettings | None = None)
         settings=CorridorSettings(
             spacing=cfg.corridor_spacing, lateral_range=cfg.lateral_range, window=window
         ),
+        deadline=deadline,
     )
 
 
@@ -179,6 +199,7 @@ def _prepare(
     horizon: float | None,
     start: StartState,
     fixed: FloatArray | None,
+    deadline: float = math.inf,
 ) -> _Problem:
     bus = scenario.bus
     path = scenario.reference
@@ -237,24 +258,13 @@ def _prepare(
     py = np.concatenate([p.y for p in sets])
 
     if corridors is None:
-        corridors = build_corridors(scenario, cfg)
+        corridors = build_corridors(scenario, cfg, deadline=deadline)
 
     n_corner = 4 if corners is not None else 0
-    lay = Layout(n, n_corner)
-    blocks: list[Block] = [dynamics_block(lay), start_block(lay), point_block(lay, len(body), "body")]
-    if wheels is not None:
-        blocks.append(point_block(lay, len(wheels), "wheelbase"))
-    if corners is not None:
-        blocks.append(corner_block(lay))
-        st = np.repeat(np.arange(1, n + 1), 4)
-        blocks.append(identity_block(lay.sigma(st, np.tile(np.arange(4), n)), "slack", st))
-    blocks.append(identity_block(lay.u(np.arange(n)), "curvature", np.arange(n)))
-    blocks.append(rate_block(lay))
-    st = np.arange(1, n + 1)
-    blocks.append(identity_block(np.concatenate([lay.ey(st), lay.ep(st)]), "trust", np.tile(st, 2)))
-    structure = QPStructure(blocks, lay.n_var)
     weights = CostWeights(cfg.w_center, cfg.w_smooth, cfg.w_overhang if corners is not None else 0.0)
-    P = cost_matrix(lay, cfg.step, weights)
+    lay, structure, P, dual = _qp_pattern(
+        n, len(body), len(wheels) if wheels is not None else 0, n_corner, cfg.step, weights
+    )
     osqp_settings: dict[str, float | int | bool] = {
         "verbose": False,
         "eps_abs": cfg.osqp_eps,
@@ -264,7 +274,7 @@ def _prepare(
         "warm_starting": True,
         "adaptive_rho": True,
     }
-    workspace = QPWorkspace(structure, P, osqp_settings, method=cfg.qp_solver)
+    workspace = QPWorkspace(structure, P, osqp_settings, method=cfg.qp_solver, dual=dual)
     model = spec.model
     z0 = np.array([start.lateral_offset, start.heading_error])
     fixed_prefix = np.array([start.curvature]) if fixed is None else np.asarray(fixed, dtype=float)[:n]
@@ -274,6 +284,45 @@ def _prepare(
         scenario, cfg, grid, corridors, body, wheels, corners, px, py, spec.margin, lay, structure, workspace,
         model, z0, start.curvature, fixed_prefix,
     )  # fmt: skip
+
+
+#: The QP patterns of recent plans (a replanning loop plans the same window size every cycle).
+_PATTERNS: OrderedDict[tuple[object, ...], tuple[Layout, QPStructure, sp.csc_matrix, DualActiveSet]] = (
+    OrderedDict()
+)
+_PATTERNS_KEPT = 8
+
+
+def _qp_pattern(
+    n: int, n_body: int, n_wheels: int, n_corner: int, step: float, weights: CostWeights
+) -> tuple[Layout, QPStructure, sp.csc_matrix, DualActiveSet]:
+    """The layout, row structure, cost matrix and (stateless) active-set solver of a QP with n
+    stations and these point counts. They depend on nothing else, so the last few are kept and
+    shared (read-only) by later plans of the same shape; every plan has its own QPWorkspace."""
+    key = (n, n_body, n_wheels, n_corner, step, weights)
+    hit = _PATTERNS.get(key)
+    if hit is not None:
+        _PATTERNS.move_to_end(key)
+        return hit
+    lay = Layout(n, n_corner)
+    blocks: list[Block] = [dynamics_block(lay), start_block(lay), point_block(lay, n_body, "body")]
+    if n_wheels:
+        blocks.append(point_block(lay, n_wheels, "wheelbase"))
+    if n_corner:
+        blocks.append(corner_block(lay))
+        st = np.repeat(np.arange(1, n + 1), n_corner)
+        blocks.append(identity_block(lay.sigma(st, np.tile(np.arange(n_corner), n)), "slack", st))
+    blocks.append(identity_block(lay.u(np.arange(n)), "curvature", np.arange(n)))
+    blocks.append(rate_block(lay))
+    st = np.arange(1, n + 1)
+    blocks.append(identity_block(np.concatenate([lay.ey(st), lay.ep(st)]), "trust", np.tile(st, 2)))
+    structure = QPStructure(blocks, lay.n_var)
+    P = cost_matrix(lay, step, weights)
+    dual = DualActiveSet(P, structure.matrix(np.zeros(structure.nnz)))
+    _PATTERNS[key] = (lay, structure, P, dual)
+    while len(_PATTERNS) > _PATTERNS_KEPT:
+        _PATTERNS.popitem(last=False)
+    return _PATTERNS[key]
 
 
 # ---------------------------------------------------------------------- initial guess
@@ -727,14 +776,14 @@ def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnos
     if len(out) > 1 and out[-1].kind == "start":
         out.pop()
     if out and out[0].kind == "start":
-        first, geometric = out[0], [d for d in out if d.kind in ("body", "wheelbase")]
-        text = first.text
+        lead, geometric = out[0], [d for d in out if d.kind in ("body", "wheelbase")]
+        text = lead.text
         if geometric:
             what = {"body": "the body leaves the obstacle-free", "wheelbase": "the wheels leave the drivable"}
             g = geometric[0]
             text += f" before s = {g.s_from:.1f} m, where {what[g.kind]} corridor"
         text += ": start closer to the lane centre, better aligned, or with less curvature"
-        out[0] = Diagnosis(first.kind, first.s_from, first.s_to, text)
+        out[0] = Diagnosis(lead.kind, lead.s_from, lead.s_to, text)
     if not out:
         out.append(Diagnosis("unknown", 0.0, 0.0, f"the QP is {res.status}"))
     return tuple(out)

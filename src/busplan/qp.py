@@ -301,7 +301,10 @@ class QPWorkspace:
         P: sp.csc_matrix,
         settings: dict[str, float | int | bool],
         method: str = "active-set",
+        dual: DualActiveSet | None = None,
     ) -> None:
+        """dual: an active-set solver for this structure and P to use (it keeps no state between
+        solves, so QPs of the same shape may share one); by default one is made on the first solve."""
         if method not in ("active-set", "osqp"):
             raise ValueError(f"QP method must be 'active-set' or 'osqp', got {method!r}")
         self.structure = structure
@@ -309,7 +312,7 @@ class QPWorkspace:
         self.settings = settings
         self.method = method
         self._solver: osqp.OSQP | None = None
-        self._dual: DualActiveSet | None = None
+        self._dual: DualActiveSet | None = dual
         self._active: tuple[IntArray, IntArray] | None = None
         self._x: FloatArray | None = None
         self._y: FloatArray | None = None
