@@ -4,7 +4,8 @@ windows, and where the time of a replan goes.
 For every scenario (default: all bundled examples) the bus is driven to the end of the route with
 ``busplan.simulate.drive`` (60 m horizon, Δs = 0.5 m, a replan every ``--spacing`` m, default 0.5).
 Every planner call of the drive is recorded; then each window that was planned warm is planned again
-cold, from the same start state and station, without the previous plan's curvature or held prefix.
+cold, from the same start state and station, without the previous plan's curvature, held prefix or
+active set.
 
 Reported per scenario and over all of them (wall times in ms, median and 99th percentile; the CPU
 time of the process as well, which a busy machine inflates less):
@@ -34,6 +35,7 @@ import numpy as np
 
 from busplan.plan import Plan
 from busplan.planner import plan
+from busplan.regions import LabelledSpace
 from busplan.scenario import Scenario, load_scenario
 from busplan.simulate import SimSettings, drive
 from busplan.verify import verify
@@ -67,7 +69,8 @@ def ms(values: list[float], q: float) -> float:
     return 1e3 * float(np.percentile(values, q)) if values else float("nan")
 
 
-def judge_time(scenario: Scenario, p: Plan, settings: Any) -> float:
+def judge_time(scenario: Scenario, p: Plan, settings: Any, space: LabelledSpace) -> float:
+    """The judge as the planner calls it (with the labelled space the corridors were cut from)."""
     if p.path is None:
         return 0.0
     t0 = time.perf_counter()
@@ -79,6 +82,7 @@ def judge_time(scenario: Scenario, p: Plan, settings: Any) -> float:
         sweepable_is_obstacle=settings.sweepable_is_obstacle,
         require_wheels_in_drivable=settings.wheelbase_constraint,
         spacing=settings.judge_spacing,
+        space=space,
     )
     return time.perf_counter() - t0
 
@@ -102,12 +106,13 @@ def bench(path: Path, spacing: float) -> Stats:
         st.warm.append(p.timing.total_s)
         st.warm_cpu.append(cpu)
         st.iterations.append(len(p.iterations))
-        j = judge_time(args[0], p, args[1])
+        j = judge_time(args[0], p, args[1], kwargs["corridors"].space)
         st.judge.append(j)
         st.geometry.append(max(p.timing.geometry_s - j, 0.0))
         st.assembly.append(p.timing.assembly_s)
         st.solve.append(p.timing.solve_s)
-        cold_kwargs = {k: v for k, v in kwargs.items() if k not in ("initial_curvature", "fixed_curvature")}
+        warm_only = ("initial_curvature", "fixed_curvature", "warm_start")
+        cold_kwargs = {k: v for k, v in kwargs.items() if k not in warm_only}
         c0 = time.process_time()
         c = plan(*args, **cold_kwargs)
         st.cold_cpu.append(time.process_time() - c0)
