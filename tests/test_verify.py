@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from shapely import affinity
 from shapely.geometry import Point, Polygon, box
 
+from busplan import judge_geometry
 from busplan.errors import BusplanError
 from busplan.geometry import ReferencePath
 from busplan.regions import label_space
@@ -100,6 +101,15 @@ def test_a_bus_half_a_metre_from_a_box_obstacle_has_clearance_half_a_metre(angle
     assert v.min_clearance == pytest.approx(0.5, abs=0.01)
     assert v.safe and v.problems == ()
     assert v.worst_penetration_at is None
+
+
+@pytest.mark.parametrize("gap", [0.01, 0.2, 0.26, 0.3, 0.7, 1.5, 6.0])
+def test_clearance_is_exact_at_any_distance(gap: float) -> None:
+    """A wall ``gap`` beside a path at an angle: clearance equals shapely's distance at every gap, near
+    the judge's first search radius and far beyond it."""
+    regions, x, y, h = rotated(0.4, (drivable(WORLD), obstacle(box(-30, -20, 30, -W2 - gap))), *parked(12))
+    v = verify(scenario(*regions), x, y, h)
+    assert v.min_clearance == pytest.approx(gap, abs=1e-9)
 
 
 def test_clearance_to_an_obstacle_corner_pointing_at_the_body_side() -> None:
@@ -223,6 +233,108 @@ def test_a_precomputed_space_gives_the_same_verdict() -> None:
     x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
     sc = scenario(*lane_edge_regions())
     assert verify(sc, x, 0 * x, 0 * x, space=label_space(sc.regions)) == verify(sc, x, 0 * x, 0 * x)
+
+
+def test_the_swept_area_of_a_steady_turn_is_the_closed_form_of_the_continuous_sweep() -> None:
+    """Rear axle on a circle of radius ρ turning by Θ, the outer front corner over a ring's outer radius
+    R: the body's part beyond R sweeps, at each radius r, its own angular extent plus Θ, so the swept
+    area outside drivable space is area(B₀ ∖ disc R) + Θ·(R_c² − R²)/2 (R_c: the corner's radius)."""
+    rho = 10.0
+    corner = math.hypot(rho + W2, BUS.front)
+    wheel = math.hypot(rho + W2, BUS.wheelbase)
+    r_out = 0.5 * (corner + wheel)
+    road = ring(rho - W2 - 1.0, r_out)
+    x, y, h = circle_poses(rho, 1.0, 1.5 * math.pi)
+    v = verify(scenario(drivable(road), sweepable(ring(r_out, 25.0))), x, y, h)
+    start = body_polygons(BUS, x[:1], y[:1], h[:1])[0]
+    expected = shapely.area(shapely.difference(start, road)) + (h[-1] - h[0]) * (corner**2 - r_out**2) / 2
+    assert v.swept_area_outside_drivable == pytest.approx(expected, rel=5e-3)
+
+
+def dense_swept_area(
+    regions: tuple[Region, ...], x: ArrayLike, y: ArrayLike, h: ArrayLike, step: float
+) -> float:
+    """area((∪ bodies sampled every ``step``) ∖ drivable) [m²] by shapely directly."""
+    sx, sy, sh, _, _ = interpolate_poses(x, y, h, spacing=step)
+    bodies = body_polygons(BUS, sx, sy, sh)
+    road = label_space(regions).drivable
+    return float(
+        shapely.area(shapely.difference(shapely.union_all(bodies[~shapely.within(bodies, road)]), road))
+    )
+
+
+def test_the_swept_area_agrees_with_dense_unions_of_bodies_extrapolated_to_continuous_motion() -> None:
+    """A left turn after a straight: the rear overhang swings out over a straight lane edge at a
+    shallow angle, the case where the bodies at 0.1 m miss teeth of the sweep between them. Unions of
+    bodies every h miss area ∝ h, so 2·U(h/2) − U(h) extrapolates to the continuous sweep; the judge's
+    area agrees with it within 0.5 %, and contains the union of its own samples."""
+    edge = -W2 - 0.1
+    regions = (drivable(box(-50, edge, 50, 50)), sweepable(box(-50, -20, 50, edge)))
+    s = np.arange(0.0, 10.5, 1.0)
+    turn = np.arange(1.0, 11.0, 1.0) / 10.0  # 10 m of a circle of radius 10
+    x = np.concatenate([s - 10.0, 10.0 * np.sin(turn)])
+    y = np.concatenate([0 * s, 10.0 - 10.0 * np.cos(turn)])
+    h = np.concatenate([0 * s, turn])
+    v = verify(scenario(*regions), x, y, h, check_kinematics=False)
+    fine, finer = dense_swept_area(regions, x, y, h, 0.01), dense_swept_area(regions, x, y, h, 0.005)
+    continuous = 2.0 * finer - fine
+    assert v.swept_area_outside_drivable == pytest.approx(continuous, rel=5e-3)
+    assert v.swept_area_outside_drivable >= dense_swept_area(regions, x, y, h, 0.1) - 1e-6
+    assert v.swept_area_outside_drivable > 1.05 * dense_swept_area(regions, x, y, h, 0.1)  # the teeth
+
+
+def test_a_repeated_call_with_the_same_space_reuses_the_prepared_regions_and_agrees() -> None:
+    x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
+    sc = scenario(*lane_edge_regions())
+    space = label_space(sc.regions)
+    first = verify(sc, x, 0 * x, 0 * x, space=space)
+    region = judge_geometry.region_of(space.drivable)
+    assert verify(sc, x, 0 * x, 0 * x, space=space) == first
+    assert judge_geometry.region_of(space.drivable) is region
+    assert judge_geometry.region_of(label_space(sc.regions).drivable) is not region  # keyed on identity
+
+
+@pytest.mark.parametrize("where", ["side", "corner", "vertex"])
+def test_a_path_brushing_an_obstacle_by_half_a_millimetre_is_rejected(where: str) -> None:
+    """A wall overlapping the body's side, a box holding its front corner, or an obstacle's blunt
+    vertex poking into the middle of its side, each by d = 0.5 mm: penetration d (d·sin β for a vertex of
+    half-angle β, at the side point below it) within its 0.1 mm bracket, unsafe with tolerance 0; d short
+    of the obstacle the path is safe with clearance d."""
+    d = 5e-4
+    x, y, h = np.arange(0.0, 10.5, 0.5), np.zeros(21), np.zeros(21)
+    front = 10.0 + BUS.front
+    depth = d
+
+    def obstacle_at(gap: float) -> Polygon:
+        if where == "side":
+            return box(-30, -20, 30, -W2 - gap)
+        if where == "corner":
+            return box(front + gap, -W2 - 2.0, front + 2.0, -W2 + (d if gap < 0 else 0.5))
+        return Polygon([(4.0, -W2 - gap), (5.0, -W2 - 0.2), (3.0, -W2 - 0.2)])
+
+    if where == "vertex":
+        depth = d * math.sin(math.atan2(1.0, 0.2))
+    hit = verify(scenario(drivable(WORLD), obstacle(obstacle_at(-d))), x, y, h, tolerance=0.0)
+    assert not hit.safe
+    assert depth - 1.1e-4 <= hit.penetration <= depth + 1e-9
+    assert any("penetrates obstacle" in p for p in hit.problems)
+    miss = verify(scenario(drivable(WORLD), obstacle(obstacle_at(d))), x, y, h, tolerance=0.0)
+    assert miss.safe and miss.penetration == 0.0
+    assert miss.min_clearance == pytest.approx(d, abs=1e-9)
+
+
+def test_overhang_exit_over_an_inner_curb_is_found_inside_an_edge() -> None:
+    """Rear axle on a circle of radius ρ, a non-drivable disc of radius ρ − w/2 + 0.05 inside: the
+    body's inner side comes closest to the centre abeam the rear axle, in the middle of an edge with
+    every corner in drivable space, and dips into the disc by 0.05 m there."""
+    rho = 10.0
+    r_in = rho - W2 + 0.05
+    regions = (drivable(ring(r_in, 25.0)), sweepable(ring(r_in - 3.0, r_in)))
+    x, y, h = circle_poses(rho, 1.0, math.pi)
+    v = verify(scenario(*regions), x, y, h, require_wheels_in_drivable=False)
+    assert v.max_overhang_exit == pytest.approx(0.05, abs=2e-4)
+    assert v.wheel_exit == pytest.approx(0.05, abs=2e-4)
+    assert v.penetration == 0.0 and v.safe
 
 
 # ------------------------------------------------------------------------------------ kinematics
@@ -379,6 +491,76 @@ def test_depths_and_clearance_agree_with_brute_force(
         assert v.min_clearance == pytest.approx(shapely.distance(body, obstacle_space), abs=1e-9)
     else:
         assert v.min_clearance == 0.0
+
+
+@settings(max_examples=20, deadline=None)
+@given(obstacle_boxes, st.floats(0.02, 0.2), st.floats(-0.6, 0.6))
+def test_clearance_and_containment_along_a_path_agree_with_shapely(
+    boxes: list[tuple[float, float, float, float, float]], curvature: float, offset: float
+) -> None:
+    """A bus driving an arc among random boxes: which judged bodies are inside allowed space, and the
+    minimum clearance, against shapely's polygon predicates and distances at the same samples."""
+    obstacles = [
+        affinity.rotate(
+            box(cx - a / 2, cy - b / 2, cx + a / 2, cy + b / 2), t, origin=(cx, cy), use_radians=True
+        )
+        for cx, cy, a, b, t in boxes
+    ]
+    regions = (drivable(box(-30, -30, 30, 30)), *(obstacle(o) for o in obstacles))
+    theta = np.linspace(0.0, 8.0 * curvature, 9)
+    x, y, h = np.sin(theta) / curvature - 8.0, offset + (1 - np.cos(theta)) / curvature, theta
+    v = verify(scenario(*regions), x, y, h, check_kinematics=False)
+    sx, sy, sh, _, _ = interpolate_poses(x, y, h)
+    bodies = body_polygons(BUS, sx, sy, sh)
+    allowed = label_space(regions).allowed
+    inside = shapely.contains(allowed, bodies)
+    if inside.all():
+        obstacle_space = box(-100, -100, 100, 100).difference(allowed)
+        assert v.min_clearance == pytest.approx(
+            float(shapely.distance(bodies, obstacle_space).min()), abs=1e-9
+        )
+        assert v.penetration == 0.0
+    else:
+        assert v.min_clearance == 0.0
+        assert v.penetration > 0.0 or float(shapely.area(shapely.difference(bodies, allowed)).max()) < 1e-9
+
+
+def test_the_depth_bound_of_a_corner_over_a_boundary_is_never_below_the_brute_force_depth() -> None:
+    """Rectangles with a corner near the boundary of random regions (boxes and polygonal discs, with
+    holes): wherever :meth:`Rects.chain_bound` gives a bound, it is at least the largest distance from the
+    region over a grid of the rectangle's points (a lower bound of its depth)."""
+    rng = np.random.default_rng(5)
+    bounded = 0
+    for _ in range(40):
+        parts = [
+            affinity.rotate(box(*rng.uniform(-15, -1, 2), *rng.uniform(1, 15, 2)), rng.uniform(0, 180))
+            for _ in range(2)
+        ]
+        parts.append(
+            Point(*rng.uniform(-5, 5, 2)).buffer(rng.uniform(2, 8), quad_segs=int(rng.integers(2, 30)))
+        )
+        region = shapely.union_all(parts).difference(
+            Point(*rng.uniform(-5, 5, 2)).buffer(rng.uniform(0.1, 2))
+        )
+        region = shapely.segmentize(region, rng.uniform(0.05, 1.0))
+        at = shapely.get_coordinates(region.boundary)
+        at = at[rng.integers(0, len(at), 30)]
+        h = rng.uniform(-math.pi, math.pi, 30)
+        corner = BUS.outline()[rng.integers(0, 4, 30)] + rng.normal(0.0, 0.1, (30, 2))
+        x = at[:, 0] - np.cos(h) * corner[:, 0] + np.sin(h) * corner[:, 1]
+        y = at[:, 1] - np.sin(h) * corner[:, 0] - np.cos(h) * corner[:, 1]
+        rects = judge_geometry.Rects(BUS.outline(), x, y, h)
+        reg = judge_geometry.Region(region)
+        pairs = rects.pairs(reg, 0.0)
+        out = np.flatnonzero(~rects.inside(reg, pairs))
+        c = rects.corners[out]
+        bound = rects.chain_bound(
+            out, pairs, reg.segments, ~shapely.contains_xy(region, c[..., 0], c[..., 1])
+        )
+        for k in np.flatnonzero(np.isfinite(bound)):
+            bounded += 1
+            assert brute_force_depth(shapely.Polygon(c[k]), region, 0.02) <= bound[k] + 1e-9
+    assert bounded >= 10
 
 
 # ------------------------------------------------------------------------------------ input and output

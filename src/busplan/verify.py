@@ -13,61 +13,79 @@ The arcs are sampled at ≤ ``spacing`` of arc length; the given poses are sampl
 **Depth measures.** For a set G (``allowed`` or ``drivable``) and a polygon P (body or wheelbase), the
 depth of P outside G is δ(P, G) = sup_{p ∈ P} dist(p, G) [m] (0 when P ⊆ G): the farthest any point of P
 is from G. It is computed exactly up to a certified bracket: δ ≤ r ⟺ P ⊆ G ⊕ r (G buffered by r), a
-polygon containment test. A lower bound comes from the distances of points along P's edges; then the
-radius r is raised by doubling steps until every polygon is contained and bisected down to the bracket
-``_DEPTH_RESOLUTION`` (0.1 mm). GEOS approximates the buffer's round joins by chords inscribed in the
-arcs (``_QUAD_SEGS`` = 64 per quarter circle), which makes the buffer smaller by at most
-r·(1 − cos(π/256)) ≈ 7.5e-5·r, so the reported depth is a depth some point of the body certainly has,
-and the true supremum exceeds it by at most 0.1 mm + 1.5e-4·δ. Interior maxima (an obstacle entirely
-under the body, e.g. a bollard) are found as well as boundary ones: no sampling of the body is involved
-in the upper bound. Only poses whose polygon is not contained in G (one vectorised ``contains`` test
-against prepared geometry) enter this computation, and a pose drops out as soon as it is contained.
+polygon containment test. The lower bound is the largest exact depth of a body corner. Where ∂G cuts
+P's only outside corner c off by one convex chain, δ(P, G) ≤ dist(c, chain) exactly
+(:meth:`busplan.judge_geometry.Rects.chain_bound`); a pose whose bound does not exceed the lower bound
+needs nothing more. The others (typically the deepest few, and those over a concave boundary or with an
+obstacle under the body) are certified with buffers: r is raised by doubling steps (at the first
+failure, points along the edges of what sticks out raise the lower bound) until every polygon is
+contained and bisected down to the bracket ``_DEPTH_RESOLUTION`` (0.1 mm). GEOS approximates the
+buffer's round joins by chords inscribed in the arcs (``_QUAD_SEGS`` = 64 per quarter circle), which
+makes the buffer smaller by at most r·(1 − cos(π/256)) ≈ 7.5e-5·r, so the reported depth is a depth some
+point of the body certainly has, and the true supremum exceeds it by at most 0.1 mm + 1.5e-4·δ.
+Interior maxima (an obstacle entirely under the body, e.g. a bollard) are found as well as boundary
+ones: no sampling of the body is involved in the upper bounds. Only poses whose rectangle is not inside
+G enter this computation, and a pose drops out as soon as it is contained.
 
-**Other measures.** min_clearance is exact (floating point) at the samples: the distance between two
-disjoint polygons is attained at a vertex of one of them, so it is the smaller of (body corners →
-boundary segments of allowed) and (boundary vertices → body rectangles); point-to-segment distances use
-a k-d tree with a certified search (:class:`_Segments`). The swept area is the exact area of
-(∪ sampled bodies) ∖ drivable; it equals the continuous sweep for straight motion and on turns misses
-only the scallops between samples (each ≈ (2/3)·ℓ·ℓ²/(8r) for a corner moving ℓ on a circle of radius
-r; below 0.02 m² per 100 m at Δs = 0.1 m and ρ = 10 m).
+**Other measures.** Which poses leave G at all is decided without GEOS, exactly (floating point), against
+the boundary segments of G near each rectangle (:mod:`busplan.judge_geometry`); GEOS polygons are made
+only for the poses that leave. min_clearance is exact at the samples: the distance between two disjoint
+polygons is attained at a vertex of one of them, so it is the smallest distance between a body rectangle
+and a boundary segment of allowed space near it, min(segment ends → rectangle, rectangle corners →
+segment). The swept area is the area of S ∖ drivable, S the region swept by the body moving continuously
+through the samples (over the steps next to a pose whose body leaves drivable space), built from the
+traces of the body's corners and of the side points abeam the rear axle drawn as chords between samples
+(:func:`busplan.judge_swept.swept_area`). A chord misses at most (2/3)·ℓ·ℓ²/(8R) of a trace that moves
+ℓ on a circle of radius R (≈ 1e-4 m² per step at Δs = 0.1 m and κ = 0.18 1/m); against unions of bodies
+sampled densely (extrapolated to Δs → 0) it agrees within 0.5 % (tests/test_verify.py). The union of the
+bodies at the samples alone is far smaller on turns: between two samples a corner moves obliquely to the
+body's edges and leaves a tooth of area ≈ ½·Δs²·|κ|·|u| (u: the corner's distance ahead of the rear
+axle) outside both bodies.
 
 **Between samples.** The measures are exact at the sampled poses. Between two samples a body point moves
 at most Δs·(1 + |κ|·r_max) (r_max: the distance from the rear axle to the farthest body corner, ≈ 9.7 m
 for a 12 m bus), so the depth along the continuous motion exceeds the sampled maximum by at most half of
 that (0.05 m·(1 + 0.97) at Δs = 0.1 m, κ = 0.1 1/m); in practice far less. Decrease ``spacing`` to
 tighten it.
+
+**Repeated calls.** What depends only on a region (prepared geometry, boundary segments and their trees)
+is cached per geometry object (:func:`busplan.judge_geometry.region_of`), so judging many paths against
+the same ``space`` prepares it once.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
-from shapely.geometry.base import BaseGeometry
 
-from busplan.errors import BusplanError
+from busplan.errors import BusplanError, TimeLimitError
+from busplan.judge_geometry import (
+    Depth,
+    Rects,
+    Region,
+    max_depth,
+    not_within,
+    outline_at,
+    region_of,
+)
+from busplan.judge_swept import swept_area
 from busplan.regions import LabelledSpace, label_space
 from busplan.scenario import Scenario
 from busplan.vehicle import Bus
 
 FloatArray = NDArray[np.float64]
-Mask = NDArray[np.bool_]
 
-_DEPTH_RESOLUTION = 1e-4  # width of the certified bracket of every depth measure [m]
-_QUAD_SEGS = 64  # buffer segments per quarter circle
-_CHORD_FACTOR = math.cos(math.pi / (4 * _QUAD_SEGS))  # buffer(r) ⊇ true buffer(r·factor)
-_EDGE_SAMPLE = 0.5  # spacing of the edge points that give the first lower bound [m]
-_PIECE = 1.0  # boundaries are cut into pieces ≤ this for the exact point-to-segment distance [m]
-_CLIP_MARGIN = 0.05  # extra margin when clipping a region around the polygons it is tested against [m]
 _CURVATURE_SLACK = 1e-6  # allowance on the curvature and curvature-rate limits
 _HEADING_TOLERANCE = 1e-3  # largest accepted heading mismatch at a pose [rad]
 _DEGENERATE_CHORD = 1e-9  # consecutive positions closer than this are the same point [m]
 _MAX_SAMPLES = 5_000_000
+_CLEARANCE_MARGIN = 0.25  # first search radius around the bodies for the minimum clearance [m]
 
 
 class VerificationError(BusplanError, ValueError):
@@ -85,7 +103,8 @@ class Verdict:
     min_clearance: min over poses of dist(body, obstacle space), 0 when touching or penetrating.
     wheel_exit: δ(wheelbase rectangle, drivable).
     max_overhang_exit: δ(body, drivable), the paper's "maximum amount the body exits the road".
-    swept_area_outside_drivable: area of (∪ sampled bodies) ∖ drivable [m²].
+    swept_area_outside_drivable: area of S ∖ drivable [m²], S the region swept by the body moving
+        through the samples (see the module docstring; ≥ the union of the sampled bodies).
     max_curvature: max |κ| of the interpolating arcs [1/m].
     max_curvature_rate: max |κ_{i+1} − κ_i| / ((ℓ_i + ℓ_{i+1})/2) over consecutive arcs [1/m per m].
     max_heading_mismatch: max |ψ_{i+1} − (end heading of arc i)| [rad].
@@ -215,14 +234,6 @@ def interpolate_poses(
     return xs, ys, hs, s, curv
 
 
-def _outline_at(outline: FloatArray, x: FloatArray, y: FloatArray, heading: FloatArray) -> FloatArray:
-    """Corners of a vehicle-frame outline (k×2) [m] placed at n poses: an (n, k, 2) array [m]."""
-    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    px = x[:, None] + c * outline[:, 0] - s * outline[:, 1]
-    py = y[:, None] + s * outline[:, 0] + c * outline[:, 1]
-    return np.stack([px, py], axis=-1)
-
-
 def _polygons(corners: FloatArray) -> NDArray[np.object_]:
     return np.asarray(shapely.polygons(corners), dtype=object)
 
@@ -230,203 +241,19 @@ def _polygons(corners: FloatArray) -> NDArray[np.object_]:
 def body_polygons(bus: Bus, x: ArrayLike, y: ArrayLike, heading: ArrayLike) -> NDArray[np.object_]:
     """The body rectangle at each rear-axle pose (x, y [m], heading [rad]): an array of polygons."""
     xa, ya, ha = _as_poses(x, y, heading)
-    return _polygons(_outline_at(bus.outline(), xa, ya, ha))
+    return _polygons(outline_at(bus.outline(), xa, ya, ha))
 
 
 def wheelbase_polygons(bus: Bus, x: ArrayLike, y: ArrayLike, heading: ArrayLike) -> NDArray[np.object_]:
     """The wheelbase rectangle x ∈ [0, L], |y| ≤ w/2 at each rear-axle pose: an array of polygons."""
     xa, ya, ha = _as_poses(x, y, heading)
-    return _polygons(_outline_at(bus.wheelbase_outline(), xa, ya, ha))
+    return _polygons(outline_at(bus.wheelbase_outline(), xa, ya, ha))
 
 
 def _positive(name: str, v: float) -> float:
     if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
         raise VerificationError(f"{name} must be a positive finite number, got {v!r}")
     return float(v)
-
-
-# ---------------------------------------------------------------------------------------- distances
-class _Segments:
-    """Exact Euclidean distance [m] from points to a set of segments [a_j, b_j].
-
-    A k-d tree holds the segment midpoints m_j. A segment of half-length ≤ h lies at distance
-    ≥ |p − m_j| − h from p, so the minimum over the segments whose midpoints lie within d + h of p is
-    exact for any d ≥ the true distance. First the K = 16 nearest segments give such a d for every point;
-    where a farther midpoint is still within d + h, the points are re-queried with as many neighbours
-    as the tree counts in that ball.
-    """
-
-    def __init__(self, a: FloatArray, b: FloatArray) -> None:
-        keep = np.any(a != b, axis=1)
-        self.a = a[keep]
-        self.ab = (b - a)[keep]
-        self.len2 = np.einsum("ij,ij->i", self.ab, self.ab)
-        self.half = 0.5 * float(np.sqrt(self.len2.max())) if len(self.a) else 0.0
-        self.tree = cKDTree(self.a + 0.5 * self.ab) if len(self.a) else None
-
-    def _nearest(self, tree: cKDTree, p: FloatArray, k: int, bound: float) -> tuple[FloatArray, FloatArray]:
-        """Distance to the nearest of the (at most) k segments whose midpoints are nearest and within
-        ``bound``, and the k-th midpoint distance (inf when fewer than k lie within the bound)."""
-        dk, ik = tree.query(p, k=k, distance_upper_bound=bound)
-        dk, ik = dk.reshape(len(p), k), ik.reshape(len(p), k)
-        missing = ik >= len(self.a)
-        ik = np.where(missing, 0, ik)
-        rel = p[:, None, :] - self.a[ik]
-        ab = self.ab[ik]
-        t = np.clip(np.einsum("ijk,ijk->ij", rel, ab) / self.len2[ik], 0.0, 1.0)
-        d = np.hypot(*np.moveaxis(rel - t[..., None] * ab, -1, 0))
-        return np.where(missing, np.inf, d).min(axis=1), dk[:, -1]
-
-    def distance(self, p: FloatArray, cap: float = math.inf) -> FloatArray:
-        """Distance of each point (n×2) to the nearest segment [m]; exact where it is < ``cap``, and
-        some value ≥ cap elsewhere (a cap speeds up a search for the minimum)."""
-        m = len(self.a)
-        if self.tree is None or len(p) == 0:
-            return np.full(len(p), np.inf)
-        bound = cap + self.half
-        best, kth = self._nearest(self.tree, p, min(16, m), bound)
-        radius = np.minimum(best, cap) + self.half
-        todo = np.flatnonzero((kth < radius) & (best > 0.0))
-        if todo.size:
-            count = np.asarray(self.tree.query_ball_point(p[todo], radius[todo], return_length=True))
-            bucket = np.minimum(m, 2 ** np.ceil(np.log2(np.maximum(count, 1))).astype(np.intp))
-            for k in np.unique(bucket):
-                sel = todo[bucket == k]
-                near, _ = self._nearest(self.tree, p[sel], int(k), float(radius[sel].max()))
-                best[sel] = np.minimum(best[sel], near)
-        return best
-
-
-class _Region:
-    """A planar region (prepared) with its boundary cut into pieces ≤ ``_PIECE`` for :class:`_Segments`."""
-
-    def __init__(self, geom: BaseGeometry) -> None:
-        self.geom = geom
-        shapely.prepare(geom)
-        self._segments: _Segments | None = None
-
-    @property
-    def segments(self) -> _Segments:
-        if self._segments is None:
-            parts = shapely.get_parts(self.geom)
-            parts = parts[shapely.get_type_id(parts) == shapely.GeometryType.POLYGON]
-            rings = shapely.segmentize(shapely.get_rings(parts), _PIECE)
-            xy, ring = shapely.get_coordinates(rings, return_index=True)
-            same = ring[1:] == ring[:-1]
-            self._segments = _Segments(xy[:-1][same], xy[1:][same])
-        return self._segments
-
-    def distance(self, p: FloatArray) -> FloatArray:
-        """dist(p, region) for points p (n×2) [m]: 0 inside, the distance to the boundary outside."""
-        d = np.zeros(len(p))
-        out = ~shapely.contains_xy(self.geom, p[:, 0], p[:, 1])
-        d[out] = self.segments.distance(p[out])
-        return d
-
-
-def _edge_points(corners: FloatArray, gap: float) -> FloatArray:
-    """Points along the closed outline of each (k×2) polygon in ``corners`` (n, k, 2), corners included,
-    at most ``gap`` [m] apart, in outline order: an (n, P, 2) array."""
-    nxt = np.roll(corners, -1, axis=1)
-    lengths = np.linalg.norm(nxt[0] - corners[0], axis=1)  # rigid: the same at every pose
-    pieces = np.maximum(1, np.ceil(lengths / gap - 1e-9)).astype(np.intp)
-    edge = np.repeat(np.arange(corners.shape[1]), pieces)
-    frac = np.concatenate([np.arange(q) / q for q in pieces])[None, :, None]
-    return np.asarray(corners[:, edge] + frac * (nxt[:, edge] - corners[:, edge]))
-
-
-# ---------------------------------------------------------------------------------------- depth
-class _Depth(NamedTuple):
-    """δ(P, G) over all polygons: value [m], the pose attaining it and the deepest point (x, y)."""
-
-    value: float
-    pose: int | None
-    point: tuple[float, float] | None
-
-
-def _not_within(
-    polys: NDArray[np.object_], active: NDArray[np.intp], region: BaseGeometry, r: float
-) -> tuple[NDArray[np.intp], BaseGeometry]:
-    """The polygons among ``active`` not inside region ⊕ r, and that buffer (clipped near them)."""
-    xmin, ymin, xmax, ymax = shapely.total_bounds(polys[active])
-    m = r + _CLIP_MARGIN
-    local = shapely.intersection(region, shapely.box(xmin - m, ymin - m, xmax + m, ymax + m))
-    grown = shapely.buffer(local, r, quad_segs=_QUAD_SEGS)
-    shapely.prepare(grown)
-    return active[~shapely.contains(grown, polys[active])], grown
-
-
-def _max_depth(polys: NDArray[np.object_], corners: FloatArray, region: _Region, outside: Mask) -> _Depth:
-    """δ = max_j sup_{p ∈ polys[j]} dist(p, region) [m], certified to the bracket described in the module
-    docstring. corners: the polygons' vertices (n, k, 2); outside: the polygons not contained in the
-    region (the others have depth 0)."""
-    active = np.flatnonzero(outside)
-    if active.size == 0:
-        return _Depth(0.0, None, None)
-    # lower bound: exact distances of points along the edges (corners included)
-    pts = _edge_points(corners[active], _EDGE_SAMPLE)
-    d = region.distance(pts.reshape(-1, 2))
-    j = int(np.argmax(d))
-    pose = int(active[j // pts.shape[1]])
-    lo, point = float(d[j]), (float(pts.reshape(-1, 2)[j, 0]), float(pts.reshape(-1, 2)[j, 1]))
-    # certify: raise r by doubling steps until every polygon is inside region ⊕ r, then bisect
-    hi: float | None = None
-    step = _DEPTH_RESOLUTION
-    last_fail: tuple[NDArray[np.intp], BaseGeometry] | None = None
-    for _ in range(200):
-        r = lo + step if hi is None else 0.5 * (lo + hi)
-        fail, grown = _not_within(polys, active, region.geom, r)
-        if fail.size == 0:
-            hi = r
-        else:
-            active, last_fail = fail, (fail, grown)
-            lo = max(lo, r * _CHORD_FACTOR)
-            step *= 2.0
-        if hi is not None and hi - lo <= _DEPTH_RESOLUTION + 2.0 * (1.0 - _CHORD_FACTOR) * hi:
-            break
-    if last_fail is not None:
-        # the deepest point lies in what sticks out of the last buffer that did not hold everything
-        fail, grown = last_fail
-        rest = shapely.difference(polys[fail], grown)
-        k = int(np.argmax(shapely.area(rest)))
-        pose = int(fail[k])
-        p = shapely.point_on_surface(rest[k])
-        if not p.is_empty:
-            point = (float(p.x), float(p.y))
-    return _Depth(lo, pose, point)
-
-
-def _min_clearance(
-    outline: FloatArray,
-    x: FloatArray,
-    y: FloatArray,
-    heading: FloatArray,
-    corners: FloatArray,
-    allowed: _Region,
-) -> float:
-    """min_j dist(body_j, obstacle space) [m] for bodies inside ``allowed``, i.e. the distance between
-    the body rectangles (vehicle-frame ``outline``, corners (n, 4, 2) at poses x, y, heading) and the
-    boundary of allowed. Exact: the smaller of (body corners → boundary segments) and (boundary vertices →
-    body rectangles, in each body's frame)."""
-    flat = corners.reshape(-1, 2)
-    segs = allowed.segments
-    first = segs.distance(flat[:: max(1, len(flat) // 64)])  # a few exact values give a cap
-    best = float(segs.distance(flat, cap=float(first.min())).min())
-    # boundary vertices near a body, in that body's frame: distance to the rectangle
-    lo, hi = outline.min(axis=0), outline.max(axis=0)
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    c, s = np.cos(heading), np.sin(heading)
-    centres = np.column_stack([x + c * mid[0] - s * mid[1], y + s * mid[0] + c * mid[1]])
-    pairs = cKDTree(segs.a).sparse_distance_matrix(
-        cKDTree(centres), best + float(np.hypot(*half)), output_type="ndarray"
-    )
-    if len(pairs):
-        v, j = segs.a[pairs["i"]], pairs["j"]
-        rel = v - centres[j]
-        u = np.abs(c[j] * rel[:, 0] + s[j] * rel[:, 1]) - half[0]
-        w = np.abs(-s[j] * rel[:, 0] + c[j] * rel[:, 1]) - half[1]
-        best = min(best, float(np.hypot(np.maximum(u, 0.0), np.maximum(w, 0.0)).min()))
-    return best
 
 
 # ---------------------------------------------------------------------------------------- kinematics
@@ -503,6 +330,7 @@ def verify(
     spacing: float = 0.1,
     tolerance: float = 1e-3,
     space: LabelledSpace | None = None,
+    deadline: float = math.inf,
 ) -> Verdict:
     """Judge the path of rear-axle poses (x, y [m], heading [rad], in driving order) in ``scenario``.
 
@@ -512,11 +340,21 @@ def verify(
         reproduce the given headings (mismatch ≤ 1e-3 rad).
     spacing: largest arc length Δs between judged poses [m] (> 0, default 0.1).
     tolerance: largest accepted penetration and wheel exit [m] (≥ 0, default 1e-3).
-    space: the scenario's labelled space, if already computed (``label_space(scenario.regions)``).
+    space: the scenario's labelled space, if already computed (``label_space(scenario.regions)``); pass
+        the same object to judge many paths cheaply (its regions are prepared once and cached).
+    deadline: a ``time.perf_counter()`` value, checked between the judge's stages (sampling, obstacle
+        space, drivable space, swept area); past it the judge stops with
+        :class:`busplan.errors.TimeLimitError` (a judgement is complete or not given).
 
     Raises :class:`VerificationError` for invalid poses or options, or a scenario without allowed or
     drivable space.
     """
+
+    def on_time(stage: str) -> None:
+        if time.perf_counter() > deadline:
+            raise TimeLimitError(f"time limit reached while the judge checked the path ({stage})")
+
+    on_time("start")
     xa, ya, ha = _as_poses(x, y, heading)
     spacing = _positive("spacing", spacing)
     if not isinstance(tolerance, int | float) or not math.isfinite(tolerance) or tolerance < 0:
@@ -527,51 +365,54 @@ def verify(
     for name, g in (("allowed (drivable or sweepable)", allowed_geom), ("drivable", space.drivable)):
         if g.is_empty:
             raise VerificationError(f"scenario {scenario.name!r} has no {name} space to judge the path in")
-    allowed, drivable = _Region(allowed_geom), _Region(space.drivable)
+    allowed, drivable = region_of(allowed_geom), region_of(space.drivable)
 
     arcs = _arcs(xa, ya, ha)
-    sx, sy, sh, ss, _, first = _sample(xa, ya, ha, arcs, spacing)
-    body_xy = _outline_at(bus.outline(), sx, sy, sh)
-    wheel_xy = _outline_at(bus.wheelbase_outline(), sx, sy, sh)
-    bodies, wheels = _polygons(body_xy), _polygons(wheel_xy)
+    sx, sy, sh, ss, curv, first = _sample(xa, ya, ha, arcs, spacing)
+    bodies = Rects(bus.outline(), sx, sy, sh)
+    wheels = Rects(bus.wheelbase_outline(), sx, sy, sh)
+    n = len(sx)
     problems: list[str] = []
+    on_time("sampling")
 
     def where(i: int, point: tuple[float, float] | None = None) -> str:
         px, py = point if point is not None else (sx[i], sy[i])
         return f"at path length {ss[i]:.2f} m (x={px:.2f}, y={py:.2f})"
 
-    def depth_problem(
-        what: str, depth: _Depth, polys: NDArray[np.object_], region: _Region, outside: Mask
-    ) -> None:
+    def depth_problem(what: str, depth: Depth, rects: Rects, out: NDArray[np.intp], region: Region) -> None:
         if depth.value <= tolerance or depth.pose is None:
             return
-        bad = _not_within(polys, np.flatnonzero(outside), region.geom, tolerance)[0]
+        bad = out[not_within(rects.polygons(out), np.arange(len(out)), region.geom, tolerance)[0]]
         if bad.size == 0:  # only the deepest pose, within the buffer's chord error of the tolerance
             bad = np.array([depth.pose])
         span = f"at path length {ss[bad[0]]:.2f} m"
         if bad.size > 1:
             span = f"between path length {ss[bad.min()]:.2f} m and {ss[bad.max()]:.2f} m"
         problems.append(
-            f"{what} by {depth.value:.3f} m {where(depth.pose, depth.point)}; {bad.size} of {len(polys)} "
+            f"{what} by {depth.value:.3f} m {where(depth.pose, depth.point)}; {bad.size} of {n} "
             f"judged poses exceed the tolerance {tolerance:g} m, {span}"
         )
 
-    # obstacle space: penetration and clearance
-    body_out = ~shapely.contains(allowed.geom, bodies)
-    pen = _max_depth(bodies, body_xy, allowed, body_out)
-    clearance = 0.0 if body_out.any() else _min_clearance(bus.outline(), sx, sy, sh, body_xy, allowed)
-    depth_problem("body penetrates obstacle space", pen, bodies, allowed, body_out)
+    # obstacle space: penetration and clearance (the bodies are inside allowed space iff no boundary
+    # segment meets them and their centres are in it; the pairs within the clearance margin hold them all)
+    near_allowed = bodies.pairs(allowed, _CLEARANCE_MARGIN)
+    body_out = np.flatnonzero(~bodies.inside(allowed, near_allowed))
+    pen = max_depth(bodies, body_out, allowed, near_allowed)
+    clearance = 0.0 if body_out.size else bodies.clearance(allowed, near_allowed)
+    depth_problem("body penetrates obstacle space", pen, bodies, body_out, allowed)
+    on_time("obstacle space")
 
-    # drivable space: wheels, overhang, swept area
-    wheel_out = ~shapely.contains(drivable.geom, wheels)
-    wheel = _max_depth(wheels, wheel_xy, drivable, wheel_out)
+    # drivable space: wheels (inside the body, so the body's boundary pairs hold theirs), overhang, swept
+    near_drivable = bodies.pairs(drivable, 0.0)
+    wheel_out = np.flatnonzero(~wheels.inside(drivable, near_drivable))
+    wheel = max_depth(wheels, wheel_out, drivable, near_drivable)
     if require_wheels_in_drivable:
-        depth_problem("wheelbase leaves drivable space", wheel, wheels, drivable, wheel_out)
-    off_road = ~shapely.contains(drivable.geom, bodies)
-    overhang = _max_depth(bodies, body_xy, drivable, off_road)
-    swept = 0.0
-    if off_road.any():
-        swept = float(shapely.area(shapely.difference(shapely.union_all(bodies[off_road]), drivable.geom)))
+        depth_problem("wheelbase leaves drivable space", wheel, wheels, wheel_out, drivable)
+    off_road = ~bodies.inside(drivable, near_drivable)
+    overhang = max_depth(bodies, np.flatnonzero(off_road), drivable, near_drivable)
+    on_time("drivable space")
+    swept = swept_area(bodies, sx, sy, sh, curv, bus.outline(), off_road, drivable)
+    on_time("swept area")
 
     kin = _kinematics(arcs, ha, bus)
     if check_kinematics:
