@@ -32,6 +32,7 @@ import busplan
 from busplan import PlannerSettings, PlanStatus
 from busplan import fuzz as fz
 from busplan.distortion import body_spec, exact_offsets
+from busplan.errors import TimeLimitError
 from busplan.files import atomic_write
 from busplan.qp import QPResult, QPWorkspace
 from busplan.scenario import load_scenario, scenario_from_dict
@@ -232,32 +233,34 @@ def test_time_limit_is_honoured_before_the_first_iteration() -> None:
     assert full.iterations and limited < 0.5 * unlimited, f"{limited:.3f} s vs {unlimited:.3f} s"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the Cartesian judge runs after convergence without looking at the deadline: with a judge "
-    "that takes 1.5 s and time_limit = 1 s a plan that converged in ~0.2 s returns after ~1.7 s as "
-    "'solved'; expected: within the limit plus one QP solve (e.g. not_converged, unverified, when the "
-    "judge cannot finish in time)",
-)
-def test_time_limit_is_honoured_by_the_judge(monkeypatch: pytest.MonkeyPatch) -> None:
-    import busplan.planner as planner
+def test_the_judge_stops_at_the_planners_deadline(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The planner passes its deadline to the Cartesian judge, which checks it between its stages: a
+    judge stage that runs past the limit ends the plan as not_converged and unverified (never solved,
+    never a verdict), and the message says why. Without a time limit the same plan is solved."""
+    judge = sys.modules["busplan.verify"]  # the module (busplan.verify is also the function)
+    real = judge.swept_area
 
-    real = planner.verify
-
-    def slow_judge(*args: Any, **kwargs: Any) -> Any:
-        time.sleep(1.5)
+    def slow_swept_area(*args: Any, **kwargs: Any) -> Any:
+        time.sleep(0.6)  # one stage of the judge that takes longer than the time left
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(planner, "verify", slow_judge)
+    monkeypatch.setattr(judge, "swept_area", slow_swept_area)
     sc = load_scenario(EXAMPLE)
-    t0 = time.perf_counter()
-    result = busplan.plan(sc, PlannerSettings(time_limit=1.0))
-    elapsed = time.perf_counter() - t0
-    longest = max((it.time_s for it in result.iterations), default=0.0)
-    assert elapsed <= 1.0 + longest + fz.RETURN_SLACK, f"{result.status.value} after {elapsed:.2f} s"
+    result = busplan.plan(sc, PlannerSettings(time_limit=0.5))
+    assert result.status is PlanStatus.NOT_CONVERGED, result.message
+    assert not result.verified and result.verdict is None and result.path is not None
+    assert "judge" in result.message and "not verified" in result.message
+    assert busplan.plan(sc, PlannerSettings()).status is PlanStatus.SOLVED
 
 
-# ---------------------------------------------------------------------- regressions
+def test_the_judge_refuses_a_deadline_already_past() -> None:
+    sc = load_scenario(EXAMPLE)
+    p = busplan.plan(sc)
+    assert p.path is not None
+    with pytest.raises(TimeLimitError, match="judge"):
+        busplan.verify(sc, p.path.x, p.path.y, p.path.heading, deadline=time.perf_counter() - 1.0)
+
+
 #: Regression files with an expectation of their own, and the strict-xfail reason while it fails.
 #: Every other file in tests/data/regressions (e.g. a case saved by `busplan fuzz`) is replayed
 #: with the full invariant check.

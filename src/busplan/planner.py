@@ -626,18 +626,28 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         )
     if converged and path is not None:
         t5 = time.perf_counter()
-        verdict = verify(
-            prob.scenario,
-            path.x,
-            path.y,
-            path.heading,
-            sweepable_is_obstacle=cfg.sweepable_is_obstacle,
-            require_wheels_in_drivable=cfg.wheelbase_constraint,
-            spacing=cfg.judge_spacing,
-            space=prob.corridors.space,
-        )
-        verified = True
+        try:
+            verdict = verify(
+                prob.scenario,
+                path.x,
+                path.y,
+                path.heading,
+                sweepable_is_obstacle=cfg.sweepable_is_obstacle,
+                require_wheels_in_drivable=cfg.wheelbase_constraint,
+                spacing=cfg.judge_spacing,
+                space=prob.corridors.space,
+                deadline=deadline,
+            )
+            verified = True
+        except TimeLimitError as late:
+            converged = False
+            status = PlanStatus.NOT_CONVERGED
+            status_msg = (
+                f"converged in {len(history)} SQP iterations, but the time limit {cfg.time_limit} s was "
+                f"reached while the Cartesian judge checked the path ({late}): not verified"
+            )
         timing["geometry"] += time.perf_counter() - t5
+    if verdict is not None:
         if verdict.safe:
             status = PlanStatus.SOLVED
             status_msg = (
