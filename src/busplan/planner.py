@@ -64,6 +64,9 @@ BIG = 1e3
 SINGULAR_REACH = 1.0
 #: How often an infeasible QP at a later SQP iterate sends the linearisation halfway back.
 MAX_BACKOFFS = 3
+#: A point reads its corridor bounds at an anchor station that follows its ŝ only when ŝ moves more
+#: than this many corridor cells away (hysteresis against chattering between cell bounds; _bounds).
+ANCHOR_SLACK = 0.5
 
 
 @dataclass
@@ -396,10 +399,26 @@ def _sagitta(spacing: FloatArray, kappa: FloatArray, e_hat: FloatArray) -> tuple
     return np.where(kappa < 0, bow, 0.0), np.where(kappa > 0, bow, 0.0)
 
 
+def _anchored_bounds(
+    corridors: Corridors, kind: CorridorKind, anchor: FloatArray, delta: float
+) -> tuple[FloatArray, FloatArray]:
+    """The corridor bounds valid for every station within ``delta`` [m] of ``anchor``: the tightest of
+    the bounds at anchor − δ, anchor and anchor + δ (their windows of half-width w ≥ δ/2 overlap, so
+    together they cover [anchor − δ − w, anchor + δ + w])."""
+    los, his = zip(*(corridors.bounds(kind, anchor + d) for d in (-delta, 0.0, delta)), strict=True)
+    return np.maximum.reduce(los), np.minimum.reduce(his)
+
+
 def _bounds(
-    prob: _Problem, z_bar: FloatArray, off: PointOffsets
+    prob: _Problem, z_bar: FloatArray, off: PointOffsets, anchor: FloatArray
 ) -> tuple[FloatArray, FloatArray, list[Diagnosis]]:
-    """l and u of every row at the linearisation z̄; closed corridors are reported, not solved."""
+    """l and u of every row at the linearisation z̄; closed corridors are reported, not solved.
+
+    The corridor bounds of a point are read at its anchor station (:func:`_anchored_bounds`), not at
+    its ŝ: the bounds are piecewise constant in s, and read at ŝ they would jump as ŝ crosses a cell
+    end between two SQP iterations, so that the QP solutions chatter by millimetres around a fixed
+    point they never reach. The anchor stays while ŝ is within δ of it (the caller moves it)."""
+    delta = ANCHOR_SLACK * prob.corridors.spacing
     cfg, lay = prob.settings, prob.layout
     n = lay.n
     path = prob.scenario.reference
@@ -414,7 +433,7 @@ def _bounds(
     def point_bounds(
         kind: CorridorKind, sl: slice, pts: PointSet, margin: float | FloatArray, label: str
     ) -> tuple[FloatArray, FloatArray]:
-        lo, hi = prob.corridors.bounds(kind, off.s_hat[:, sl])
+        lo, hi = _anchored_bounds(prob.corridors, kind, anchor[:, sl], delta)
         m_lo, m_hi = _sagitta(pts.spacing[None, :], kap[:, sl], off.e_hat[:, sl])
         lo = lo + margin + m_lo
         hi = hi - margin - m_hi
@@ -453,7 +472,7 @@ def _bounds(
         us.append(hi.ravel())
     if prob.corners is not None:
         sl = slice(nb + nw, nb + nw + 4)
-        lo, hi = prob.corridors.bounds(CorridorKind.WHEELS, off.s_hat[:, sl])
+        lo, hi = _anchored_bounds(prob.corridors, CorridorKind.WHEELS, anchor[:, sl], delta)
         lo = np.clip(np.where(np.isfinite(lo), lo, -BIG), -BIG, BIG) + shift[:, sl]
         hi = np.clip(np.where(np.isfinite(hi), hi, BIG), -BIG, BIG) + shift[:, sl]
         lc = np.stack([np.full_like(lo, -INF), lo], axis=-1).ravel()
@@ -507,6 +526,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
 
     history: list[IterationRecord] = []
     iterates: list[Rollout] = []
+    anchor: FloatArray | None = None  # where each point reads its corridor bounds (see _bounds)
     trust = math.inf  # trust radius on |z − z̄| [m or rad], tightened when the SQP oscillates
     u_prev: FloatArray | None = None  # the previous linearisation's curvature (for back-offs)
     backoffs = 0
@@ -520,7 +540,11 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         off = prob.model.offsets(grid.path, s[1:], z_bar[1:, 0], z_bar[1:, 1], prob.px, prob.py)
         t1 = time.perf_counter()
         timing["geometry"] += t1 - t_it
-        lower, upper, closed = _bounds(prob, z_bar, off)
+        if anchor is None:
+            anchor = off.s_hat.copy()
+        moved = np.abs(off.s_hat - anchor) > ANCHOR_SLACK * prob.corridors.spacing
+        anchor[moved] = off.s_hat[moved]
+        lower, upper, closed = _bounds(prob, z_bar, off, anchor)
         g = G.ravel()
         lower = np.concatenate([g, lower])
         upper = np.concatenate([g, upper])
@@ -546,9 +570,12 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         x_guess[lay.ep(np.arange(n + 1))] = z_bar[:, 1]
         x_guess[lay.u(np.arange(n))] = u_bar
         res = prob.workspace.solve(values, lower, upper, x_guess)
-        if "infeasible" in res.status and math.isfinite(trust):
-            trust = math.inf  # the trust region may be what makes it infeasible: retry without
-            _trust_region(prob, z_bar, trust, lower, upper)
+        boxed = math.isfinite(trust)
+        if "infeasible" in res.status and boxed:
+            # the box may be what is infeasible (the last iterate violates a linearised row by more
+            # than the box allows it to move): solve without, and shorten the step to the box instead
+            boxed = False
+            _trust_region(prob, z_bar, math.inf, lower, upper)
             res = prob.workspace.solve(values, lower, upper, x_guess)
         t3 = time.perf_counter()
         timing["solve"] += t3 - t2
@@ -585,8 +612,11 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         d_head = float(np.max(np.abs(ep_new - z_bar[:, 1])))
         cost = float(0.5 * x @ (prob.workspace.P @ x))
         t4 = time.perf_counter()
-        # next linearisation: the rollout of the new curvature (damped if it leaves the frame)
+        # next linearisation: the rollout of the new curvature, damped to the trust radius if the box
+        # was not in the QP, and halved while the rollout leaves the frame
         alpha = 1.0
+        if math.isfinite(trust) and not boxed:
+            alpha = min(1.0, trust / max(d_lat, 1e-12), 0.1 * trust / max(d_head, 1e-12))
         for _attempt in range(5):
             try:
                 u_try = u_bar + alpha * (u_new - u_bar)
