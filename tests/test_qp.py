@@ -98,3 +98,24 @@ def test_an_active_set_found_again_in_a_shifted_window() -> None:
     same, same_sides = old.locate(desc, s_old, step)
     order = np.argsort(same)
     assert np.array_equal(same[order], rows) and np.array_equal(same_sides[order], sides)
+
+
+def test_only_a_valid_farkas_certificate_proves_infeasibility() -> None:
+    """x₁ + x₂ ≤ 1, x₁ ≥ 1, x₂ ≥ 1: y = (1, −1, −1) proves it; a y with Aᵀy ≠ 0, a y that leans on
+    an infinite bound, or bounds that make the system feasible do not."""
+    import scipy.sparse as sp
+
+    from busplan.qp import Block, _proves_infeasible
+
+    blocks = [Block("rows", 3, np.array([0, 0, 1, 2]), np.array([0, 1, 0, 1]), np.zeros(3, np.intp))]
+    st = QPStructure(blocks, 2)
+    A = sp.csc_matrix(np.array([[1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]))
+    data = st.matrix(np.ones(4)).data
+    assert np.allclose(st.matrix(np.ones(4)).toarray(), A.toarray())
+    lo, up = np.array([-np.inf, 1.0, 1.0]), np.array([1.0, np.inf, np.inf])
+    y = np.array([1.0, -1.0, -1.0])
+    assert _proves_infeasible(st, data, lo, up, y)
+    assert not _proves_infeasible(st, data, lo, up, np.array([1.0, -1.0, -0.5]))  # Aᵀy ≠ 0
+    assert not _proves_infeasible(st, data, lo, up, -y)  # leans on infinite bounds
+    assert not _proves_infeasible(st, data, lo, np.array([2.5, np.inf, np.inf]), y)  # feasible
+    assert not _proves_infeasible(st, data, lo, up, np.zeros(3))

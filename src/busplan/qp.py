@@ -26,7 +26,7 @@ certificate feeds the planner's diagnosis. busplan.active_set explains why (meas
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import osqp
@@ -259,6 +259,26 @@ class QPStructure:
         return slice(off, off + b.n_rows)
 
 
+def _proves_infeasible(
+    structure: QPStructure, data: FloatArray, lower: FloatArray, upper: FloatArray, y: FloatArray
+) -> bool:
+    """Whether y is a Farkas certificate that l ≤ Ax ≤ u has no solution: Aᵀy = 0 (to 1e-7 of the
+    scale max|y|·max|A|) and uᵀy⁺ + lᵀy⁻ < 0 (below −1e-6 of that scale), with y⁺ only on finite
+    upper bounds and y⁻ only on finite lower ones. A false "infeasible" of the active-set method
+    (rounding) fails this test, and OSQP then decides."""
+    if not np.all(np.isfinite(y)) or not np.any(y):
+        return False
+    A = sp.csc_matrix((data, structure.indices, structure.indptr), shape=(structure.n_rows, structure.n_var))
+    scale = float(np.max(np.abs(y))) * max(float(np.max(np.abs(data), initial=0.0)), 1.0)
+    pos, neg = y > 0.0, y < 0.0
+    if np.any(pos & ~np.isfinite(upper)) or np.any(neg & ~np.isfinite(lower)):
+        return False
+    if float(np.max(np.abs(A.T @ y))) > 1e-7 * scale:
+        return False
+    gap = float(upper[pos] @ y[pos] + lower[neg] @ y[neg])
+    return gap < -1e-6 * scale
+
+
 @dataclass(frozen=True)
 class ActiveRows:
     """An active set of one QP described by what its rows mean, not by their numbers (which depend
@@ -349,6 +369,10 @@ class QPWorkspace:
                 deadline=t0 + limit,
             )
             spent = time.perf_counter() - t0
+            if res.status == "primal infeasible" and not _proves_infeasible(
+                self.structure, data, lower, upper, res.y
+            ):
+                res = replace(res, status="numerical failure")  # OSQP decides below
             if res.status in ("solved", "run time limit reached", "primal infeasible"):
                 if res.status == "solved":
                     self._active = (res.active_rows, res.active_sides)

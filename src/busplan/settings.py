@@ -27,9 +27,11 @@ class PlannerSettings:
     max_iterations: SQP iteration limit (default 20).
     time_limit: wall-clock limit of one plan [s], or None (default None). When it is reached the
         plan returns ``not_converged`` with its last iterate, unverified (also when the SQP converged
-        but no time is left for the Cartesian judge: a plan is never solved without the judge). It is
-        checked before every QP and after the last; the one-time corridor construction (~0.1–0.3 s
-        per 100 m) is not interruptible: pass corridors from ``build_corridors`` for real-time use.
+        but the Cartesian judge could not finish in time: a plan is never solved without the judge).
+        It is checked during corridor construction (between stages and every ~200 m of stations),
+        before every QP, inside the active-set QP solver, and between the judge's stages; the
+        labelled-space union before the corridors (a few ms) is not interruptible. For real-time use
+        build the corridors once (``build_corridors``) and pass them to every plan.
     wheelbase_constraint: keep the wheelbase points inside the drivable corridor (default True).
     overhang_cost: penalise the corners outside the drivable corridor (default True).
     sweepable_is_obstacle: count sweepable space as obstacle: the binary labelling (default False).
