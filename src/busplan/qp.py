@@ -360,19 +360,23 @@ class QPWorkspace:
             if self._dual is None:
                 self._dual = DualActiveSet(self.P, self.structure.matrix(np.zeros(self.structure.nnz)))
             limit = float(self.settings.get("time_limit", INF))
+            max_iter = min(int(self.settings.get("max_iter", 4000)), 4000)
             res = self._dual.solve(
-                data,
-                lower,
-                upper,
-                prefer=self._active,
-                max_iter=min(int(self.settings.get("max_iter", 4000)), 4000),
-                deadline=t0 + limit,
+                data, lower, upper, prefer=self._active, max_iter=max_iter, deadline=t0 + limit
             )
-            spent = time.perf_counter() - t0
             if res.status == "primal infeasible" and not _proves_infeasible(
                 self.structure, data, lower, upper, res.y
             ):
-                res = replace(res, status="numerical failure")  # OSQP decides below
+                res = replace(res, status="numerical failure")
+            if res.status == "numerical failure" and self._active is not None:
+                # a degenerate start set (rows nearly dependent after the QP changed): once more from
+                # the empty set, before OSQP (whose ADMM needs thousands of iterations here)
+                res = self._dual.solve(data, lower, upper, max_iter=max_iter, deadline=t0 + limit)
+                if res.status == "primal infeasible" and not _proves_infeasible(
+                    self.structure, data, lower, upper, res.y
+                ):
+                    res = replace(res, status="numerical failure")
+            spent = time.perf_counter() - t0
             if res.status in ("solved", "run time limit reached", "primal infeasible"):
                 if res.status == "solved":
                     self._active = (res.active_rows, res.active_sides)
