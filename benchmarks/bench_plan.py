@@ -1,7 +1,8 @@
 """Planning speed (issue 4): a 100 m road with a 90° turn and a stopped vehicle, Δs = 0.5 m, default
 K/M. Prints the median time of a cold plan (a fresh ``busplan.plan`` call, corridors included) and of
 a plan with corridors built beforehand, the split geometry / assembly / QP, and SQP iterations, for
-both QP solvers. Run: ``.venv/bin/python benchmarks/bench_plan.py [--repeat 20]``."""
+both QP solvers. Run: ``.venv/bin/python benchmarks/bench_plan.py [--repeat 20] [--body-model arc-circle]
+[--solvers active-set]``."""
 
 from __future__ import annotations
 
@@ -40,11 +41,13 @@ def scenario() -> Scenario:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--body-model", default="exact", help="planner setting body_model (default exact)")
+    ap.add_argument("--solvers", default="active-set,osqp", help="comma-separated QP solvers")
     args = ap.parse_args()
     sc = scenario()
     print(f"{sc.name}: reference {sc.reference.length:.1f} m; {platform.processor() or platform.machine()}")
-    for solver in ("active-set", "osqp"):
-        cfg = busplan.PlannerSettings(qp_solver=solver)
+    for solver in args.solvers.split(","):
+        cfg = busplan.PlannerSettings(qp_solver=solver, body_model=args.body_model)
         corridors = build_corridors(sc, cfg)
         runs: tuple[tuple[str, dict[str, object]], ...] = (
             ("cold (corridors included)", {}),

@@ -319,32 +319,20 @@ def test_arc_circle_slope_is_within_25_percent_at_the_front_corners_on_kappa_01(
 
 
 @pytest.mark.parametrize("road", (STRAIGHT, *CURVES), ids=["straight", "left", "right"])
-def test_finite_difference_partials_match_a_brute_force_central_difference(road: Road) -> None:
-    """FiniteDifference (steps 1e-4 m / 1e-5 rad, station held by the edge's slope) against a central
-    difference of the analytic T with step 1e-6 and the station held by root finding; every edge,
-    face and corner point. (The path is a spline through the circle, so agreement is to ~1e-4.)"""
-    sp = spec("finite-difference")
+@pytest.mark.parametrize("name", ["finite-difference", "exact"])
+def test_partials_match_a_brute_force_central_difference(road: Road, name: str) -> None:
+    """FiniteDifference (steps 1e-4 m / 1e-5 rad, station held by the edge's slope) and ExactLine's
+    closed form (a = cos ē_ψ/cos φ, b = x_q/cos φ) against a central difference of the analytic T
+    with step 1e-6 and the station held by root finding; every edge, face and corner point. (The
+    path is a spline through the circle, so agreement is to ~1e-4.)"""
+    sp = spec(name)
     xs, ys = sp.points.x, sp.points.y
     for state in random_states(3, seed=12):
-        fd = offsets(FiniteDifference(), road, state, xs, ys)
+        got = offsets(sp.model, road, state, xs, ys)
         for j in range(len(xs)):
             a, b = road.fixed_station_partials(*state, xs[j], ys[j])
-            assert fd.a[0, j] == pytest.approx(a, rel=1e-4, abs=1e-4)
-            assert fd.b[0, j] == pytest.approx(b, rel=1e-4, abs=1e-4)
-
-
-@pytest.mark.parametrize("road", (STRAIGHT, *CURVES), ids=["straight", "left", "right"])
-def test_exact_partials_match_a_brute_force_central_difference(road: Road) -> None:
-    """ExactLine's closed form a = cos ē_ψ/cos φ, b = x_q/cos φ against the brute-force partials of
-    the analytic T (station held by root finding), every edge, face and corner point."""
-    sp = spec("exact")
-    xs, ys = sp.points.x, sp.points.y
-    for state in random_states(3, seed=13):
-        ex = offsets(ExactLine(), road, state, xs, ys)
-        for j in range(len(xs)):
-            a, b = road.fixed_station_partials(*state, xs[j], ys[j])
-            assert ex.a[0, j] == pytest.approx(a, rel=1e-4, abs=1e-4)
-            assert ex.b[0, j] == pytest.approx(b, rel=1e-4, abs=1e-4)
+            assert got.a[0, j] == pytest.approx(a, rel=1e-4, abs=1e-4)
+            assert got.b[0, j] == pytest.approx(b, rel=1e-4, abs=1e-4)
 
 
 def test_exact_partials_agree_with_finite_differences_where_the_curvature_changes() -> None:

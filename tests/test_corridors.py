@@ -376,10 +376,8 @@ def test_small_obstacle_wholly_between_two_stations_caps_the_side_it_lies_on() -
     np.testing.assert_allclose(_at(c, BODY, 29.95), (-3.5, 2.0), atol=1e-9)
 
 
-def test_road_coming_back_near_itself_sees_a_vertex_in_both_branches() -> None:
-    """U-turn: branch 1 along y = 0 (x → +), branch 2 along y = 10 (x → −), one open plaza around
-    both. A thin spike hanging from y = 13 down to y = 6 between stations is nearer to branch 2, yet
-    caps branch 1's corridor at its tip (t = 6), and the corridor there is free (shapely)."""
+def u_turn() -> ReferencePath:
+    """Branch 1 along y = 0 (x → +), a half circle of radius 5 m, branch 2 along y = 10 (x → −)."""
     th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, 16)[1:-1]
     pts = np.vstack(
         [
@@ -388,7 +386,14 @@ def test_road_coming_back_near_itself_sees_a_vertex_in_both_branches() -> None:
             np.c_[np.arange(30.0, -0.01, -1.0), np.full(31, 10.0)],
         ]
     )
-    path = ReferencePath.from_points(pts)
+    return ReferencePath.from_points(pts)
+
+
+def test_road_coming_back_near_itself_sees_a_vertex_in_both_branches() -> None:
+    """U-turn: branch 1 along y = 0 (x → +), branch 2 along y = 10 (x → −), one open plaza around
+    both. A thin spike hanging from y = 13 down to y = 6 between stations is nearer to branch 2, yet
+    caps branch 1's corridor at its tip (t = 6), and the corridor there is free (shapely)."""
+    path = u_turn()
     s_tip_guess = 15.05
     tip = path.position(s_tip_guess) + 6.0 * path.normal(s_tip_guess)
     spike = shapely.Polygon([(tip[0] - 0.02, 13.5), (tip[0] + 0.02, 13.5), tuple(tip)])
@@ -416,15 +421,7 @@ def test_road_coming_back_near_itself_with_a_wide_lateral_range() -> None:
     """The U-turn plaza of the test above with R = 15 m: the stretch of path within reach of the
     spike's vertices runs from branch 1 round the turn into branch 2, yet branch 1 still sees the
     spike's tip (t = 6) and its corridor there is free (shapely)."""
-    th = np.linspace(-0.5 * np.pi, 0.5 * np.pi, 16)[1:-1]
-    pts = np.vstack(
-        [
-            np.c_[np.arange(0.0, 30.01, 1.0), np.zeros(31)],
-            np.c_[30.0 + 5.0 * np.cos(th), 5.0 + 5.0 * np.sin(th)],
-            np.c_[np.arange(30.0, -0.01, -1.0), np.full(31, 10.0)],
-        ]
-    )
-    path = ReferencePath.from_points(pts)
+    path = u_turn()
     tip = path.position(15.05) + 6.0 * path.normal(15.05)
     spike = shapely.Polygon([(tip[0] - 0.02, 13.5), (tip[0] + 0.02, 13.5), tuple(tip)])
     regions = [Region(Label.DRIVABLE, shapely.box(-10, -3, 50, 13)), obstacle(spike)]

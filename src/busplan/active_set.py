@@ -205,12 +205,14 @@ class DualActiveSet:
         prefer: tuple[IntArray, IntArray] | None = None,
         max_iter: int = 4000,
         deadline: float = INF,
+        tolerance: float | None = None,
     ) -> ActiveSetResult:
         """Solve for A with CSC data ``data`` (in the pattern's order) and bounds l, u.
 
         prefer: (rows, sides) of a previous active set. Those rows start active (dropping, in
         rounds, the ones whose multipliers come out negative), which is a valid start of the dual
-        method, so the answer stays exact; the steps then only fix what changed."""
+        method, so the answer stays exact; the steps then only fix what changed.
+        tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's)."""
         n, m = self.n, self.m
         qv = np.zeros(n) if q is None else np.asarray(q, dtype=float)
         A = sp.csc_matrix((data, self._indices, self._indptr), shape=(m, n))
@@ -263,7 +265,7 @@ class DualActiveSet:
         sn = scale * (A @ x)[crow] - h / gnorm  # violation / ‖g‖ (> 0: violated)
         sn[active] = 0.0
         rhs = np.zeros(K.shape[0])
-        tol = self.tolerance
+        tol = self.tolerance if tolerance is None else tolerance
         for _round in range(3):
             while True:
                 p = int(np.argmax(sn)) if len(sn) else -1

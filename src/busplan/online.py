@@ -305,8 +305,8 @@ class OnlinePlanner:
 
     def _plan_warm(self, prev: Rollout, m: int, s_b: float, hold: int) -> Plan:
         """Plan from the previous plan's station m, its curvature shifted by m as the initial guess,
-        its first ``hold`` curvatures from there held, and its last QP's active set as the first QP's
-        starting guess."""
+        its first ``hold`` curvatures from there held, its last QP's active set as the first QP's
+        starting guess, and its final trust radius."""
         s_start = float(prev.s[m])
         horizon = self._horizon(s_start, s_b)
         n = self._n_stations(s_start, horizon)
@@ -314,6 +314,7 @@ class OnlinePlanner:
         guess = self._shifted_curvature(prev, m, n)
         fixed = guess[: min(hold, max(n, 1))]
         active = self.current.active_set if self.current is not None else None
+        trust = self.current.trust_radius if self.current is not None else math.inf
         return self._planner(
             self.planning_scenario,
             self.settings,
@@ -324,6 +325,7 @@ class OnlinePlanner:
             initial_curvature=guess if n >= 2 else None,
             fixed_curvature=fixed,
             warm_start=active,
+            initial_trust=trust,
         )
 
     def _shifted_curvature(self, prev: Rollout, m: int, n: int) -> FloatArray:

@@ -100,6 +100,8 @@ class Plan:
     verified: bool = False
     #: the active constraints of the last QP (by meaning, not row number), to warm-start a replan
     active_set: ActiveRows | None = field(default=None, repr=False)
+    #: the SQP's trust radius at the end [m] (∞ unless it had to damp an oscillation), for a replan
+    trust_radius: float = field(default=math.inf, repr=False)
 
     @property
     def solved(self) -> bool:

@@ -111,6 +111,7 @@ def plan(
     start: StartState | None = None,
     fixed_curvature: FloatArray | None = None,
     warm_start: ActiveRows | None = None,
+    initial_trust: float = math.inf,
 ) -> Plan:
     """Plan a path for ``scenario``; never raises for a scenario that loaded (outcomes are statuses).
 
@@ -126,6 +127,10 @@ def plan(
     warm_start: the ``active_set`` of an earlier plan of the same scene and settings (e.g. the plan
         being followed, over a window that started earlier): the first QP's active-set method starts
         from those of its constraints that lie in this window. It changes the time, not the answer.
+    initial_trust: the SQP's first trust radius [m] (|e_y − ē_y| ≤ r, |e_ψ − ē_ψ| ≤ r/10; default ∞),
+        e.g. the ``trust_radius`` an earlier plan ended with: an SQP that needed its trust region to
+        settle (a mode that oscillates from iterate to iterate) then does not replay the oscillation
+        when it starts from that plan's path.
     """
     cfg = resolve_settings(scenario, settings)
     t_start = time.perf_counter()
@@ -153,7 +158,7 @@ def plan(
         if warm_start is not None and cfg.qp_solver == "active-set":
             rows, sides = prob.structure.locate(warm_start, prob.grid.stations, cfg.step)
             prob.workspace.prefer(rows, sides)
-        return _sqp(prob, initial_curvature, t_start, timing)
+        return _sqp(prob, initial_curvature, t_start, timing, initial_trust)
 
 
 def build_corridors(
@@ -497,7 +502,13 @@ def _bounds(
 
 
 # ---------------------------------------------------------------------- the SQP loop
-def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict[str, float]) -> Plan:
+def _sqp(
+    prob: _Problem,
+    u_init: FloatArray | None,
+    t_start: float,
+    timing: dict[str, float],
+    initial_trust: float = math.inf,
+) -> Plan:
     cfg, lay, grid = prob.settings, prob.layout, prob.grid
     n = lay.n
     s = grid.stations
@@ -527,7 +538,8 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
     history: list[IterationRecord] = []
     iterates: list[Rollout] = []
     anchor: FloatArray | None = None  # where each point reads its corridor bounds (see _bounds)
-    trust = math.inf  # trust radius on |z − z̄| [m or rad], tightened when the SQP oscillates
+    # trust radius on |z − z̄| [m or rad], tightened when the SQP oscillates
+    trust = float(initial_trust) if initial_trust > 0 else math.inf
     u_prev: FloatArray | None = None  # the previous linearisation's curvature (for back-offs)
     backoffs = 0
     converged = False
@@ -570,12 +582,9 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         x_guess[lay.ep(np.arange(n + 1))] = z_bar[:, 1]
         x_guess[lay.u(np.arange(n))] = u_bar
         res = prob.workspace.solve(values, lower, upper, x_guess)
-        boxed = math.isfinite(trust)
-        if "infeasible" in res.status and boxed:
-            # the box may be what is infeasible (the last iterate violates a linearised row by more
-            # than the box allows it to move): solve without, and shorten the step to the box instead
-            boxed = False
-            _trust_region(prob, z_bar, math.inf, lower, upper)
+        if "infeasible" in res.status and math.isfinite(trust):
+            trust = math.inf  # the trust region may be what makes it infeasible: retry without
+            _trust_region(prob, z_bar, trust, lower, upper)
             res = prob.workspace.solve(values, lower, upper, x_guess)
         t3 = time.perf_counter()
         timing["solve"] += t3 - t2
@@ -612,11 +621,8 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         d_head = float(np.max(np.abs(ep_new - z_bar[:, 1])))
         cost = float(0.5 * x @ (prob.workspace.P @ x))
         t4 = time.perf_counter()
-        # next linearisation: the rollout of the new curvature, damped to the trust radius if the box
-        # was not in the QP, and halved while the rollout leaves the frame
+        # next linearisation: the rollout of the new curvature (damped if it leaves the frame)
         alpha = 1.0
-        if math.isfinite(trust) and not boxed:
-            alpha = min(1.0, trust / max(d_lat, 1e-12), 0.1 * trust / max(d_head, 1e-12))
         for _attempt in range(5):
             try:
                 u_try = u_bar + alpha * (u_new - u_bar)
@@ -707,6 +713,7 @@ def _sqp(prob: _Problem, u_init: FloatArray | None, t_start: float, timing: dict
         diagnosis=diagnosis,
         iterates=tuple(iterates),
         verified=verified,
+        trust_radius=trust,
         active_set=(
             prob.structure.describe(*prob.workspace.active, grid.stations)
             if prob.workspace.active is not None

@@ -38,6 +38,8 @@ from busplan.active_set import DualActiveSet
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 INF = np.inf
+#: The active-set method's tolerance (violation / row norm) on its second attempt at a QP.
+LOOSE_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -368,10 +370,15 @@ class QPWorkspace:
                 self.structure, data, lower, upper, res.y
             ):
                 res = replace(res, status="numerical failure")
-            if res.status == "numerical failure" and self._active is not None:
-                # a degenerate start set (rows nearly dependent after the QP changed): once more from
-                # the empty set, before OSQP (whose ADMM needs thousands of iterations here)
-                res = self._dual.solve(data, lower, upper, max_iter=max_iter, deadline=t0 + limit)
+            if res.status == "numerical failure":
+                # a degenerate start set (rows nearly dependent after the QP changed), or a QP
+                # infeasible only by rounding (rows that must hold with equality in an exact
+                # solution): once more from the empty set with the violations allowed at 1e-6 of a
+                # row's norm (OSQP's own tolerance is 1e-5), before OSQP, whose ADMM needs thousands
+                # of iterations here
+                res = self._dual.solve(
+                    data, lower, upper, max_iter=max_iter, deadline=t0 + limit, tolerance=LOOSE_TOLERANCE
+                )
                 if res.status == "primal infeasible" and not _proves_infeasible(
                     self.structure, data, lower, upper, res.y
                 ):
