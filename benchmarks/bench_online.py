@@ -4,8 +4,8 @@ windows, and where the time of a replan goes.
 For every scenario (default: all bundled examples) the bus is driven to the end of the route with
 ``busplan.simulate.drive`` (60 m horizon, Δs = 0.5 m, a replan every ``--spacing`` m, default 0.5).
 Every planner call of the drive is recorded; then each window that was planned warm is planned again
-cold, from the same start state and station, without the previous plan's curvature, held prefix or
-active set.
+cold, from the same start state and station, without the previous plan's curvature, held prefix,
+active set, trust radius or bound anchors.
 
 Reported per scenario and over all of them (wall times in ms, median and 99th percentile; the CPU
 time of the process as well, which a busy machine inflates less):
@@ -111,7 +111,7 @@ def bench(path: Path, spacing: float) -> Stats:
         st.geometry.append(max(p.timing.geometry_s - j, 0.0))
         st.assembly.append(p.timing.assembly_s)
         st.solve.append(p.timing.solve_s)
-        warm_only = ("initial_curvature", "fixed_curvature", "warm_start")
+        warm_only = ("initial_curvature", "fixed_curvature", "warm_start", "initial_trust", "warm_anchors")
         cold_kwargs = {k: v for k, v in kwargs.items() if k not in warm_only}
         c0 = time.process_time()
         c = plan(*args, **cold_kwargs)

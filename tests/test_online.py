@@ -165,3 +165,29 @@ def test_settings_and_scene_updates_are_validated() -> None:
     op = OnlinePlanner(straight())
     with pytest.raises(busplan.ScenarioError, match="reference"):
         op.update_scenario(straight(length=70.0))
+
+
+@pytest.mark.parametrize("name", ["sqp_convergence", "right_turn"])
+def test_a_warm_replan_converges_in_one_or_two_iterations(name: str) -> None:
+    """Along a drive, every warm replan (previous curvature, active set, trust radius and bound
+    anchors carried over) converges in ≤ 2 SQP iterations, is solved, keeps the held prefix, and is
+    confirmed by the judge. (Both examples made warm plans replay the SQP's oscillation before: 5
+    iterations each; cold plans of the same windows take 3–7.)"""
+    from busplan.simulate import SimSettings, drive
+
+    sc = busplan.load_scenario(f"examples/{name}.toml")
+    calls: list[tuple[dict[str, Any], Plan]] = []
+
+    def spy(*args: Any, **kwargs: Any) -> Plan:
+        p = real_plan(*args, **kwargs)
+        calls.append((kwargs, p))
+        return p
+
+    drive(sc, sim=dataclasses.replace(SimSettings(), replan_spacing=2.0), planner=spy)
+    warm = [(k, p) for k, p in calls if k.get("warm_start") is not None]
+    assert len(warm) >= 8
+    for kwargs, p in warm:
+        assert p.solved and len(p.iterations) <= 2, (kwargs["s_start"], p.message)
+        assert p.verified and p.verdict is not None and p.verdict.safe and p.path is not None
+        held = np.asarray(kwargs["fixed_curvature"])
+        np.testing.assert_allclose(p.path.curvature[: len(held)], held, atol=1e-9)

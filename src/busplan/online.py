@@ -306,7 +306,7 @@ class OnlinePlanner:
     def _plan_warm(self, prev: Rollout, m: int, s_b: float, hold: int) -> Plan:
         """Plan from the previous plan's station m, its curvature shifted by m as the initial guess,
         its first ``hold`` curvatures from there held, its last QP's active set as the first QP's
-        starting guess, and its final trust radius."""
+        starting guess, its final trust radius and the stations its points read their bounds at."""
         s_start = float(prev.s[m])
         horizon = self._horizon(s_start, s_b)
         n = self._n_stations(s_start, horizon)
@@ -315,6 +315,9 @@ class OnlinePlanner:
         fixed = guess[: min(hold, max(n, 1))]
         active = self.current.active_set if self.current is not None else None
         trust = self.current.trust_radius if self.current is not None else math.inf
+        anchors = None
+        if self.current is not None and self.current.anchors is not None and self.current.path is not None:
+            anchors = (self.current.path.s[1:], self.current.anchors)
         return self._planner(
             self.planning_scenario,
             self.settings,
@@ -326,6 +329,7 @@ class OnlinePlanner:
             fixed_curvature=fixed,
             warm_start=active,
             initial_trust=trust,
+            warm_anchors=anchors,
         )
 
     def _shifted_curvature(self, prev: Rollout, m: int, n: int) -> FloatArray:

@@ -11,6 +11,9 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from busplan.model import Rollout
 from busplan.qp import ActiveRows
 from busplan.vehicle import Bus
@@ -102,6 +105,8 @@ class Plan:
     active_set: ActiveRows | None = field(default=None, repr=False)
     #: the SQP's trust radius at the end [m] (∞ unless it had to damp an oscillation), for a replan
     trust_radius: float = field(default=math.inf, repr=False)
+    #: where each body point read its corridor bounds at the last iteration, (N, P) [m], for a replan
+    anchors: NDArray[np.float64] | None = field(default=None, repr=False)
 
     @property
     def solved(self) -> bool:

@@ -112,6 +112,7 @@ def plan(
     fixed_curvature: FloatArray | None = None,
     warm_start: ActiveRows | None = None,
     initial_trust: float = math.inf,
+    warm_anchors: tuple[FloatArray, FloatArray] | None = None,
 ) -> Plan:
     """Plan a path for ``scenario``; never raises for a scenario that loaded (outcomes are statuses).
 
@@ -126,11 +127,18 @@ def plan(
         u_0 must equal the start curvature.
     warm_start: the ``active_set`` of an earlier plan of the same scene and settings (e.g. the plan
         being followed, over a window that started earlier): the first QP's active-set method starts
-        from those of its constraints that lie in this window. It changes the time, not the answer.
+        from those of its constraints that lie in this window. It changes the time of each QP, not
+        its answer (the method is exact).
     initial_trust: the SQP's first trust radius [m] (|e_y − ē_y| ≤ r, |e_ψ − ē_ψ| ≤ r/10; default ∞),
         e.g. the ``trust_radius`` an earlier plan ended with: an SQP that needed its trust region to
         settle (a mode that oscillates from iterate to iterate) then does not replay the oscillation
         when it starts from that plan's path.
+    warm_anchors: (stations (M,) [m], anchors (M, P) [m]) of an earlier plan (its ``path.s[1:]`` and
+        ``anchors``): the stations where its points read their corridor bounds, taken over where
+        they are within half a corridor cell of this plan's projections, so that a plan started from
+        a converged one reads the same bounds and is at its fixed point. Like ``initial_trust`` this
+        may make the SQP settle at a neighbouring fixed point of the one a cold start would reach
+        (the corridor bounds are piecewise constant in s): the plan the bus already follows.
     """
     cfg = resolve_settings(scenario, settings)
     t_start = time.perf_counter()
@@ -158,7 +166,7 @@ def plan(
         if warm_start is not None and cfg.qp_solver == "active-set":
             rows, sides = prob.structure.locate(warm_start, prob.grid.stations, cfg.step)
             prob.workspace.prefer(rows, sides)
-        return _sqp(prob, initial_curvature, t_start, timing, initial_trust)
+        return _sqp(prob, initial_curvature, t_start, timing, initial_trust, warm_anchors)
 
 
 def build_corridors(
@@ -508,6 +516,7 @@ def _sqp(
     t_start: float,
     timing: dict[str, float],
     initial_trust: float = math.inf,
+    warm_anchors: tuple[FloatArray, FloatArray] | None = None,
 ) -> Plan:
     cfg, lay, grid = prob.settings, prob.layout, prob.grid
     n = lay.n
@@ -553,7 +562,7 @@ def _sqp(
         t1 = time.perf_counter()
         timing["geometry"] += t1 - t_it
         if anchor is None:
-            anchor = off.s_hat.copy()
+            anchor = _first_anchors(off.s_hat, s[1:], warm_anchors, cfg.step)
         moved = np.abs(off.s_hat - anchor) > ANCHOR_SLACK * prob.corridors.spacing
         anchor[moved] = off.s_hat[moved]
         lower, upper, closed = _bounds(prob, z_bar, off, anchor)
@@ -714,12 +723,33 @@ def _sqp(
         iterates=tuple(iterates),
         verified=verified,
         trust_radius=trust,
+        anchors=anchor,
         active_set=(
             prob.structure.describe(*prob.workspace.active, grid.stations)
             if prob.workspace.active is not None
             else None
         ),
     )
+
+
+def _first_anchors(
+    s_hat: FloatArray, stations: FloatArray, warm: tuple[FloatArray, FloatArray] | None, step: float
+) -> FloatArray:
+    """The anchors of the first iteration: the points' projections, or an earlier plan's anchors at
+    the same stations (same points; the caller's hysteresis resets those more than δ away)."""
+    anchor = s_hat.copy()
+    if warm is None:
+        return anchor
+    old_s, old_anchor = np.asarray(warm[0], float), np.asarray(warm[1], float)
+    if old_anchor.ndim != 2 or old_anchor.shape[1] != s_hat.shape[1] or len(old_s) != len(old_anchor):
+        return anchor
+    if len(old_s) == 0:
+        return anchor
+    j = np.rint((stations - old_s[0]) / step).astype(np.intp)
+    ok = (j >= 0) & (j < len(old_s))
+    ok[ok] &= np.abs(old_s[j[ok]] - stations[ok]) < 0.01 * step
+    anchor[ok] = old_anchor[j[ok]]
+    return anchor
 
 
 def _limit_rate_per_distance(prob: _Problem, sigma: FloatArray, lower: FloatArray, upper: FloatArray) -> None:
