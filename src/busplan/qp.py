@@ -217,8 +217,9 @@ class QPStructure:
         first = np.maximum.accumulate(np.where(new_group, np.arange(self.n_rows), 0))
         self.row_occurrence = np.empty(self.n_rows, np.intp)
         self.row_occurrence[order] = np.arange(self.n_rows) - first
-        self._key_order = np.argsort(self._keys(self.row_block, self.row_station, self.row_occurrence))
-        self._keys_sorted = self._keys(self.row_block, self.row_station, self.row_occurrence)[self._key_order]
+        keys = self._keys(self.row_block, self.row_station, self.row_occurrence)
+        self._key_order = np.argsort(keys)
+        self._keys_sorted = keys[self._key_order]
 
     def _keys(self, block: IntArray, station: IntArray, occurrence: IntArray) -> IntArray:
         n_st = int(self.row_station.max(initial=0)) + 2
