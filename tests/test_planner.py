@@ -50,9 +50,11 @@ def assert_limits_hold(plan: busplan.Plan) -> None:
     assert np.all(np.abs(np.diff(u)) <= bus.max_curvature_rate * travel + 1e-9)
 
 
+@pytest.mark.parametrize("model", ["exact", "arc-circle"])
 @pytest.mark.parametrize("path", EXAMPLE_FILES, ids=[p.stem for p in EXAMPLE_FILES])
-def test_every_bundled_example_is_solved_and_confirmed_by_the_judge(path: Path) -> None:
-    plan = planned(path.name)
+def test_every_bundled_example_is_solved_and_confirmed_by_the_judge(path: Path, model: str) -> None:
+    """With the default partials and with the paper's arc-circle."""
+    plan = planned(path.name, body_model=model)
     assert plan.status is PlanStatus.SOLVED, plan.message
     scenario = busplan.load_scenario(path)
     verdict = busplan.verify(scenario, plan.path.x, plan.path.y, plan.path.heading, spacing=0.05)
@@ -99,11 +101,17 @@ def test_binary_labelling_makes_the_tight_passage_infeasible_with_a_diagnosis() 
     assert d.s_from <= s_car.max() + 12 and d.s_to >= s_car.min() - 12  # it names the right place
 
 
-def test_finite_difference_partials_converge_to_the_same_path() -> None:
-    arc = planned("tight_passage.toml")
-    fd = planned("tight_passage.toml", body_model="finite-difference")
-    assert fd.status is PlanStatus.SOLVED, fd.message
+@pytest.mark.parametrize("name", ["tight_passage.toml", "turn.toml"])
+def test_finite_difference_partials_converge_to_the_same_path(name: str) -> None:
+    """The paper's arc-circle, the exact closed form (the default) and finite differences of the
+    exact T linearise the same exact constant term, so they converge to the same path (2 cm)."""
+    arc = planned(name, body_model="arc-circle")
+    fd = planned(name, body_model="finite-difference")
+    exact = planned(name)
+    for p in (arc, fd, exact):
+        assert p.status is PlanStatus.SOLVED, p.message
     assert np.abs(arc.path.e_y - fd.path.e_y).max() < 0.02
+    assert np.abs(exact.path.e_y - fd.path.e_y).max() < 0.02
 
 
 def test_a_gap_narrower_than_the_bus_is_infeasible_never_solved() -> None:
