@@ -313,7 +313,9 @@ def _solved_and_safe(path: Path) -> None:
 
 
 def _full_check(path: Path) -> None:
-    found = violations(load_scenario(path))
+    """Every invariant but the absolute time-limit overrun: that is a wall-clock figure on a shared
+    machine, measured by `busplan fuzz`; the suite bounds it relative to the full plan (above)."""
+    found = [v for v in violations(load_scenario(path)) if v.kind != "time_limit"]
     assert not found, [(v.kind, v.text) for v in found]
 
 

@@ -186,7 +186,7 @@ def build_corridors(
     if cfg.wheelbase_constraint and spec.uses_parts:
         spacing = max(spacing, float(bus.wheelbase_points(cfg.wheelbase_points).spacing.max()))
     window = 0.6 * max(cfg.step, spacing) + cfg.corridor_spacing
-    space = label_space(scenario.regions, sweepable_is_obstacle=cfg.sweepable_is_obstacle)
+    space = label_space(scenario.regions, sweepable_is_obstacle=cfg.sweepable_is_obstacle, deadline=deadline)
     return Corridors.build(
         space,
         scenario.reference,

@@ -10,6 +10,7 @@ obstacle overlaps drivable or sweepable, obstacle wins; drivable wins over sweep
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -32,7 +33,7 @@ from busplan.corridor_cuts import (
     segment_cuts,
     station_intervals,
 )
-from busplan.errors import GeometryError, ScenarioError, SettingsError
+from busplan.errors import GeometryError, ScenarioError, SettingsError, TimeLimitError
 from busplan.geometry import FloatArray, ReferencePath
 from busplan.scenario import Label, Region
 
@@ -76,14 +77,21 @@ def _close_seams(g: BaseGeometry) -> BaseGeometry:
     return g.buffer(SEAM, join_style="mitre").buffer(-SEAM, join_style="mitre")
 
 
-def label_space(regions: Iterable[Region], *, sweepable_is_obstacle: bool = False) -> LabelledSpace:
+def label_space(
+    regions: Iterable[Region], *, sweepable_is_obstacle: bool = False, deadline: float = math.inf
+) -> LabelledSpace:
     """Combine labelled polygons. With ``sweepable_is_obstacle`` the sweepable regions count as
     obstacles: the binary obstacle/free labelling the paper argues against.
 
-    Gaps narrower than 2 mm between drivable/sweepable polygons are closed first (:data:`SEAM`)."""
+    Gaps narrower than 2 mm between drivable/sweepable polygons are closed first (:data:`SEAM`).
+
+    deadline: a ``time.perf_counter()`` value, checked before each union (one shapely call cannot be
+    interrupted); past it :class:`busplan.errors.TimeLimitError` is raised."""
     regions = list(regions)
 
     def union(*labels: Label) -> BaseGeometry:
+        if time.perf_counter() > deadline:
+            raise TimeLimitError("time limit reached while labelling the space")
         return shapely.union_all([r.polygon for r in regions if r.label in labels])
 
     obstacles = union(Label.OBSTACLE)
