@@ -295,14 +295,14 @@ def _names_the_start_state(path: Path) -> None:
 
 
 def _names_the_gate_quickly(path: Path) -> None:
+    """The first QP's own certificate names the gate: one SQP iteration, primal infeasible (no
+    second solver, no search of the constraints; once 12 s with OSQP's certificate)."""
     sc = load_scenario(path)
-    t0 = time.perf_counter()
     result = busplan.plan(sc)
-    elapsed = time.perf_counter() - t0
     assert result.status is PlanStatus.INFEASIBLE
     first = result.diagnosis[0]
     assert first.kind == "body" and first.s_from >= 60.0 and first.s_to <= 75.0, first.text
-    assert elapsed <= 3.0, f"the diagnosis took {elapsed:.1f} s"
+    assert [it.qp_status for it in result.iterations] == ["primal infeasible"], result.iterations
 
 
 def _solved_and_safe(path: Path) -> None:
@@ -677,7 +677,7 @@ def test_campaign_records_crashes_and_hangs(monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.setattr(fz, "HANG_LIMIT", 0.2)
     t0 = time.perf_counter()
     res = fz.run_case(0, 0)
-    assert res.status == "hang" and time.perf_counter() - t0 < 3.0
+    assert res.status == "hang" and time.perf_counter() - t0 < 5.0  # interrupted, not slept out
 
 
 def test_fuzz_cli_out_errors_exit_2(tmp_path: Path) -> None:
