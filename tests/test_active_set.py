@@ -84,6 +84,49 @@ def test_a_preferred_active_set_gives_the_same_optimum(seed: int) -> None:
     assert qp.solve(A.data.copy(), lo, up, q, prefer=guesses[0]).iterations <= 1
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_the_optimal_active_set_is_proved_without_a_dual_step(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Preferring the optimal active set: one KKT solve on it meets every optimality condition,
+    so the answer comes without the dual method (its warm start is disabled here), and its
+    multipliers satisfy the KKT conditions written out here. Preferring it with one row missing
+    or one extra row costs a correction, not exactness."""
+    P, q, A, lo, up = random_qp(seed)
+    qp = DualActiveSet(P, A)
+    cold = qp.solve(A.data.copy(), lo, up, q)
+    rows, sides = cold.active_rows, cold.active_sides
+    with monkeypatch.context() as mp:
+        mp.setattr(DualActiveSet, "_warm_start", None)  # the dual method's start: must not be reached
+        warm = qp.solve(A.data.copy(), lo, up, q, prefer=(rows, sides))
+    assert warm.status == "solved" and warm.iterations == 0
+    check_kkt(P, q, A, lo, up, warm.x, warm.y)
+    np.testing.assert_allclose(warm.x, cold.x, atol=1e-9)
+    inactive = np.setdiff1d(np.flatnonzero(np.isfinite(up) & (up > lo)), rows)
+    for guess in [(rows[1:], sides[1:]), (np.r_[rows, inactive[:1]], np.r_[sides, 1])]:
+        again = qp.solve(A.data.copy(), lo, up, q, prefer=guess)
+        assert again.status == "solved"
+        check_kkt(P, q, A, lo, up, again.x, again.y)
+        np.testing.assert_allclose(again.x, cold.x, atol=1e-9)
+
+
+def test_dependent_preferred_rows_are_handled() -> None:
+    """Two copies of an active row (a bound restated, as a held curvature at its limit restates the
+    curvature bound): preferring both still gives the optimum, with the multiplier split between
+    them and the KKT conditions met."""
+    P, q, A, lo, up = random_qp(1)
+    cold = DualActiveSet(P, A).solve(A.data.copy(), lo, up, q)
+    r = int(cold.active_rows[0])
+    A2 = sp.vstack([A, A[[r]]]).tocsc()
+    A2.sort_indices()
+    lo2, up2 = np.r_[lo, lo[r]], np.r_[up, up[r]]
+    prefer = (np.r_[cold.active_rows, A.shape[0]], np.r_[cold.active_sides, cold.active_sides[0]])
+    res = DualActiveSet(P, A2).solve(A2.data.copy(), lo2, up2, q, prefer=prefer)
+    assert res.status == "solved"
+    check_kkt(P, q, A2, lo2, up2, res.x, res.y)
+    np.testing.assert_allclose(res.x, cold.x, atol=1e-8)
+
+
 def test_an_infeasible_qp_comes_with_a_farkas_certificate() -> None:
     """x₁ + x₂ ≤ 1, x₁ ≥ 1, x₂ ≥ 1 (and a free third variable): no x; the returned y has Aᵀy = 0 and
     uᵀy⁺ + lᵀy⁻ < 0, which proves it (Farkas), and it involves exactly the three rows."""

@@ -7,9 +7,11 @@ difference of e_y), and OSQP's first-order ADMM then needs thousands of iteratio
 benchmarks/bench_qp.py). A dual active-set method starts from the unconstrained (equality-only)
 optimum and adds the most violated row one at a time, so its work grows with the number of active
 rows, not with conditioning: the same QP in 17 steps, ~3 ms, exact to 1e-12. Later SQP iterations
-start from the previous active set. The planner uses it by default (``qp_solver="active-set"``); OSQP
-remains the reference solver (``qp_solver="osqp"``) and is used whenever this method reports the QP
-infeasible or fails numerically, so OSQP's infeasibility certificate feeds the diagnosis.
+and replans start from the previous active set; where it is still the optimal one (most of them),
+one factorisation of the KKT system with those rows held proves it, without a dual step. An
+infeasible QP ends with the method's own Farkas certificate. The planner uses it by default
+(``qp_solver="active-set"``); OSQP remains the reference solver (``qp_solver="osqp"``) and takes
+over when this method fails numerically.
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+import qdldl
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -75,7 +79,9 @@ class _ActiveSet:
         w = len(self.idx)
         if w == self.S.shape[0]:
             cap = 2 * w
-            self.Hw = np.asfortranarray(np.hstack([self.Hw, np.empty((self.Hw.shape[0], w))]))
+            grown_hw = np.empty((self.Hw.shape[0], cap), order="F")
+            grown_hw[:, :w] = self.Hw
+            self.Hw = grown_hw
             for name in ("S", "L"):
                 grown = np.zeros((cap, cap))
                 grown[:w, :w] = getattr(self, name)
@@ -106,20 +112,32 @@ class _ActiveSet:
         self.lam = np.zeros(cap)
 
     def drop(self, pos: list[int]) -> bool:
-        """Remove the constraints at these positions; False if S lost positive definiteness."""
+        """Remove the constraints at these positions; False if S lost positive definiteness. The
+        columns and the factor before the first removed position stay where they are."""
         w = len(self.idx)
         keep = np.setdiff1d(np.arange(w), pos)
+        first = int(min(pos))
         self.idx = [self.idx[k] for k in keep]
         k = len(keep)
-        self.Hw[:, :k] = self.Hw[:, keep]
+        tail = keep[first:]
+        self.Hw[:, first:k] = self.Hw[:, tail]
         self.S[:k, :k] = self.S[np.ix_(keep, keep)]
         self.lam[:k] = self.lam[keep]
-        return self.refactor()
+        return self.refactor(first)
 
-    def refactor(self) -> bool:
+    def refactor(self, start: int = 0) -> bool:
+        """Cholesky factor of S from row ``start`` on (the rows before it are unchanged):
+        L₂₁ = S₂₁L₁₁⁻ᵀ, L₂₂L₂₂ᵀ = S₂₂ − L₂₁L₂₁ᵀ."""
         k = len(self.idx)
+        if start >= k:
+            return True
         try:
-            self.L[:k, :k] = np.linalg.cholesky(self.S[:k, :k]) if k else 0.0
+            if start == 0:
+                self.L[:k, :k] = np.linalg.cholesky(self.S[:k, :k])
+                return True
+            l21 = sla.solve_triangular(self.L[:start, :start], self.S[start:k, :start].T, lower=True).T
+            self.L[start:k, :start] = l21
+            self.L[start:k, start:k] = np.linalg.cholesky(self.S[start:k, start:k] - l21 @ l21.T)
         except np.linalg.LinAlgError:
             return False
         return True
@@ -159,11 +177,10 @@ class DualActiveSet:
         self._indices = np.asarray(pattern.indices, dtype=np.intp)
         self._indptr = np.asarray(pattern.indptr, dtype=np.intp)
         self._cols = np.repeat(np.arange(self.n), np.diff(self._indptr))
-        self._kkt: dict[bytes, tuple[IntArray, IntArray, sp.csc_matrix, IntArray]] = {}
+        self._kkt: dict[bytes, _KKTPattern] = {}
 
-    def _kkt_pattern(self, eq: NDArray[np.bool_]) -> tuple[IntArray, IntArray, sp.csc_matrix, IntArray]:
-        """(equality rows, their CSC entries, the K₀ pattern, the gather from [P data, A data of the
-        equality rows, the regularisation] to K₀'s data), cached per set of equality rows."""
+    def _kkt_pattern(self, eq: NDArray[np.bool_]) -> _KKTPattern:
+        """K₀'s patterns for this set of equality rows (cached): see :class:`_KKTPattern`."""
         key = eq.tobytes()
         if key not in self._kkt:
             eq_rows = np.flatnonzero(eq)
@@ -183,16 +200,29 @@ class DualActiveSet:
                     np.full(len(reg), nnz_p + ne),
                 ]
             )
-            K = sp.coo_matrix(
+            rows = np.concatenate([Pc.row, er, ec, reg])
+            cols = np.concatenate([Pc.col, ec, er, reg])
+            K = sp.coo_matrix((src + 1.0, (rows, cols)), shape=(nk, nk)).tocsc()
+            if K.nnz != len(src):  # duplicate entries would have been summed
+                raise ValueError("the QP pattern has duplicate entries")
+            # the upper triangle, with −δ on the multipliers' diagonal (source nnz_p + ne + 1)
+            upper = rows <= cols
+            mult = np.arange(self.n, nk)
+            K_up = sp.coo_matrix(
                 (
-                    src + 1.0,
-                    (np.concatenate([Pc.row, er, ec, reg]), np.concatenate([Pc.col, ec, er, reg])),
+                    np.concatenate([src[upper], np.full(len(mult), nnz_p + ne + 1)]) + 1.0,
+                    (np.concatenate([rows[upper], mult]), np.concatenate([cols[upper], mult])),
                 ),
                 shape=(nk, nk),
             ).tocsc()
-            if K.nnz != len(src):  # duplicate entries would have been summed
-                raise ValueError("the QP pattern has duplicate entries")
-            self._kkt[key] = (eq_rows, sel, K, np.rint(K.data).astype(np.intp) - 1)
+            self._kkt[key] = _KKTPattern(
+                eq_rows,
+                sel,
+                K,
+                np.rint(K.data).astype(np.intp) - 1,
+                K_up,
+                np.rint(K_up.data).astype(np.intp) - 1,
+            )
         return self._kkt[key]
 
     def solve(
@@ -209,20 +239,23 @@ class DualActiveSet:
     ) -> ActiveSetResult:
         """Solve for A with CSC data ``data`` (in the pattern's order) and bounds l, u.
 
-        prefer: (rows, sides) of a previous active set. Those rows start active (dropping, in
-        rounds, the ones whose multipliers come out negative), which is a valid start of the dual
-        method, so the answer stays exact; the steps then only fix what changed.
+        prefer: (rows, sides) of a previous active set. First, up to :data:`FAST_ROUNDS` times, the
+        QP is solved with exactly those rows held as equalities (:func:`_equality_optimum`, one
+        factorisation each), correcting the set by the signs of the multipliers and the violated
+        rows; a solution that meets every optimality condition is returned as it is (0 steps).
+        Otherwise the last set starts the dual method as active rows (dropping, in rounds, those
+        whose multipliers come out negative), a valid start of the method, so the answer stays
+        exact; its steps then only fix what changed.
         tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's)."""
         n, m = self.n, self.m
         qv = np.zeros(n) if q is None else np.asarray(q, dtype=float)
         A = sp.csc_matrix((data, self._indices, self._indptr), shape=(m, n))
         R = A.tocsr()
         eq = np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 1e-12 * (1.0 + np.abs(lower)))
-        eq_rows, sel, K, gather = self._kkt_pattern(eq)
-        K = sp.csc_matrix(
-            (np.concatenate([self.P_full.data, data[sel], [self._reg]])[gather], K.indices, K.indptr),
-            shape=K.shape,
-        )
+        kkt = self._kkt_pattern(eq)
+        eq_rows = kkt.eq_rows
+        values = np.concatenate([self.P_full.data, data[kkt.sel], [self._reg, -REGULARISATION]])
+        K = sp.csc_matrix((values[kkt.gather], kkt.full.indices, kkt.full.indptr), shape=kkt.full.shape)
         # one-sided constraints g_jᵀx ≤ h_j: the upper bounds (g = a_i), then the lower ones (g = −a_i)
         up = np.flatnonzero(~eq & (upper < INF))
         lo = np.flatnonzero(~eq & (lower > -INF))
@@ -244,11 +277,36 @@ class DualActiveSet:
             return ActiveSetResult(status, x, y_out, it, crow[wa], csgn[wa].astype(np.intp))
 
         x = np.zeros(n)
+        tol = self.tolerance if tolerance is None else tolerance
+        b_eq = 0.5 * (lower[eq_rows] + upper[eq_rows])
+        js = _preferred(prefer, m, up, lo) if prefer is not None else np.zeros(0, np.intp)
+        if len(js):
+            # the preferred rows as the active set, corrected a few times (primal-dual active set:
+            # drop the rows with λ < 0, add the violated ones); accepted only once optimal
+            K_up = sp.csc_matrix(
+                (values[kkt.gather_upper], kkt.upper.indices, kkt.upper.indptr), shape=K.shape
+            )
+            for _try in range(FAST_ROUNDS):
+                sol = _equality_optimum(K, K_up, R, js, crow, csgn, h, qv, b_eq)
+                if sol is None:
+                    break
+                x, nu, lam = sol
+                negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
+                sn = scale * (A @ x)[crow] - h / gnorm
+                sn[js] = 0.0
+                violated = np.flatnonzero(sn > tol)
+                if not negative.any() and not len(violated):
+                    W.idx = [int(j) for j in js]
+                    y = np.zeros(m)
+                    y[eq_rows] = nu
+                    np.add.at(y, crow[js], csgn[js] * np.maximum(lam, 0.0))
+                    return result("solved", y)
+                js = np.union1d(js[~negative], violated)
         try:
             lu = spla.splu(K, permc_spec="COLAMD")
         except RuntimeError:  # singular: dependent equality rows
             return result("numerical failure")
-        base = lu.solve(np.concatenate([-qv, 0.5 * (lower[eq_rows] + upper[eq_rows])]))
+        base = lu.solve(np.concatenate([-qv, b_eq]))
         if not np.all(np.isfinite(base)):  # P singular on the equalities' null space (e.g. a zero weight)
             return result("numerical failure")
 
@@ -257,15 +315,14 @@ class DualActiveSet:
             return R.indices[a:b], csgn[j] * R.data[a:b]
 
         active = np.zeros(len(h), bool)
-        if prefer is not None and len(prefer[0]):
-            self._warm_start(W, prefer, m, up, lo, row, lu, base, h)
+        if len(js):
+            self._warm_start(W, js, row, lu, base, h)
             active[W.idx] = True
         full = base - W.Hw[:, : len(W)] @ W.lam[: len(W)]
         x = full[:n].copy()
         sn = scale * (A @ x)[crow] - h / gnorm  # violation / ‖g‖ (> 0: violated)
         sn[active] = 0.0
         rhs = np.zeros(K.shape[0])
-        tol = self.tolerance if tolerance is None else tolerance
         for _round in range(3):
             while True:
                 p = int(np.argmax(sn)) if len(sn) else -1
@@ -341,27 +398,16 @@ class DualActiveSet:
     @staticmethod
     def _warm_start(
         W: _ActiveSet,
-        prefer: tuple[IntArray, IntArray],
-        m: int,
-        up: IntArray,
-        lo: IntArray,
+        js: IntArray,
         row: Callable[[int], tuple[IntArray, FloatArray]],
         lu: spla.SuperLU,
         base: FloatArray,
         h: FloatArray,
     ) -> None:
         """Make the preferred constraints active with their equality-constrained multipliers; drop
-        those with λ < 0 in rounds. Leaves W empty if their Schur complement is singular."""
+        those with λ < 0 in rounds. Rows dependent on the others are left out (:func:`_independent`);
+        W stays empty if none is left."""
         nk = len(base)
-        index = np.full((2, m), -1, np.intp)
-        index[0, up] = np.arange(len(up))
-        index[1, lo] = len(up) + np.arange(len(lo))
-        rows, sides = np.asarray(prefer[0], dtype=np.intp), np.asarray(prefer[1])
-        ok = (rows >= 0) & (rows < m)
-        js = index[(sides[ok] < 0).astype(np.intp), rows[ok]]
-        js = np.unique(js[js >= 0])
-        if not len(js):
-            return
         g = [row(int(j)) for j in js]
         counts = [len(cols) for cols, _ in g]
         cols_all = np.concatenate([cols for cols, _ in g])
@@ -369,30 +415,15 @@ class DualActiveSet:
         GJ = sp.csr_matrix(
             (vals_all, cols_all, np.concatenate([[0], np.cumsum(counts)])), shape=(len(js), nk)
         )
-        B = np.zeros((nk, len(js)))
+        B = np.zeros((nk, len(js)), order="F")
         B[cols_all, np.repeat(np.arange(len(js)), counts)] = vals_all
         Hj = lu.solve(B)
         S = np.asarray(GJ @ Hj)  # G_J H G_Jᵀ
         S = 0.5 * (S + S.T)
-        try:
-            L = np.linalg.cholesky(S)
-            independent = bool(np.all(np.diag(L) ** 2 > 1e-10 * np.diag(S)))
-        except np.linalg.LinAlgError:
-            independent = False
-        if independent:
-            W.set(list(map(int, js)), Hj, S, L)
-            keep = np.arange(len(js))
-        else:  # one at a time, skipping the (nearly) dependent ones
-            keep_list = []
-            for k, j in enumerate(js):
-                cols, vals = g[k]
-                c = W.coupling(cols, vals)
-                d = float(S[k, k])
-                if len(W) and d - float(c @ W.solve_s(c)) <= 1e-10 * d:
-                    continue
-                W.add(int(j), Hj[:, k], c, d, 0.0)
-                keep_list.append(k)
-            keep = np.asarray(keep_list, dtype=np.intp)
+        keep, L = _independent(S)
+        if not len(keep):
+            return
+        W.set([int(js[k]) for k in keep], Hj[:, keep], S[np.ix_(keep, keep)], L)
         gx = np.array([vals @ base[cols] for cols, vals in g])
         while len(W):
             lam = W.solve_s(gx[keep] - h[js[keep]])
@@ -404,3 +435,130 @@ class DualActiveSet:
             if not W.drop(bad):
                 break
         W.idx.clear()
+
+
+#: A preferred row whose part of S = G H Gᵀ outside the span of the rows before it is below this
+#: fraction of its own diagonal is (numerically) dependent on them and left out of a warm start.
+DEPENDENCE = 1e-10
+
+
+def _independent(S: FloatArray) -> tuple[IntArray, FloatArray]:
+    """A maximal well-conditioned subset of rows for a warm start, and its Cholesky factor.
+
+    S: G_J H G_Jᵀ (k×k, symmetric positive semidefinite). Dependent rows occur where a preferred
+    bound restates an equality (a held curvature at its limit) or another preferred row. Pivoted
+    Cholesky (LAPACK dpstrf) of the unit-diagonal D^(-1/2) S D^(-1/2) stops at the first pivot
+    below :data:`DEPENDENCE`, which picks the subset in one O(k³) factorisation (adding the rows
+    one at a time with a rank test each cost ~5 ms for 130 rows). Returns (positions into S in pivot
+    order, lower-triangular L with L Lᵀ = S[keep][:, keep])."""
+    d = np.diag(S).copy()
+    ok = np.flatnonzero(d > 0.0)
+    if not len(ok):
+        return ok, np.zeros((0, 0))
+    r = np.sqrt(d[ok])
+    unit = S[np.ix_(ok, ok)] / np.outer(r, r)
+    c, piv, rank, info = sla.lapack.dpstrf(unit, tol=DEPENDENCE, lower=1)
+    if info < 0:
+        return ok[:0], np.zeros((0, 0))
+    sel = np.asarray(piv[:rank], dtype=np.intp) - 1
+    L = r[sel, None] * np.tril(c[:rank, :rank])
+    return ok[sel], L
+
+
+def _preferred(prefer: tuple[IntArray, IntArray], m: int, up: IntArray, lo: IntArray) -> IntArray:
+    """Positions among the one-sided constraints (uppers ``up``, then lowers ``lo``) of the
+    preferred (row, side) pairs that exist as inequalities here (sorted, unique)."""
+    index = np.full((2, m), -1, np.intp)
+    index[0, up] = np.arange(len(up))
+    index[1, lo] = len(up) + np.arange(len(lo))
+    rows, sides = np.asarray(prefer[0], dtype=np.intp), np.asarray(prefer[1])
+    ok = (rows >= 0) & (rows < m)
+    js = index[(sides[ok] < 0).astype(np.intp), rows[ok]]
+    return np.unique(js[js >= 0])
+
+
+#: Regularisation δ of the multipliers' diagonal block in :func:`_equality_optimum`'s LDLᵀ
+#: factorisation (QP units). With −δ there the KKT matrix is quasi-definite (P is positive
+#: definite), so QDLDL factorises it without pivoting whatever the equality or preferred rows
+#: (dependent ones included); iterative refinement against δ = 0 then removes δ's effect.
+REGULARISATION = 1e-12
+#: Steps of iterative refinement allowed (QDLDL does not pivot: on an ill-conditioned KKT matrix
+#: its first solve can be off by 1e-3 of the right-hand side; each step gains 3-5 digits).
+REFINEMENTS = 4
+#: Tries of the preferred active set (each corrected by the last one's signs and violations) before
+#: the dual method takes over from the last one.
+FAST_ROUNDS = 6
+
+
+class _KKTPattern(NamedTuple):
+    """K₀ = [[P, Eᵀ], [E, 0]] for one set of equality rows E: the rows, their entries in A's CSC
+    data (sel), K₀'s full pattern and the upper triangle with −δ on the multipliers' diagonal
+    (the matrix QDLDL factorises), each with the gather from the values
+    [P data, A data of the equality rows, the costless variables' regularisation, −δ]."""
+
+    eq_rows: IntArray
+    sel: IntArray
+    full: sp.csc_matrix
+    gather: IntArray
+    upper: sp.csc_matrix
+    gather_upper: IntArray
+
+
+def _equality_optimum(
+    K: sp.csc_matrix,
+    K_up: sp.csc_matrix,
+    R: sp.csr_matrix,
+    js: IntArray,
+    crow: IntArray,
+    csgn: FloatArray,
+    h: FloatArray,
+    q: FloatArray,
+    b_eq: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """(x, ν, λ) of min ½xᵀPx + qᵀx s.t. Ex = b, G_J x = h_J (the one-sided rows js held as
+    equalities) in one factorisation of
+        [[P, Eᵀ, G_Jᵀ], [E, −δI, 0], [G_J, 0, −δI]] [x; ν; λ] = [−q; b; h_J]   (δ: REGULARISATION),
+    refined against δ = 0 to a residual ≤ 1e-11·(1 + ‖rhs‖∞); None if it cannot be.
+
+    If λ ≥ 0 and x satisfies every other row, (x, ν, λ) meets all optimality conditions of the QP,
+    and x is its unique minimiser (P is positive definite): this is how a replan whose active set
+    did not change is solved by one factorisation, instead of the dual method's warm start, which
+    needs a solve per preferred row (measured on benchmarks/bench_online.py's turn: ~1 ms against
+    ~6 ms for 160 rows)."""
+    nk, k = K.shape[0], len(js)
+    n = R.shape[1]
+    Gj = R[crow[js]]
+    g_data = Gj.data * np.repeat(csgn[js], np.diff(Gj.indptr))
+    G = sp.csr_matrix((g_data, Gj.indices, Gj.indptr), shape=(k, n))
+    # upper triangle of the augmented matrix: K₀'s, then one column per row of G ending in −δ
+    ends = Gj.indptr[1:]
+    up = sp.csc_matrix(
+        (
+            np.concatenate([K_up.data, np.insert(g_data, ends, -REGULARISATION)]),
+            np.concatenate([K_up.indices, np.insert(Gj.indices, ends, nk + np.arange(k))]),
+            np.concatenate([K_up.indptr, K_up.nnz + Gj.indptr[1:] + np.arange(1, k + 1)]),
+        ),
+        shape=(nk + k, nk + k),
+    )
+    try:
+        ldl = qdldl.Solver(up, upper=True)
+    except RuntimeError:
+        return None
+
+    def times(v: FloatArray) -> FloatArray:  # the unregularised augmented matrix times v
+        top = K @ v[:nk]
+        top[:n] += G.T @ v[nk:]
+        return np.concatenate([top, G @ v[:n]])
+
+    rhs = np.concatenate([-q, b_eq, h[js]])
+    scale = 1.0 + float(np.max(np.abs(rhs), initial=0.0))
+    sol = ldl.solve(rhs)
+    for _ in range(REFINEMENTS + 1):
+        res = rhs - times(sol)
+        worst = float(np.max(np.abs(res), initial=0.0))
+        if not math.isfinite(worst):
+            return None
+        if worst <= 1e-11 * scale:
+            return sol[:n], sol[n:nk], sol[nk:]
+        sol = sol + ldl.solve(res)
+    return None

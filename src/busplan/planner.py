@@ -10,6 +10,7 @@ judge:     the rolled-out path is measured in the Cartesian frame (busplan.verif
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections import OrderedDict
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from busplan.active_set import DualActiveSet
 from busplan.distortion import BodyModel, PointOffsets, body_spec
@@ -100,6 +101,13 @@ def resolve_settings(scenario: Scenario, settings: PlannerSettings | None) -> Pl
     return PlannerSettings().with_overrides(scenario.planner, source=src)
 
 
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    """The process's BLAS libraries, found once (scanning the loaded libraries takes ~1 ms, as long
+    as a warm replan's QP)."""
+    return ThreadpoolController()
+
+
 def plan(
     scenario: Scenario,
     settings: PlannerSettings | None = None,
@@ -146,7 +154,7 @@ def plan(
     # The QPs' dense factorisations are small: BLAS threads only contend for the cores (measured: a
     # 200×200 Cholesky 0.5 ms on one thread, 28 ms with OpenBLAS's threads on a busy 2-core machine).
     deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas_controller().limit(limits=1, user_api="blas"):
         try:
             prob = _prepare(
                 scenario, cfg, corridors, s_start, horizon, start or scenario.start, fixed_curvature, deadline
