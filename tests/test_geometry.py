@@ -270,6 +270,23 @@ def test_curvature_derivative_matches_finite_differences_of_curvature(path: Refe
 
 
 @pytest.mark.parametrize("path", _test_paths())
+def test_max_abs_curvature_over_a_range_matches_dense_evaluation(path: ReferencePath) -> None:
+    """The tabled max |κ| over [s0, s1] vs |κ| at 200,001 points of the range: the table's maximum is
+    one of the values (never above the truth) and short of it by at most the table spacing (1 cm) times
+    max |dκ/ds| (κ is C1 between knots); its s lies in the range. Outside the path: none."""
+    rng = np.random.default_rng(5)
+    bound = float(np.abs(path.curvature_derivative(np.linspace(0, path.length, 20001))).max())
+    for _ in range(5):
+        s0, s1 = np.sort(rng.uniform(-5.0, path.length + 5.0, 2))
+        k, at = path.max_abs_curvature(s0, s1)
+        dense = np.abs(path.curvature(np.linspace(max(s0, 0.0), min(s1, path.length), 200001))).max()
+        assert dense - 0.01 * bound - 1e-12 <= k <= dense + 1e-12
+        assert max(s0, 0.0) - 1e-12 <= at <= min(s1, path.length) + 1e-12
+        assert abs(abs(float(path.curvature(at))) - k) <= 1e-12
+    assert path.max_abs_curvature(path.length + 1.0, path.length + 2.0)[0] == 0.0
+
+
+@pytest.mark.parametrize("path", _test_paths())
 def test_heading_tangent_normal_and_curvature_agree_with_position_differences(path: ReferencePath) -> None:
     """ψ = atan2 of the finite-difference tangent (mod 2π, 1e-6 rad); tangent = (cos ψ, sin ψ) and
     normal = (−sin ψ, cos ψ); κ = dψ/ds by central differences of the unwrapped ψ."""

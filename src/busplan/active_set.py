@@ -168,7 +168,17 @@ class DualActiveSet:
         equality row involves (σ when w_overhang = 0) gets a cost 10⁻⁸·max(diag P)·x², which makes
         its value unique (the smallest feasible) and leaves the others alone."""
         self.m, self.n = pattern.shape
-        self.P_full = (P + sp.triu(P, 1).T).tocsc()
+        Pc = P.tocoo()
+        if np.any(Pc.row > Pc.col):
+            raise ValueError("P must be upper-triangular")
+        off = Pc.row != Pc.col  # mirror the strictly upper entries
+        self.P_full = sp.csc_matrix(
+            (
+                np.concatenate([Pc.data, Pc.data[off]]),
+                (np.concatenate([Pc.row, Pc.col[off]]), np.concatenate([Pc.col, Pc.row[off]])),
+            ),
+            shape=P.shape,
+        )
         self.P_full.eliminate_zeros()
         diag = self.P_full.diagonal()
         self._costless = diag <= 0.0

@@ -21,7 +21,9 @@ coordinates (s, e_y) with p = γ(s) + e_y·n(s).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,6 +46,10 @@ class _Table:
     knots: FloatArray  # (n+1,) stations [m]
     coef: FloatArray  # (n, 4, 2): c0 + c1 t + c2 t² + c3 t³, t = s − knot
     heading: FloatArray  # (n+1,) unwrapped heading at the knots [rad]
+
+
+#: Spacing [m] of the table behind :meth:`ReferencePath.max_abs_curvature`.
+CURVATURE_SPACING = 0.01
 
 
 class ReferencePath:
@@ -264,6 +270,23 @@ class ReferencePath:
         _, d1, d2 = self._derivs(s, 2)
         cross = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
         return cross / np.linalg.norm(d1, axis=-1) ** 3
+
+    def max_abs_curvature(self, s0: float, s1: float) -> tuple[float, float]:
+        """(max |κ(s)| [1/m], the s where it is [m]) over s in [s0, s1] ∩ [0, length], from a table of
+        κ at :data:`CURVATURE_SPACING` computed once per path (|κ| varies smoothly within a spline
+        piece). (0, s0) for an empty range."""
+        s_tab, k_tab = self._curvature_table
+        lo, hi = int(np.searchsorted(s_tab, s0, side="left")), int(np.searchsorted(s_tab, s1, side="right"))
+        if hi <= lo:
+            return 0.0, float(s0)
+        j = lo + int(np.argmax(k_tab[lo:hi]))
+        return float(k_tab[j]), float(s_tab[j])
+
+    @cached_property
+    def _curvature_table(self) -> tuple[FloatArray, FloatArray]:
+        n = max(math.ceil(self.length / CURVATURE_SPACING), 1)
+        s = np.linspace(0.0, self.length, n + 1)
+        return s, np.abs(self.curvature(s))
 
     def curvature_derivative(self, s: ArrayLike) -> FloatArray:
         """dκ/ds [1/m²]; 0 on the extensions."""

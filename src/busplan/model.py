@@ -139,8 +139,8 @@ def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[Floa
     t = grid.tangent.tolist()
     psi = grid.psi.tolist()
     kap = grid.kappa_at_stations.tolist()
-    out = np.empty((grid.n + 1, 3))
-    out[0] = ey, ep, 0.0
+    cos, sin, isfinite = math.cos, math.sin, math.isfinite
+    rows = [(ey, ep, 0.0)]
     gx, gy = g[0]
     tx, ty = t[0]
     px, py = gx - ey * ty, gy + ey * tx
@@ -149,39 +149,41 @@ def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[Floa
     for i, ui in enumerate(uu.tolist()):
         gx, gy = g[i + 1]
         tx, ty = t[i + 1]
-        cos_rel = math.cos(th - psi[i + 1])
+        psi1 = psi[i + 1]
+        cos_rel = cos(th - psi1)
         if cos_rel < 0.17:
             raise ModelError(
                 f"the path turns away from the reference at station {i} (heading error "
-                f"{th - psi[i + 1]:.2f} rad at the next station)",
+                f"{th - psi1:.2f} rad at the next station)",
                 i,
             )
         sig = ((gx - px) * tx + (gy - py) * ty) / cos_rel
         for _ in range(_NEWTON):
             half = 0.5 * ui * sig
-            chord = sig * (math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
-            f = (px + chord * math.cos(th + half) - gx) * tx + (py + chord * math.sin(th + half) - gy) * ty
-            fp = math.cos(th + ui * sig - psi[i + 1])
+            chord = sig * (sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
+            f = (px + chord * cos(th + half) - gx) * tx + (py + chord * sin(th + half) - gy) * ty
+            fp = cos(th + ui * sig - psi1)
             if fp < 0.05:
                 break
             d = f / fp
             sig -= d
-            if abs(d) < 1e-12:
+            if abs(d) < 1e-9:  # quadratic convergence: this step left an error of order d² < 1e-17 m
                 break
         half = 0.5 * ui * sig
-        chord = sig * (math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
-        px, py = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
+        chord = sig * (sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
+        px, py = px + chord * cos(th + half), py + chord * sin(th + half)
         th += ui * sig
         ey = (py - gy) * tx - (px - gx) * ty
-        ep = th - psi[i + 1]
+        ep = th - psi1
         sig_total += sig
-        if not (sig > 0 and abs(ep) < 1.4 and 1.0 - kap[i + 1] * ey > SINGULAR_LIMIT and math.isfinite(ey)):
+        if not (sig > 0 and abs(ep) < 1.4 and 1.0 - kap[i + 1] * ey > SINGULAR_LIMIT and isfinite(ey)):
             raise ModelError(
                 f"the rolled-out path leaves the road-aligned frame at station {i + 1} "
                 f"(e_y = {ey:.2f} m, e_psi = {ep:.2f} rad)",
                 i + 1,
             )
-        out[i + 1] = ey, ep, sig_total
+        rows.append((ey, ep, sig_total))
+    out = np.array(rows)
     return out[:, :2], out[:, 2]
 
 

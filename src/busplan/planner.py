@@ -241,18 +241,16 @@ def _prepare(
                 f"it must be at least {bus.front + 2 * cfg.step:.1f} m so the front bumper can reach its end",
             )
         )
-    s_check = np.linspace(max(s_start - bus.rear_overhang, 0.0), min(s_end + bus.front, path.length), 4000)
-    kappa = np.abs(path.curvature(s_check))
+    kappa, s_worst = path.max_abs_curvature(max(s_start - bus.rear_overhang, 0.0), s_end + bus.front)
     reach = bus.half_width + SINGULAR_REACH
-    worst = int(np.argmax(kappa))
-    if kappa[worst] * reach >= 1.0:
+    if kappa * reach >= 1.0:
         raise _ClosedError(
             Diagnosis(
                 "reference",
-                float(s_check[worst]),
-                float(s_check[worst]),
-                f"the reference path turns on a radius of {1 / kappa[worst]:.2f} m at "
-                f"s = {s_check[worst]:.1f} m: the road-aligned frame is singular within {reach:.2f} m of "
+                s_worst,
+                s_worst,
+                f"the reference path turns on a radius of {1 / kappa:.2f} m at "
+                f"s = {s_worst:.1f} m: the road-aligned frame is singular within {reach:.2f} m of "
                 "the reference there (half the bus width plus 1 m), so body points near the bus cannot be "
                 "placed on it; smooth the reference",
             )

@@ -172,10 +172,10 @@ def cost_matrix(lay: Layout, step: float, w: CostWeights) -> sp.csc_matrix:
         rows += [u, u[:-1]]
         cols += [u, u[1:]]
         vals += [k * np.r_[1.0, np.full(n - 2, 2.0), 1.0], np.full(n - 1, -k)]
-    P = sp.coo_matrix(
+    # every entry is on or above the diagonal (u's indices increase with the station)
+    return sp.csc_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(lay.n_var, lay.n_var)
     )
-    return sp.triu(P, format="csc")
 
 
 class QPStructure:
