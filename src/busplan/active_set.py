@@ -187,6 +187,13 @@ class DualActiveSet:
         self._indices = np.asarray(pattern.indices, dtype=np.intp)
         self._indptr = np.asarray(pattern.indptr, dtype=np.intp)
         self._cols = np.repeat(np.arange(self.n), np.diff(self._indptr))
+        # A's CSR structure and the permutation from CSC data to CSR data (fixed with the pattern)
+        by_row = sp.csc_matrix(
+            (np.arange(1.0, len(self._indices) + 1.0), self._indices, self._indptr), shape=pattern.shape
+        ).tocsr()
+        self._csr_perm = np.rint(by_row.data).astype(np.intp) - 1
+        self._csr_indices, self._csr_indptr = by_row.indices, by_row.indptr
+        self._signed: dict[bytes, tuple[IntArray, IntArray, IntArray, IntArray]] = {}
         self._kkt: dict[bytes, _KKTPattern] = {}
 
     def _kkt_pattern(self, eq: NDArray[np.bool_]) -> _KKTPattern:
@@ -235,6 +242,23 @@ class DualActiveSet:
             )
         return self._kkt[key]
 
+    def _signed_pattern(
+        self, up: IntArray, lo: IntArray, R: sp.csr_matrix
+    ) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+        """For the one-sided rows (uppers ``up``, then lowers ``lo``): the positions in R's data of
+        their entries in order, the CSR indices and indptr, and each entry's one-sided row; cached
+        per set of bounded rows."""
+        key = up.tobytes() + b"|" + lo.tobytes()
+        if key not in self._signed:
+            crow = np.concatenate([up, lo])
+            counts = np.diff(R.indptr)[crow]
+            starts = R.indptr[:-1][crow]
+            g_indptr = np.concatenate([[0], np.cumsum(counts)])
+            g_row = np.repeat(np.arange(len(crow)), counts)
+            src = starts[g_row] + (np.arange(len(g_row)) - g_indptr[:-1][g_row])
+            self._signed[key] = (src, R.indices[src], g_indptr, g_row)
+        return self._signed[key]
+
     def solve(
         self,
         data: FloatArray,
@@ -259,8 +283,7 @@ class DualActiveSet:
         tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's)."""
         n, m = self.n, self.m
         qv = np.zeros(n) if q is None else np.asarray(q, dtype=float)
-        A = sp.csc_matrix((data, self._indices, self._indptr), shape=(m, n))
-        R = A.tocsr()
+        R = sp.csr_matrix((data[self._csr_perm], self._csr_indices, self._csr_indptr), shape=(m, n))
         eq = np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 1e-12 * (1.0 + np.abs(lower)))
         kkt = self._kkt_pattern(eq)
         eq_rows = kkt.eq_rows
@@ -278,6 +301,9 @@ class DualActiveSet:
         gnorm = np.sqrt(sq[crow])
         gnorm[gnorm == 0.0] = 1.0
         scale = csgn / gnorm
+        # the one-sided rows g_j/‖g_j‖ as one CSR matrix: violations and their changes in one product
+        src, g_indices, g_indptr, g_row = self._signed_pattern(up, lo, R)
+        Gs = sp.csr_matrix((R.data[src] * scale[g_row], g_indices, g_indptr), shape=(len(crow), n))
         W = _ActiveSet(K.shape[0])
         it = 0
 
@@ -302,7 +328,7 @@ class DualActiveSet:
                     break
                 x, nu, lam = sol
                 negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
-                sn = scale * (A @ x)[crow] - h / gnorm
+                sn = Gs @ x - h / gnorm
                 sn[js] = 0.0
                 violated = np.flatnonzero(sn > tol)
                 if not negative.any() and not len(violated):
@@ -330,7 +356,7 @@ class DualActiveSet:
             active[W.idx] = True
         full = base - W.Hw[:, : len(W)] @ W.lam[: len(W)]
         x = full[:n].copy()
-        sn = scale * (A @ x)[crow] - h / gnorm  # violation / ‖g‖ (> 0: violated)
+        sn = Gs @ x - h / gnorm  # violation / ‖g‖ (> 0: violated)
         sn[active] = 0.0
         rhs = np.zeros(K.shape[0])
         for _round in range(3):
@@ -374,7 +400,7 @@ class DualActiveSet:
                         return result("primal infeasible", ray)
                     t = min(t_full, t_drop)
                     if t_full < INF:
-                        sn += (t * scale) * (A @ z)[crow]
+                        sn += t * (Gs @ z)
                     W.lam[:w] -= t * vv
                     lam_p += t
                     if t_full <= t_drop:
@@ -392,7 +418,7 @@ class DualActiveSet:
                 W.lam[:w] = W.solve_s(csgn[wa] * (R @ base[:n])[crow[wa]] - h[wa])
             full = base - W.Hw[:, :w] @ W.lam[:w]
             x = full[:n].copy()
-            sn = scale * (A @ x)[crow] - h / gnorm
+            sn = Gs @ x - h / gnorm
             sn[active] = 0.0
             if np.max(sn, initial=-INF) <= 100 * tol:
                 break
