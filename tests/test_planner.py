@@ -170,3 +170,21 @@ def test_settings_reject_bad_values_and_unknown_names() -> None:
     with pytest.raises(busplan.SettingsError, match="unknown planner setting 'stepp'"):
         PlannerSettings().with_overrides({"stepp": "0.5"}, source="--set")
     assert PlannerSettings().with_overrides({"step": "0.25", "overhang_cost": "false"}).step == 0.25
+
+
+@pytest.mark.parametrize("rho", [0.3, 0.6, 0.7, 0.9])
+def test_the_stopping_test_allows_for_a_slow_contraction(rho: float) -> None:
+    """For steps d_k = d₀ρᵏ in one direction the fixed point is Σ_(j>k) d_j away after step k (summed
+    here term by term); the estimate the convergence test uses is that sum for ρ > 0.5, and the step
+    itself for ρ ≤ 0.5 (at most one step of error) and without a rate (first step, ρ ≥ 0.95)."""
+    from busplan.planner import _remaining
+
+    steps = 0.1 * rho ** np.arange(400)
+    k = 5
+    rest = float(steps[k + 1 :].sum())
+    estimate = _remaining(float(steps[k]), float(steps[k - 1]))
+    if rho > 0.5:
+        assert estimate == pytest.approx(rest, rel=1e-9)
+    else:
+        assert estimate == float(steps[k]) >= rest
+    assert _remaining(0.01, None) == 0.01 and _remaining(0.01, 0.0101) == 0.01

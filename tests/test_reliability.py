@@ -328,13 +328,8 @@ SPECIAL = {
     # fixed by the exact partials (distortion.ExactLine, the default body model): solved and safe
     "unsafe-front-corner-curve-exit.json": (_solved_and_safe, None),
     "start-initial-guess-fails.json": (_names_the_start_state, None),
-    "unsafe-slow-convergence.json": (
-        _solved_and_safe,
-        "converged but 'unsafe': the SQP contracts by only ~0.7 per iteration here and stops at the "
-        "1 mrad heading tolerance about 2 cm of corner travel short of its fixed point, so the body "
-        "ends 2 mm inside a stopped vehicle beyond the 1 cm margin (1 of 10,000 fuzz cases). "
-        "Expected: solved (a stopping test that accounts for the contraction rate, or a larger margin)",
-    ),
+    # fixed: the SQP's stopping test allows for its contraction rate (planner._remaining)
+    "unsafe-slow-convergence.json": (_solved_and_safe, None),
 }
 
 

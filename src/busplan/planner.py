@@ -63,6 +63,9 @@ BIG = 1e3
 #: The road-aligned frame must be regular within half the bus width plus SINGULAR_REACH [m] of the
 #: reference (1 − κ e_y > 0 there); a reference path turning tighter is rejected.
 SINGULAR_REACH = 1.0
+#: An SQP whose changes shrink by a ratio ρ ≥ RATE_CAP per iteration is not taken as contracting
+#: (see _remaining).
+RATE_CAP = 0.95
 #: How often an infeasible QP at a later SQP iterate sends the linearisation halfway back.
 MAX_BACKOFFS = 3
 #: A point reads its corridor bounds at an anchor station that follows its ŝ only when ŝ moves more
@@ -345,6 +348,24 @@ def _qp_pattern(
     while len(_PATTERNS) > _PATTERNS_KEPT:
         _PATTERNS.popitem(last=False)
     return _PATTERNS[key]
+
+
+def _remaining(change: float, previous: float | None) -> float:
+    """The distance still to go to the SQP's fixed point, estimated from the last two changes.
+
+    An SQP that converges linearly with ratio ρ = d_k/d_(k−1) < 1 is still Σ_(j≥1) ρʲ d_k =
+    d_k ρ/(1 − ρ) from its fixed point after a change d_k: 2.3 d_k at ρ = 0.7 (measured on fuzz case
+    9198, which stopped 2 cm of corner travel short and touched a stopped vehicle by 2 mm). The
+    convergence test is applied to max(d_k, d_k ρ/(1 − ρ)), which is d_k itself for ρ ≤ 0.5 (the
+    usual, fast contraction) and when there is no rate to speak of (first iteration, ρ ≥ RATE_CAP:
+    the plain test, as an SQP that is not contracting should not be stopped by an extrapolation).
+    """
+    if previous is None or not previous > 0.0:
+        return change
+    rho = change / previous
+    if rho >= RATE_CAP:
+        return change
+    return change * max(1.0, rho / (1.0 - rho))
 
 
 # ---------------------------------------------------------------------- initial guess
@@ -652,11 +673,16 @@ def _sqp(
         u_prev = u_bar
         u_bar, z_bar, sigma_bar = u_try, z_try, sigma_try
         timing["geometry"] += time.perf_counter() - t4
+        last = history[-1] if history and math.isfinite(history[-1].max_change_lateral) else None
+        settled = (
+            _remaining(d_lat, last.max_change_lateral if last else None) <= cfg.tol_lateral
+            and _remaining(d_head, last.max_change_heading if last else None) <= cfg.tol_heading
+        )
         history.append(
             IterationRecord(d_lat, d_head, cost, res.status, res.iterations, time.perf_counter() - t_it)
         )
         iterates.append(rollout_from_states(grid, z_bar, sigma_bar, u_bar))
-        if d_lat <= cfg.tol_lateral and d_head <= cfg.tol_heading and alpha == 1.0 and d_lat < 0.5 * trust:
+        if settled and alpha == 1.0 and d_lat < 0.5 * trust:
             converged = True
             break
         trust = _next_trust(history, trust)

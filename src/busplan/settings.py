@@ -23,7 +23,9 @@ class PlannerSettings:
     w_smooth: weight of J_smooth = Σ (u_i − u_{i−1})²/Δs [m] (default 200).
     w_overhang: weight of J_overhang = Σ σ² Δs [1/m³] (default 20).
     tol_lateral: SQP stops when max |e_y − ē_y| ≤ tol_lateral [m] (default 0.01) ...
-    tol_heading: ... and max |e_ψ − ē_ψ| ≤ tol_heading [rad] (default 0.001).
+    tol_heading: ... and max |e_ψ − ē_ψ| ≤ tol_heading [rad] (default 0.001); where the changes
+        shrink slowly (ratio ρ > 0.5 per iteration) the estimated distance still to go, d·ρ/(1 − ρ),
+        must be within these instead of the last change d.
     max_iterations: SQP iteration limit (default 20).
     time_limit: wall-clock limit of one plan [s], or None (default None). When it is reached the
         plan returns ``not_converged`` with its last iterate, unverified (also when the SQP converged
