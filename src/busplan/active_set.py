@@ -277,7 +277,7 @@ class DualActiveSet:
         QP is solved with exactly those rows held as equalities (:func:`_equality_optimum`, one
         factorisation each), correcting the set by the signs of the multipliers and the violated
         rows; a solution that meets every optimality condition is returned as it is (0 steps).
-        Otherwise the last set starts the dual method as active rows (dropping, in rounds, those
+        Otherwise the preferred rows start the dual method as active rows (dropping, in rounds, those
         whose multipliers come out negative), a valid start of the method, so the answer stays
         exact; its steps then only fix what changed.
         tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's)."""
@@ -322,6 +322,7 @@ class DualActiveSet:
             K_up = sp.csc_matrix(
                 (values[kkt.gather_upper], kkt.upper.indices, kkt.upper.indptr), shape=K.shape
             )
+            preferred = js
             for _try in range(FAST_ROUNDS):
                 sol = _equality_optimum(K, K_up, R, js, crow, csgn, h, qv, b_eq)
                 if sol is None:
@@ -338,6 +339,7 @@ class DualActiveSet:
                     np.add.at(y, crow[js], csgn[js] * np.maximum(lam, 0.0))
                     return result("solved", y)
                 js = np.union1d(js[~negative], violated)
+            js = preferred  # the corrections may wander (measured on fuzz plans: a worse start)
         try:
             lu = spla.splu(K, permc_spec="COLAMD")
         except RuntimeError:  # singular: dependent equality rows
@@ -522,7 +524,7 @@ REGULARISATION = 1e-12
 #: its first solve can be off by 1e-3 of the right-hand side; each step gains 3-5 digits).
 REFINEMENTS = 4
 #: Tries of the preferred active set (each corrected by the last one's signs and violations) before
-#: the dual method takes over from the last one.
+#: the dual method takes over, started from the preferred set itself.
 FAST_ROUNDS = 6
 
 
