@@ -83,6 +83,7 @@ def judge_time(scenario: Scenario, p: Plan, settings: Any, space: LabelledSpace)
         require_wheels_in_drivable=settings.wheelbase_constraint,
         spacing=settings.judge_spacing,
         space=space,
+        report=settings.judge_report,
     )
     return time.perf_counter() - t0
 

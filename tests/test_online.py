@@ -78,6 +78,23 @@ def test_warm_replan_starts_on_the_previous_plan_and_holds_its_first_curvatures(
     assert p1.s[-1] >= min(p0.s[i] + 60.0, op.route_end - op.settings.step) - 1e-6
 
 
+def test_replans_leave_out_the_report_figures_unless_asked() -> None:
+    """Replans judge safety only (OnlineSettings.judge_report = False): the verdict's report figures
+    are None and the same plan judged in full is safe with the same clearance; asked for, they are
+    measured."""
+    sc = busplan.load_scenario("examples/right_turn.toml")
+    p = OnlinePlanner(sc).replan(sc.start_pose(), 0.0)
+    assert p is not None and p.solved and p.verdict is not None and p.path is not None
+    assert p.verdict.max_overhang_exit is None and p.verdict.swept_area_outside_drivable is None
+    cfg = OnlinePlanner(sc).settings
+    full = busplan.verify(
+        sc, p.path.x, p.path.y, p.path.heading, spacing=cfg.judge_spacing, sweepable_is_obstacle=False
+    )
+    assert full.safe and full.min_clearance == pytest.approx(p.verdict.min_clearance, abs=1e-9)
+    q = OnlinePlanner(sc, online=OnlineSettings(judge_report=True)).replan(sc.start_pose(), 0.0)
+    assert q is not None and q.verdict is not None and q.verdict.max_overhang_exit is not None
+
+
 def test_plans_keep_the_margins_for_tracking() -> None:
     """Plans use 90 % of the steering limits and keep the tracking margin from obstacles."""
     sc = busplan.load_scenario("examples/tight_passage.toml")
@@ -162,6 +179,10 @@ def test_settings_and_scene_updates_are_validated() -> None:
         OnlineSettings(limit_margin=1.5)
     with pytest.raises(busplan.SettingsError, match="fixed_steps"):
         OnlineSettings(fixed_steps=0)
+    with pytest.raises(busplan.SettingsError, match="judge_report"):
+        OnlineSettings(judge_report="no")  # type: ignore[arg-type]
+    with pytest.raises(busplan.SettingsError, match="judge_report"):
+        PlannerSettings(judge_report=1)  # type: ignore[arg-type]
     op = OnlinePlanner(straight())
     with pytest.raises(busplan.ScenarioError, match="reference"):
         op.update_scenario(straight(length=70.0))

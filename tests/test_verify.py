@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from typing import Any
@@ -191,6 +192,25 @@ def lane_edge_regions() -> tuple[Region, ...]:
     """Drivable below y = w/2 − d, a sweepable strip above it: a bus on y = 0 overhangs it by d."""
     edge = W2 - D_EXIT
     return (drivable(box(-50, -10, 50, edge)), sweepable(box(-50, edge, 50, 10)))
+
+
+def test_without_the_report_figures_the_verdict_is_the_same() -> None:
+    """report=False leaves out max_overhang_exit and the swept area (None, null in the file) and
+    changes nothing else: the same safety verdict, depths, clearance and problems, on a drive over
+    the lane edge and on one that penetrates an obstacle."""
+    x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
+    blocked = (*lane_edge_regions(), obstacle(box(8.0, -0.5, 9.0, 0.5)))
+    for regions in (lane_edge_regions(), blocked):
+        full = verify(scenario(*regions), x, 0 * x, 0 * x, require_wheels_in_drivable=False)
+        lean = verify(scenario(*regions), x, 0 * x, 0 * x, require_wheels_in_drivable=False, report=False)
+        assert lean.max_overhang_exit is None and lean.swept_area_outside_drivable is None
+        assert full.max_overhang_exit is not None and full.swept_area_outside_drivable is not None
+        assert dataclasses.replace(lean, max_overhang_exit=None, swept_area_outside_drivable=None) == (
+            dataclasses.replace(full, max_overhang_exit=None, swept_area_outside_drivable=None)
+        )
+        d = lean.to_dict()
+        assert d["max_overhang_exit"] is None and d["swept_area_outside_drivable"] is None
+    assert not verify(scenario(*blocked), x, 0 * x, 0 * x, report=False).safe
 
 
 def test_swept_area_of_a_straight_drive_over_a_lane_edge() -> None:

@@ -296,8 +296,8 @@ def judge_plan(
         "penetration": float(v.penetration),
         "min_clearance": float(v.min_clearance),
         "wheel_exit": float(v.wheel_exit),
-        "max_overhang_exit": float(v.max_overhang_exit),
-        "swept_area_outside_drivable": float(v.swept_area_outside_drivable),
+        "max_overhang_exit": v.max_overhang_exit,
+        "swept_area_outside_drivable": v.swept_area_outside_drivable,
         "worst_penetration_at": list(v.worst_penetration_at) if v.worst_penetration_at else None,
     }
 

@@ -170,6 +170,7 @@ def plan(
     from busplan.files import write_json
     from busplan.planner import plan as run_plan
     from busplan.planner import resolve_settings
+    from busplan.verify import report_text
 
     with user_errors():
         if output is not None:
@@ -197,8 +198,7 @@ def plan(
     if v is not None:
         typer.echo(
             f"  penetration {v.penetration:.3f} m, clearance {v.min_clearance:.3f} m, wheel exit "
-            f"{v.wheel_exit:.3f} m, max body exit {v.max_overhang_exit:.3f} m, swept outside drivable "
-            f"{v.swept_area_outside_drivable:.2f} m²"
+            f"{v.wheel_exit:.3f} m, {report_text(v)}"
         )
     for d in result.diagnosis[1:]:
         typer.echo(f"  also: {d.text}")

@@ -62,6 +62,7 @@ def register(app: typer.Typer) -> None:
         from busplan.planner import resolve_settings
         from busplan.scenario import load_scenario
         from busplan.simulate import DriveProgress, SimSettings, drive
+        from busplan.verify import report_text
 
         with user_errors():
             for out in (output, animate):
@@ -119,8 +120,7 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"{sc.name}: {result.status.value}: {result.message}")
         typer.echo(
             f"  driven path {'safe' if v.safe else 'UNSAFE'}: penetration {v.penetration:.3f} m, clearance "
-            f"{v.min_clearance:.3f} m, wheel exit {v.wheel_exit:.3f} m, max body exit "
-            f"{v.max_overhang_exit:.3f} m, swept outside drivable {v.swept_area_outside_drivable:.2f} m²"
+            f"{v.min_clearance:.3f} m, wheel exit {v.wheel_exit:.3f} m, {report_text(v)}"
         )
         times = sorted(r.record.time_s for r in result.replans)
         if times:

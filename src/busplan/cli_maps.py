@@ -85,6 +85,7 @@ def import_lanelet2(
     from busplan.maps.lanelet2 import Lanelet2Map, parse_ids, parse_origin
     from busplan.maps.settings import DEFAULT_ORIGIN, ImportSettings
     from busplan.maps.toml_writer import dumps
+    from busplan.verify import report_text
 
     if (route is None) == (from_id is None and to_id is None):
         fail("give the route either as --route ID,ID,... or as --from ID --to ID (one of the two)")
@@ -156,10 +157,7 @@ def import_lanelet2(
         typer.echo(f"planned: {result.status.value}: {result.message}")
         v = result.verdict
         if v is not None:
-            typer.echo(
-                f"  clearance {v.min_clearance:.3f} m, max body exit {v.max_overhang_exit:.3f} m, "
-                f"swept outside drivable {v.swept_area_outside_drivable:.2f} m²"
-            )
+            typer.echo(f"  clearance {v.min_clearance:.3f} m, {report_text(v)}")
         typer.echo(f"wrote {plot}")
 
 

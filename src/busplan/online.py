@@ -72,6 +72,10 @@ class OnlineSettings:
         0.9), so that the tracking controller has steering authority left within the bus's limits.
     min_window: no replan when less route than this is left ahead of the rear axle and the current
         plan already reaches the end of the route [m] (default 2; the planner needs ≥ 2 stations).
+    judge_report: the replans' judge also measures the report figures max_overhang_exit and
+        swept_area_outside_drivable (default False: they are None in the replans' verdicts; about half
+        the judge's time; the safety verdict is the same). It sets the planner's judge_report. The
+        driven path is always judged in full.
     """
 
     horizon: float = 60.0
@@ -81,6 +85,7 @@ class OnlineSettings:
     tracking_margin: float = 0.03
     limit_margin: float = 0.9
     min_window: float = 2.0
+    judge_report: bool = False
 
     def __post_init__(self) -> None:
         for name in ("horizon", "reset_lateral", "reset_heading", "min_window"):
@@ -96,6 +101,10 @@ class OnlineSettings:
         k = self.fixed_steps
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
             raise SettingsError(f"online setting fixed_steps must be an integer ≥ 1, got {k!r}")
+        if not isinstance(self.judge_report, bool):
+            raise SettingsError(
+                f"online setting judge_report must be true or false, got {self.judge_report!r}"
+            )
 
 
 class ReplanAction(StrEnum):
@@ -158,7 +167,10 @@ class OnlinePlanner:
         base = resolve_settings(scenario, settings)
         m = self.online.tracking_margin
         self.settings = replace(
-            base, clearance_margin=base.clearance_margin + m, wheel_margin=base.wheel_margin + m
+            base,
+            clearance_margin=base.clearance_margin + m,
+            wheel_margin=base.wheel_margin + m,
+            judge_report=self.online.judge_report,
         )
         self._planner = planner
         self.current: Plan | None = None
@@ -415,6 +427,7 @@ class OnlinePlanner:
             check_kinematics=False,
             spacing=cfg.judge_spacing,
             space=self.space,
+            report=False,
         )
 
 

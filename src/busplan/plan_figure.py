@@ -22,7 +22,7 @@ from busplan.plotting import (
 )
 from busplan.regions import label_space
 from busplan.scenario import Label, Scenario
-from busplan.verify import body_polygons, interpolate_poses
+from busplan.verify import body_polygons, interpolate_poses, report_text
 
 
 def figure_plan(
@@ -72,12 +72,7 @@ def figure_plan(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     v = plan.verdict
-    extra = (
-        f"\nclearance {v.min_clearance:.3f} m, max body exit {v.max_overhang_exit:.2f} m, "
-        f"swept outside drivable {v.swept_area_outside_drivable:.1f} m²"
-        if v is not None
-        else ""
-    )
+    extra = f"\nclearance {v.min_clearance:.3f} m, {report_text(v, 2, 1)}" if v is not None else ""
     ax.set_title(f"{scenario.name}: {plan.status.value} — {plan.message}{extra}", fontsize=9, wrap=True)
     handles = [
         *scene_legend_handles(),

@@ -714,6 +714,7 @@ def _sqp(
                 spacing=cfg.judge_spacing,
                 space=prob.corridors.space,
                 deadline=deadline,
+                report=cfg.judge_report,
             )
             verified = True
         except TimeLimitError as late:

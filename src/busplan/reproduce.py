@@ -61,6 +61,10 @@ class CornerTrack:
         return float(self.distance[inside].min())
 
 
+def _round(v: float | None, digits: int) -> float | None:
+    return None if v is None else round(v, digits)
+
+
 def corner_track(scenario: Scenario, path: Rollout, *, front: bool = True, right: bool = True) -> CornerTrack:
     """Signed distance of a body corner to the boundary of the allowed space along ``path``."""
     bus = scenario.bus
@@ -153,8 +157,8 @@ def turn(progress: Progress = _quiet) -> dict[str, Any]:
         )
         out[key] = {
             "status": p.status.value,
-            "max_exit": round(v.max_overhang_exit, 4) if v else None,
-            "swept_area_outside": round(v.swept_area_outside_drivable, 3) if v else None,
+            "max_exit": _round(v.max_overhang_exit, 4) if v else None,
+            "swept_area_outside": _round(v.swept_area_outside_drivable, 3) if v else None,
             "wheel_exit": round(v.wheel_exit, 4) if v else None,
         }
     radius = 1.0 / float(np.abs(sc.reference.curvature(np.linspace(0, sc.reference.length, 500))).max())
@@ -176,7 +180,7 @@ def tight_passage(progress: Progress = _quiet) -> dict[str, Any]:
         "binary_labelling": binary.status.value,
         "binary_diagnosis": binary.message,
         "min_clearance": round(v.min_clearance, 4) if v else None,
-        "max_overhang_exit": round(v.max_overhang_exit, 4) if v else None,
+        "max_overhang_exit": _round(v.max_overhang_exit, 4) if v else None,
         "_plans": {"three": three, "binary": binary},
     }
 

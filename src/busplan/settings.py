@@ -54,6 +54,10 @@ class PlannerSettings:
     osqp_eps: OSQP absolute and relative tolerance (default 1e-5).
     osqp_max_iter: OSQP iteration limit per QP (default 10000).
     judge_spacing: pose spacing of the Cartesian judge [m] (default 0.1).
+    judge_report: the judge also measures the verdict's report figures, max_overhang_exit and
+        swept_area_outside_drivable (default True); off, they are None (null in plan files) and a
+        plan is judged in about half the time, with the same safety verdict (busplan.OnlinePlanner's
+        replans: OnlineSettings.judge_report).
     """
 
     step: float = 0.5
@@ -79,6 +83,7 @@ class PlannerSettings:
     osqp_eps: float = 1e-5
     osqp_max_iter: int = 10000
     judge_spacing: float = 0.1
+    judge_report: bool = True
 
     def __post_init__(self) -> None:
         def positive(name: str) -> None:
@@ -107,7 +112,7 @@ class PlannerSettings:
                 raise SettingsError(f"planner setting {name} must be an integer ≥ 1, got {v!r}")
         if self.time_limit is not None:
             positive("time_limit")
-        for name in ("wheelbase_constraint", "overhang_cost", "sweepable_is_obstacle"):
+        for name in ("wheelbase_constraint", "overhang_cost", "sweepable_is_obstacle", "judge_report"):
             if not isinstance(getattr(self, name), bool):
                 raise SettingsError(
                     f"planner setting {name} must be true or false, got {getattr(self, name)!r}"

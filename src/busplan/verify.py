@@ -102,9 +102,11 @@ class Verdict:
     penetration: δ(body, allowed), the deepest point of the body inside obstacle space, 0 when clear.
     min_clearance: min over poses of dist(body, obstacle space), 0 when touching or penetrating.
     wheel_exit: δ(wheelbase rectangle, drivable).
-    max_overhang_exit: δ(body, drivable), the paper's "maximum amount the body exits the road".
+    max_overhang_exit: δ(body, drivable), the paper's "maximum amount the body exits the road"; None
+        when not computed (``verify(report=False)``: the report figures, not part of ``safe``).
     swept_area_outside_drivable: area of S ∖ drivable [m²], S the region swept by the body moving
-        through the samples (see the module docstring; ≥ the union of the sampled bodies).
+        through the samples (see the module docstring; ≥ the union of the sampled bodies); None when
+        not computed.
     max_curvature: max |κ| of the interpolating arcs [1/m].
     max_curvature_rate: max |κ_{i+1} − κ_i| / ((ℓ_i + ℓ_{i+1})/2) over consecutive arcs [1/m per m].
     max_heading_mismatch: max |ψ_{i+1} − (end heading of arc i)| [rad].
@@ -116,8 +118,8 @@ class Verdict:
     penetration: float
     min_clearance: float
     wheel_exit: float
-    max_overhang_exit: float
-    swept_area_outside_drivable: float
+    max_overhang_exit: float | None
+    swept_area_outside_drivable: float | None
     max_curvature: float
     max_curvature_rate: float
     max_heading_mismatch: float
@@ -131,9 +133,23 @@ class Verdict:
             "penetration": round(float(self.penetration), 6),
             "min_clearance": round(float(self.min_clearance), 6),
             "wheel_exit": round(float(self.wheel_exit), 6),
-            "max_overhang_exit": round(float(self.max_overhang_exit), 6),
-            "swept_area_outside_drivable": round(float(self.swept_area_outside_drivable), 6),
+            "max_overhang_exit": _rounded(self.max_overhang_exit),
+            "swept_area_outside_drivable": _rounded(self.swept_area_outside_drivable),
         }
+
+
+def _rounded(v: float | None) -> float | None:
+    return None if v is None else round(float(v), 6)
+
+
+def report_text(v: Verdict, exit_digits: int = 3, area_digits: int = 2) -> str:
+    """ "max body exit 0.850 m, swept outside drivable 10.50 m²" (the report figures), for messages."""
+    if v.max_overhang_exit is None or v.swept_area_outside_drivable is None:
+        return "max body exit and swept area not measured"
+    return (
+        f"max body exit {v.max_overhang_exit:.{exit_digits}f} m, swept outside drivable "
+        f"{v.swept_area_outside_drivable:.{area_digits}f} m²"
+    )
 
 
 # ---------------------------------------------------------------------------------------- poses
@@ -331,6 +347,7 @@ def verify(
     tolerance: float = 1e-3,
     space: LabelledSpace | None = None,
     deadline: float = math.inf,
+    report: bool = True,
 ) -> Verdict:
     """Judge the path of rear-axle poses (x, y [m], heading [rad], in driving order) in ``scenario``.
 
@@ -345,6 +362,9 @@ def verify(
     deadline: a ``time.perf_counter()`` value, checked between the judge's stages (sampling, obstacle
         space, drivable space, swept area); past it the judge stops with
         :class:`busplan.errors.TimeLimitError` (a judgement is complete or not given).
+    report: also measure the report figures max_overhang_exit and swept_area_outside_drivable (about
+        half the judge's time on a 60 m plan); without them they are None, and ``safe`` and every
+        other figure are the same.
 
     Raises :class:`VerificationError` for invalid poses or options, or a scenario without allowed or
     drivable space.
@@ -408,10 +428,14 @@ def verify(
     wheel = max_depth(wheels, wheel_out, drivable, near_drivable)
     if require_wheels_in_drivable:
         depth_problem("wheelbase leaves drivable space", wheel, wheels, wheel_out, drivable)
-    off_road = ~bodies.inside(drivable, near_drivable)
-    overhang = max_depth(bodies, np.flatnonzero(off_road), drivable, near_drivable)
+    overhang: float | None = None
+    swept: float | None = None
+    if report:
+        off_road = ~bodies.inside(drivable, near_drivable)
+        overhang = max_depth(bodies, np.flatnonzero(off_road), drivable, near_drivable).value
     on_time("drivable space")
-    swept = swept_area(bodies, sx, sy, sh, curv, bus.outline(), off_road, drivable)
+    if report:
+        swept = swept_area(bodies, sx, sy, sh, curv, bus.outline(), off_road, drivable)
     on_time("swept area")
 
     kin = _kinematics(arcs, ha, bus)
@@ -428,7 +452,7 @@ def verify(
         penetration=pen.value,
         min_clearance=clearance,
         wheel_exit=wheel.value,
-        max_overhang_exit=overhang.value,
+        max_overhang_exit=overhang,
         swept_area_outside_drivable=swept,
         max_curvature=kin.max_curvature,
         max_curvature_rate=kin.max_curvature_rate,
