@@ -167,3 +167,21 @@ def test_certificates_of_random_infeasible_qps_are_valid(seed: int) -> None:
     assert np.all(y[~np.isfinite(up2)] <= 1e-12) and np.all(y[~np.isfinite(lo2)] >= -1e-12)
     assert np.sum(up_f * np.maximum(y, 0)) + np.sum(lo_f * np.minimum(y, 0)) < 0
     assert y[m] > 0
+
+
+def test_the_warm_start_keeps_a_maximal_independent_subset_of_the_preferred_rows() -> None:
+    """S = G Gᵀ for 6 rows of which two restate others (one copy, one sum): the pivoted Cholesky
+    keeps 4 rows, whose S it factorises exactly, and every dropped row is in their span."""
+    from busplan.active_set import _independent
+
+    rng = np.random.default_rng(0)
+    G = rng.normal(size=(4, 9))
+    G = np.vstack([G, G[1], G[0] + 2.0 * G[2]])
+    S = G @ G.T
+    keep, L = _independent(S)
+    assert len(keep) == 4
+    np.testing.assert_allclose(L @ L.T, S[np.ix_(keep, keep)], atol=1e-10)
+    basis = G[keep]
+    for j in set(range(6)) - set(keep.tolist()):
+        coef, *_ = np.linalg.lstsq(basis.T, G[j], rcond=None)
+        assert np.abs(basis.T @ coef - G[j]).max() < 1e-9
