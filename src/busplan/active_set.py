@@ -301,6 +301,7 @@ class DualActiveSet:
         gnorm = np.sqrt(sq[crow])
         gnorm[gnorm == 0.0] = 1.0
         scale = csgn / gnorm
+        h_norm = h / gnorm  # the bounds of the normalised rows
         # the one-sided rows g_j/‖g_j‖ as one CSR matrix: violations and their changes in one product
         src, g_indices, g_indptr, g_row = self._signed_pattern(up, lo, R)
         Gs = sp.csr_matrix((R.data[src] * scale[g_row], g_indices, g_indptr), shape=(len(crow), n))
@@ -329,7 +330,7 @@ class DualActiveSet:
                     break
                 x, nu, lam = sol
                 negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
-                sn = Gs @ x - h / gnorm
+                sn = Gs @ x - h_norm
                 sn[js] = 0.0
                 violated = np.flatnonzero(sn > tol)
                 if not negative.any() and not len(violated):
@@ -358,7 +359,7 @@ class DualActiveSet:
             active[W.idx] = True
         full = base - W.Hw[:, : len(W)] @ W.lam[: len(W)]
         x = full[:n].copy()
-        sn = Gs @ x - h / gnorm  # violation / ‖g‖ (> 0: violated)
+        sn = Gs @ x - h_norm  # violation / ‖g‖ (> 0: violated)
         sn[active] = 0.0
         rhs = np.zeros(K.shape[0])
         for _round in range(3):
@@ -420,7 +421,7 @@ class DualActiveSet:
                 W.lam[:w] = W.solve_s(csgn[wa] * (R @ base[:n])[crow[wa]] - h[wa])
             full = base - W.Hw[:, :w] @ W.lam[:w]
             x = full[:n].copy()
-            sn = Gs @ x - h / gnorm
+            sn = Gs @ x - h_norm
             sn[active] = 0.0
             if np.max(sn, initial=-INF) <= 100 * tol:
                 break
