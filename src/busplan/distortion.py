@@ -80,10 +80,27 @@ def exact_offsets(
     The Newton projection starts at the hint ŝ ≈ s̄ + x_q cos ē_ψ − y_q sin ē_ψ, so the projection
     is the one belonging to the bus's own stretch of road where the path comes back near itself.
     """
+    s_hat, e_hat, _ = _projected(path, s, e_y, e_psi, px, py)
+    return s_hat, e_hat
+
+
+def _projected(
+    path: ReferencePath,
+    s: FloatArray,
+    e_y: FloatArray,
+    e_psi: FloatArray,
+    px: FloatArray,
+    py: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`exact_offsets`, and cos φ (N, P): φ the bus's heading relative to the road at each
+    point's own station ŝ, as the dot product of the bus's direction with the path's unit tangent
+    at ŝ (from the projection's last evaluation)."""
     x, y, th = pose_from_road(path, s, e_y, e_psi)
     p = body_to_cartesian(x, y, th, px, py)
     hint = s[:, None] + px[None, :] * np.cos(e_psi)[:, None] - py[None, :] * np.sin(e_psi)[:, None]
-    return path.to_road(p, hint)
+    s_hat, e_hat, t = path.to_road_with_tangent(p, hint)
+    cos_phi = np.cos(th)[:, None] * t[..., 0] + np.sin(th)[:, None] * t[..., 1]
+    return s_hat, e_hat, cos_phi
 
 
 def arc_circle_slope(kappa: FloatArray, delta: FloatArray, y_q: FloatArray, e_psi: FloatArray) -> FloatArray:
@@ -191,9 +208,8 @@ class ExactLine:
         px: FloatArray,
         py: FloatArray,
     ) -> PointOffsets:
-        s_hat, e_hat = exact_offsets(path, s, e_y, e_psi, px, py)
-        phi = (path.heading(s) + e_psi)[:, None] - path.heading(s_hat)
-        c = np.maximum(np.cos(phi), 0.05)
+        s_hat, e_hat, cos_phi = _projected(path, s, e_y, e_psi, px, py)
+        c = np.maximum(cos_phi, 0.05)
         return PointOffsets(s_hat, e_hat, np.cos(e_psi)[:, None] / c, px[None, :] / c)
 
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline
 from scipy.spatial import cKDTree
@@ -203,44 +204,25 @@ class ReferencePath:
         return path
 
     # ------------------------------------------------------------------ evaluation
-    def _eval(self, s: FloatArray, order: int) -> list[FloatArray]:
-        """Flat arrays x, y and their derivatives (x', y', then x'', y'', ...) up to ``order``.
+    def _eval(self, s: FloatArray, order: int) -> FloatArray:
+        """x, y and their derivatives (x', y', then x'', y'', ...) up to ``order`` at flat stations
+        s, as the columns of one (N, 2·order + 2) array.
 
-        Inside [0, length]: Horner on the uniform-grid cubic; outside: the straight extensions.
+        Inside [0, length]: Horner on the uniform-grid cubic; outside: the straight extensions
+        (compiled: :func:`_spline_rows`).
         """
-        j = np.minimum((np.maximum(s, 0.0) * (1.0 / self._t.h)).astype(np.intp), self._n - 1)
-        x0, x1, x2, x3, y0, y1, y2, y3, knot = np.take(self._tab, j, axis=1)
-        t = s - knot
-        out = [x0 + t * (x1 + t * (x2 + t * x3)), y0 + t * (y1 + t * (y2 + t * y3))]
-        if order >= 1:
-            out += [x1 + t * (2.0 * x2 + 3.0 * t * x3), y1 + t * (2.0 * y2 + 3.0 * t * y3)]
-        if order >= 2:
-            out += [2.0 * x2 + 6.0 * t * x3, 2.0 * y2 + 6.0 * t * y3]
-        if order >= 3:
-            out += [6.0 * x3, 6.0 * y3]
-        if s.size and (s.min() < 0.0 or s.max() > self.length):
-            for base, d, mask, s_end in (
-                (self._p0, self._d0, s < 0.0, 0.0),
-                (self._p1, self._d1, s > self.length, self.length),
-            ):
-                if mask.any():
-                    ds = s[mask] - s_end
-                    out[0][mask] = base[0] + ds * d[0]
-                    out[1][mask] = base[1] + ds * d[1]
-                    if order >= 1:
-                        out[2][mask] = d[0]
-                        out[3][mask] = d[1]
-                    for k in range(4, len(out)):
-                        out[k][mask] = 0.0
+        out = np.empty((len(s), 2 * order + 2))
+        _spline_rows(
+            self._tab, self._t.h, self.length, self._p0, self._d0, self._p1, self._d1,
+            np.ascontiguousarray(s, dtype=np.float64), out,
+        )  # fmt: skip
         return out
 
     def _derivs(self, s: ArrayLike, order: int) -> tuple[FloatArray, ...]:
-        """γ and its derivatives 1..order at any s, each of shape s.shape + (2,)."""
+        """γ and its derivatives 1..order at any s, each of shape s.shape + (2,) (views)."""
         s = np.asarray(s, dtype=float)
         flat = self._eval(s.ravel(), order)
-        return tuple(
-            np.stack([flat[2 * k], flat[2 * k + 1]], axis=-1).reshape(*s.shape, 2) for k in range(order + 1)
-        )
+        return tuple(flat[:, 2 * k : 2 * k + 2].reshape(*s.shape, 2) for k in range(order + 1))
 
     def position(self, s: ArrayLike) -> FloatArray:
         """γ(s): Cartesian position [m], shape (..., 2)."""
@@ -259,17 +241,19 @@ class ReferencePath:
     def heading(self, s: ArrayLike) -> FloatArray:
         """ψ(s) [rad], continuous (unwrapped) along the path; constant on the extensions."""
         s = np.asarray(s, dtype=float)
-        d = self._derivs(s, 1)[1]
-        raw = np.arctan2(d[..., 1], d[..., 0])
+        r = self._eval(s.ravel(), 1)
+        raw = np.arctan2(r[:, 3], r[:, 2]).reshape(s.shape)
         j = np.clip(np.rint(s / self._t.h).astype(np.intp), 0, self._n)
         base = self._t.heading[j]
         return base + (raw - base + np.pi) % (2 * np.pi) - np.pi
 
     def curvature(self, s: ArrayLike) -> FloatArray:
         """κ(s) = (x'y'' − y'x'')/|γ'|³ [1/m]; 0 on the extensions."""
-        _, d1, d2 = self._derivs(s, 2)
-        cross = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
-        return cross / np.linalg.norm(d1, axis=-1) ** 3
+        s = np.asarray(s, dtype=float)
+        r = self._eval(s.ravel(), 2)
+        dx, dy = r[:, 2], r[:, 3]
+        cross = dx * r[:, 5] - dy * r[:, 4]
+        return (cross / (dx * dx + dy * dy) ** 1.5).reshape(s.shape)
 
     def max_abs_curvature(self, s0: float, s1: float) -> tuple[float, float]:
         """(max |κ(s)| [1/m], the s where it is [m]) over s in [s0, s1] ∩ [0, length], from a table of
@@ -322,8 +306,9 @@ class ReferencePath:
 
         Newton iterates on f(s) = (γ(s) − p)·γ'(s) = 0, with f'(s) = |γ'|² + (γ − p)·γ''; the step is
         limited to 2 m so that it cannot jump to a far branch (except along a straight extension,
-        where the step is exact). ``iterations`` steps are applied to all points; the few whose step
-        is still ≥ 1e-9 m (a hint far from the foot point) continue alone, up to 60 steps in all.
+        where the step is exact). Each point stops once its step is below 1e-9 m; ``iterations`` is
+        the budget of most points, and the few still moving then (a hint far from the foot point)
+        continue, up to 60 steps in all (compiled: :func:`_newton_feet`).
         Points farther from the path than its local radius of curvature may not converge (the
         distance along the path has no sharp minimum there). The residual |γ(s) + e_y n(s) − p| is
         below 1e-6 m after convergence (checked by the tests).
@@ -331,6 +316,15 @@ class ReferencePath:
         Raises :class:`GeometryError` for points of the wrong shape, non-finite points or hints, or
         hints whose shape does not match the points.
         """
+        s, e_y, _ = self.to_road_with_tangent(xy, s_hint, iterations=iterations)
+        return s, e_y
+
+    def to_road_with_tangent(
+        self, xy: ArrayLike, s_hint: ArrayLike | None = None, *, iterations: int = 6
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`to_road` → (s, e_y) [m] and the unit tangent of the path at each foot point
+        (..., 2), from the same evaluation (e.g. cos of a heading relative to the road there is a
+        dot product with it, with no angle to unwrap)."""
         p = np.asarray(xy, dtype=float)
         if p.ndim == 0 or p.shape[-1] != 2:
             raise GeometryError(f"points must have shape (..., 2), got {p.shape}")
@@ -353,40 +347,136 @@ class ReferencePath:
                 ) from None
             if not np.isfinite(s).all():
                 raise GeometryError("s_hint must be finite")
-        s, e_y = self._project(px, py, s, iterations, max(_MAX_ITERATIONS - iterations, 0))
-        return s.reshape(shape), e_y.reshape(shape)
+        s, e_y, tangent = self._project(px, py, s, iterations, max(_MAX_ITERATIONS - iterations, 0))
+        return s.reshape(shape), e_y.reshape(shape), tangent.reshape(*shape, 2)
 
     def _project(
         self, px: FloatArray, py: FloatArray, s: FloatArray, iterations: int, more: int = 0
-    ) -> tuple[FloatArray, FloatArray]:
-        """Newton's method for the foot points of (px, py) from stations s (updated in place) → (s, e_y).
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Newton's method for the foot points of (px, py) from stations s (updated in place) →
+        (s, e_y, unit tangent (N, 2)).
 
-        ``iterations`` steps on all points, then up to ``more`` on the points not yet converged.
+        Each point takes up to ``iterations + more`` steps and stops once its step is below 1e-9 m
+        (:func:`_newton_feet`, compiled).
         """
-        step = np.zeros_like(s)
-        for _ in range(iterations):
-            x, y, dx, dy, ddx, ddy = self._eval(s, 2)
-            rx, ry = x - px, y - py
-            f = rx * dx + ry * dy
-            fp = dx * dx + dy * dy + rx * ddx + ry * ddy
-            step = f / np.maximum(fp, 1e-3)
-            size = np.abs(step)
-            largest = size.max(initial=0.0)
-            if largest > 2.0:
-                # limit the step to 2 m, except along a straight extension where Newton is exact
-                ahead = s - step
-                free = ((s < 0.0) & (ahead < 0.0)) | ((s > self.length) & (ahead > self.length))
-                np.copyto(step, np.clip(step, -2.0, 2.0), where=(size > 2.0) & ~free)
-            s -= step
-            if largest < 1e-9:
-                # e_y is stationary in s at the foot point, so its value before this last step
-                # (< 1e-9 m) equals the value after it to round-off
-                return s, (rx * dy - ry * dx) / np.hypot(dx, dy)
-        busy = np.flatnonzero(np.abs(step) >= 1e-9)
-        if busy.size and more > 0:
-            s[busy] = self._project(px[busy], py[busy], s[busy], more)[0]
-        x, y, dx, dy = self._eval(s, 1)
-        return s, (dx * (py - y) - dy * (px - x)) / np.hypot(dx, dy)
+        e_y = np.empty_like(s)
+        tangent = np.empty((len(s), 2))
+        _newton_feet(
+            self._tab, self._t.h, self.length, self._p0, self._d0, self._p1, self._d1,
+            px, py, s, e_y, tangent, iterations + more,
+        )  # fmt: skip
+        return s, e_y, tangent
+
+
+@njit(cache=True, nogil=True)
+def _newton_feet(
+    tab: FloatArray,
+    h: float,
+    length: float,
+    p0: FloatArray,
+    d0: FloatArray,
+    p1: FloatArray,
+    d1: FloatArray,
+    px: FloatArray,
+    py: FloatArray,
+    s: FloatArray,
+    e_y: FloatArray,
+    tangent: FloatArray,
+    max_steps: int,
+) -> None:
+    """Foot points of (px, py) on the path by Newton's method on f(s) = (γ(s) − p)·γ'(s), one point
+    at a time, from stations s (overwritten) → s, e_y and the unit tangent (N, 2) (written).
+
+    f'(s) = |γ'|² + (γ − p)·γ'' (floored at 1e-3); a step is limited to 2 m except along a straight
+    extension, where Newton is exact. tab is the (9, n) coefficient block of
+    :class:`ReferencePath` (x0..x3, y0..y3, knot), h its spacing; p0, d0 / p1, d1 the start / end
+    points and unit tangents of the straight extensions. e_y = (γ(s) − p) × γ'(s) / |γ'(s)| at the
+    final station (or at the one before, when the last step was below 1e-9 m: e_y is stationary in
+    s at the foot point)."""
+    n = tab.shape[1]
+    for k in range(px.shape[0]):
+        sk = s[k]
+        for _ in range(max_steps + 1):
+            if sk < 0.0:
+                ds = sk
+                x, y = p0[0] + ds * d0[0], p0[1] + ds * d0[1]
+                dx, dy, ddx, ddy = d0[0], d0[1], 0.0, 0.0
+            elif sk > length:
+                ds = sk - length
+                x, y = p1[0] + ds * d1[0], p1[1] + ds * d1[1]
+                dx, dy, ddx, ddy = d1[0], d1[1], 0.0, 0.0
+            else:
+                j = min(int(sk / h), n - 1)
+                t = sk - tab[8, j]
+                x0, x1, x2, x3 = tab[0, j], tab[1, j], tab[2, j], tab[3, j]
+                y0, y1, y2, y3 = tab[4, j], tab[5, j], tab[6, j], tab[7, j]
+                x = x0 + t * (x1 + t * (x2 + t * x3))
+                y = y0 + t * (y1 + t * (y2 + t * y3))
+                dx = x1 + t * (2.0 * x2 + 3.0 * t * x3)
+                dy = y1 + t * (2.0 * y2 + 3.0 * t * y3)
+                ddx = 2.0 * x2 + 6.0 * t * x3
+                ddy = 2.0 * y2 + 6.0 * t * y3
+            rx, ry = x - px[k], y - py[k]
+            speed = math.sqrt(dx * dx + dy * dy)
+            e_y[k] = (rx * dy - ry * dx) / speed
+            tangent[k, 0], tangent[k, 1] = dx / speed, dy / speed
+            if _ == max_steps:
+                break
+            step = (rx * dx + ry * dy) / max(dx * dx + dy * dy + rx * ddx + ry * ddy, 1e-3)
+            if abs(step) < 1e-9:
+                break
+            if abs(step) > 2.0:
+                ahead = sk - step
+                along = (sk < 0.0 and ahead < 0.0) or (sk > length and ahead > length)
+                if not along:
+                    step = 2.0 if step > 0.0 else -2.0
+            sk -= step
+        s[k] = sk
+
+
+@njit(cache=True, nogil=True)
+def _spline_rows(
+    tab: FloatArray,
+    h: float,
+    length: float,
+    p0: FloatArray,
+    d0: FloatArray,
+    p1: FloatArray,
+    d1: FloatArray,
+    s: FloatArray,
+    out: FloatArray,
+) -> None:
+    """γ and its derivatives at stations s into the columns of ``out`` (one row per station): x, y,
+    then x', y', x'', y'', x⁽³⁾, y⁽³⁾ as far as its columns go. Horner on the cubic of s's grid
+    cell (tab, h as in :func:`_newton_feet`); the straight extensions outside [0, length]."""
+    n = tab.shape[1]
+    rows = out.shape[1]
+    for k in range(s.shape[0]):
+        sk = s[k]
+        if sk < 0.0 or sk > length:
+            if sk < 0.0:
+                bx, by, ux, uy, ds = p0[0], p0[1], d0[0], d0[1], sk
+            else:
+                bx, by, ux, uy, ds = p1[0], p1[1], d1[0], d1[1], sk - length
+            out[k, 0] = bx + ds * ux
+            out[k, 1] = by + ds * uy
+            if rows > 2:
+                out[k, 2] = ux
+                out[k, 3] = uy
+            for r in range(4, rows):
+                out[k, r] = 0.0
+            continue
+        j = min(int(sk / h), n - 1)
+        t = sk - tab[8, j]
+        for c in range(2):
+            a0, a1, a2, a3 = tab[4 * c, j], tab[4 * c + 1, j], tab[4 * c + 2, j], tab[4 * c + 3, j]
+            out[k, c] = a0 + t * (a1 + t * (a2 + t * a3))
+            if rows > 2:
+                out[k, 2 + c] = a1 + t * (2.0 * a2 + 3.0 * t * a3)
+            if rows > 4:
+                out[k, 4 + c] = 2.0 * a2 + 6.0 * t * a3
+            if rows > 6:
+                out[k, 6 + c] = 6.0 * a3
 
 
 class _NearestLookup:
@@ -425,8 +515,8 @@ class _NearestLookup:
         _, idx = self._tree.query(centres)
         s_near = s[idx]
         qx, qy = np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1])
-        s_c, e_c = path._project(qx, qy, s_near.copy(), 4)
-        _, _, dx, dy, ddx, ddy = path._eval(s_c, 2)
+        s_c, e_c, _ = path._project(qx, qy, s_near.copy(), 4)
+        _, _, dx, dy, ddx, ddy = path._eval(s_c, 2).T
         speed = np.hypot(dx, dy)
         stretch = 1.0 - (dx * ddy - dy * ddx) / speed**3 * e_c  # 1 − κ e_c
         ok = np.isfinite(s_c) & (np.abs(s_c - s_near) <= 2.0 * step) & (stretch >= 0.25)

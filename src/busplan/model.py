@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from busplan.errors import BusplanError
@@ -131,38 +132,63 @@ def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[Floa
     Returns z (N+1, 2) and the vehicle's own arc length σ (N+1,) [m], σ_0 = 0. Raises
     :class:`ModelError` if the state leaves the road-aligned model's domain.
     """
-    uu = np.asarray(u, dtype=float)
+    uu = np.ascontiguousarray(u, dtype=np.float64)
     if uu.shape != (grid.n,):
         raise ValueError(f"u must have shape ({grid.n},), got {uu.shape}")
     ey, ep = (float(v) for v in np.asarray(z0, dtype=float))
-    g = grid.gamma.tolist()
-    t = grid.tangent.tolist()
-    psi = grid.psi.tolist()
-    kap = grid.kappa_at_stations.tolist()
-    cos, sin, isfinite = math.cos, math.sin, math.isfinite
-    rows = [(ey, ep, 0.0)]
-    gx, gy = g[0]
-    tx, ty = t[0]
-    px, py = gx - ey * ty, gy + ey * tx
+    out = np.empty((grid.n + 1, 3))
+    station, value = _rollout_rows(
+        grid.gamma, grid.tangent, grid.psi, grid.kappa_at_stations, ey, ep, uu, SINGULAR_LIMIT, out
+    )
+    if station >= 0:
+        if math.isnan(value):
+            ey, ep = out[station, 0], out[station, 1]
+            raise ModelError(
+                f"the rolled-out path leaves the road-aligned frame at station {station} "
+                f"(e_y = {ey:.2f} m, e_psi = {ep:.2f} rad)",
+                station,
+            )
+        raise ModelError(
+            f"the path turns away from the reference at station {station} (heading error "
+            f"{value:.2f} rad at the next station)",
+            station,
+        )
+    return out[:, :2], out[:, 2]
+
+
+@njit(cache=True, nogil=True)
+def _rollout_rows(
+    g: FloatArray,
+    t: FloatArray,
+    psi: FloatArray,
+    kap: FloatArray,
+    ey: float,
+    ep: float,
+    u: FloatArray,
+    singular_limit: float,
+    out: FloatArray,
+) -> tuple[int, float]:
+    """The loop of :func:`rollout_states`: rows (e_y, e_ψ, σ) of ``out`` for stations 0..N from
+    (ey, ep) with curvatures u, on the grid's γ, unit tangents, ψ and κ. Returns (−1, 0) if the
+    whole rollout is valid; (i, heading error) if the bus turns away from the reference before
+    station i + 1 (cos(θ − ψ_{i+1}) < 0.17); (i, NaN) if station i's state (in ``out``) leaves the
+    model's domain (σ ≤ 0, |e_ψ| ≥ 1.4, 1 − κ e_y ≤ singular_limit or non-finite)."""
+    out[0, 0], out[0, 1], out[0, 2] = ey, ep, 0.0
+    px, py = g[0, 0] - ey * t[0, 1], g[0, 1] + ey * t[0, 0]
     th = psi[0] + ep
     sig_total = 0.0
-    for i, ui in enumerate(uu.tolist()):
-        gx, gy = g[i + 1]
-        tx, ty = t[i + 1]
-        psi1 = psi[i + 1]
-        cos_rel = cos(th - psi1)
+    for i in range(u.shape[0]):
+        ui = u[i]
+        gx, gy, tx, ty, psi1 = g[i + 1, 0], g[i + 1, 1], t[i + 1, 0], t[i + 1, 1], psi[i + 1]
+        cos_rel = math.cos(th - psi1)
         if cos_rel < 0.17:
-            raise ModelError(
-                f"the path turns away from the reference at station {i} (heading error "
-                f"{th - psi1:.2f} rad at the next station)",
-                i,
-            )
+            return i, th - psi1
         sig = ((gx - px) * tx + (gy - py) * ty) / cos_rel
         for _ in range(_NEWTON):
             half = 0.5 * ui * sig
-            chord = sig * (sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
-            f = (px + chord * cos(th + half) - gx) * tx + (py + chord * sin(th + half) - gy) * ty
-            fp = cos(th + ui * sig - psi1)
+            chord = sig * (math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
+            f = (px + chord * math.cos(th + half) - gx) * tx + (py + chord * math.sin(th + half) - gy) * ty
+            fp = math.cos(th + ui * sig - psi1)
             if fp < 0.05:
                 break
             d = f / fp
@@ -170,57 +196,62 @@ def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[Floa
             if abs(d) < 1e-9:  # quadratic convergence: this step left an error of order d² < 1e-17 m
                 break
         half = 0.5 * ui * sig
-        chord = sig * (sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
-        px, py = px + chord * cos(th + half), py + chord * sin(th + half)
+        chord = sig * (math.sin(half) / half if abs(half) > 1e-8 else 1.0 - half * half / 6.0)
+        px, py = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
         th += ui * sig
         ey = (py - gy) * tx - (px - gx) * ty
         ep = th - psi1
         sig_total += sig
-        if not (sig > 0 and abs(ep) < 1.4 and 1.0 - kap[i + 1] * ey > SINGULAR_LIMIT and isfinite(ey)):
-            raise ModelError(
-                f"the rolled-out path leaves the road-aligned frame at station {i + 1} "
-                f"(e_y = {ey:.2f} m, e_psi = {ep:.2f} rad)",
-                i + 1,
-            )
-        rows.append((ey, ep, sig_total))
-    out = np.array(rows)
-    return out[:, :2], out[:, 2]
+        out[i + 1, 0], out[i + 1, 1], out[i + 1, 2] = ey, ep, sig_total
+        ok = sig > 0 and abs(ep) < 1.4 and 1.0 - kap[i + 1] * ey > singular_limit and math.isfinite(ey)
+        if not ok:
+            return i + 1, math.nan
+    return -1, 0.0
 
 
 def step_map(grid: StationGrid, z: FloatArray, u: FloatArray, repeat: int = 1) -> FloatArray:
     """F(z_i, u_i): the exact state at s_{i+1} from z_i at s_i with curvature u_i, for all i at once.
 
     z: (repeat·N, 2), u: (repeat·N,): ``repeat`` sets of N station states, one after the other.
-    Vectorised form of one step of :func:`rollout_states` (no domain checks: the caller linearises
-    around a valid rollout).
+    One step of :func:`rollout_states` for each (compiled; six Newton steps each, no domain checks:
+    the caller linearises around a valid rollout).
     """
-    g0, t0, g1, t1 = grid.gamma[:-1], grid.tangent[:-1], grid.gamma[1:], grid.tangent[1:]
-    psi1 = grid.psi[1:]
-    psi0 = grid.psi[:-1]
-    if repeat > 1:
-        g0, t0, g1, t1 = (np.tile(a, (repeat, 1)) for a in (g0, t0, g1, t1))
-        psi0, psi1 = np.tile(psi0, repeat), np.tile(psi1, repeat)
-    ey, ep = z[:, 0], z[:, 1]
-    px = g0[:, 0] - ey * t0[:, 1]
-    py = g0[:, 1] + ey * t0[:, 0]
-    th = psi0 + ep
-    cos_rel = np.maximum(np.cos(th - psi1), 0.05)
-    sig = ((g1[:, 0] - px) * t1[:, 0] + (g1[:, 1] - py) * t1[:, 1]) / cos_rel
-    for _ in range(_NEWTON):
-        half = 0.5 * u * sig
-        chord = sig * np.sinc(half / np.pi)
-        f = (px + chord * np.cos(th + half) - g1[:, 0]) * t1[:, 0] + (
-            py + chord * np.sin(th + half) - g1[:, 1]
-        ) * t1[:, 1]
-        fp = np.maximum(np.cos(th + u * sig - psi1), 0.05)
-        sig = sig - f / fp
-    half = 0.5 * u * sig
-    chord = sig * np.sinc(half / np.pi)
-    qx = px + chord * np.cos(th + half)
-    qy = py + chord * np.sin(th + half)
-    ey1 = (qy - g1[:, 1]) * t1[:, 0] - (qx - g1[:, 0]) * t1[:, 1]
-    ep1 = th + u * sig - psi1
-    return np.stack([ey1, ep1], axis=1)
+    out = np.empty((len(u), 2))
+    _step_rows(
+        grid.gamma,
+        grid.tangent,
+        grid.psi,
+        np.ascontiguousarray(z, dtype=np.float64),
+        np.ascontiguousarray(u, dtype=np.float64),
+        out,
+    )
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _step_rows(
+    g: FloatArray, t: FloatArray, psi: FloatArray, z: FloatArray, u: FloatArray, out: FloatArray
+) -> None:
+    """The loop of :func:`step_map`: row k of ``out`` is the state at station (k mod N) + 1 from
+    state z[k] at station k mod N with curvature u[k] (N = len(psi) − 1)."""
+    n = psi.shape[0] - 1
+    for k in range(u.shape[0]):
+        i = k % n
+        ey, ep, uk = z[k, 0], z[k, 1], u[k]
+        px, py = g[i, 0] - ey * t[i, 1], g[i, 1] + ey * t[i, 0]
+        th = psi[i] + ep
+        gx, gy, tx, ty, psi1 = g[i + 1, 0], g[i + 1, 1], t[i + 1, 0], t[i + 1, 1], psi[i + 1]
+        sig = ((gx - px) * tx + (gy - py) * ty) / max(math.cos(th - psi1), 0.05)
+        for _ in range(_NEWTON):
+            half = 0.5 * uk * sig
+            chord = sig * (math.sin(half) / half if half != 0.0 else 1.0)
+            f = (px + chord * math.cos(th + half) - gx) * tx + (py + chord * math.sin(th + half) - gy) * ty
+            sig -= f / max(math.cos(th + uk * sig - psi1), 0.05)
+        half = 0.5 * uk * sig
+        chord = sig * (math.sin(half) / half if half != 0.0 else 1.0)
+        qx, qy = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
+        out[k, 0] = (qy - gy) * tx - (qx - gx) * ty
+        out[k, 1] = th + uk * sig - psi1
 
 
 def discretize(
