@@ -29,6 +29,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from busplan.dual_steps import DONE, FAILURE, FULL, INFEASIBLE, MAX_ITER, LUParts, dual_steps
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 INF = np.inf
@@ -52,57 +54,56 @@ class ActiveSetResult:
 
 
 class _ActiveSet:
-    """The working set W of :class:`DualActiveSet`: for each active constraint gᵀx ≤ h its column
-    K₀⁻¹[g; 0] (Hw), its multiplier λ ≥ 0, and the Cholesky factor L of S = G_W H G_Wᵀ."""
+    """The working set W of :class:`DualActiveSet`: for each active constraint gᵀx ≤ h its position
+    among the one-sided rows (ids), its column K₀⁻¹[g; 0] (Hw), its multiplier λ ≥ 0, and
+    S = G_W H G_Wᵀ with its Cholesky factor L; the first ``w`` entries are in use, the arrays have
+    room for ``cap`` (:mod:`busplan.dual_steps` updates them in place)."""
 
     def __init__(self, nk: int, cap: int = 64) -> None:
-        self.idx: list[int] = []
+        self.w = 0
+        self.ids = np.empty(cap, dtype=np.intp)
         self.Hw = np.empty((nk, cap), order="F")
-        self.S = np.empty((cap, cap))
+        self.S = np.zeros((cap, cap))
         self.L = np.zeros((cap, cap))
-        self.lam = np.empty(cap)
+        self.lam = np.zeros(cap)
 
     def __len__(self) -> int:
-        return len(self.idx)
+        return self.w
 
-    def coupling(self, cols: IntArray, vals: FloatArray) -> FloatArray:
-        """G_W H g for g with entries vals at cols (H symmetric: = Hw[cols]ᵀ vals)."""
-        return vals @ self.Hw[cols, : len(self.idx)]
+    @property
+    def cap(self) -> int:
+        return len(self.ids)
+
+    @property
+    def idx(self) -> IntArray:
+        """The active rows' positions among the one-sided rows."""
+        return self.ids[: self.w]
 
     def solve_s(self, b: FloatArray) -> FloatArray:
         """S⁻¹b."""
-        out, _ = sla.lapack.dpotrs(self.L[: len(self.idx), : len(self.idx)], b, lower=1)
+        out, _ = sla.lapack.dpotrs(self.L[: self.w, : self.w], b, lower=1)
         return np.asarray(out)
 
-    def add(self, j: int, hj: FloatArray, c: FloatArray, d: float, lam_j: float) -> None:
-        """Append constraint j: column hj, couplings c = G_W H g_j, d = g_jᵀH g_j."""
-        w = len(self.idx)
-        if w == self.S.shape[0]:
-            cap = 2 * w
-            grown_hw = np.empty((self.Hw.shape[0], cap), order="F")
-            grown_hw[:, :w] = self.Hw
-            self.Hw = grown_hw
-            for name in ("S", "L"):
-                grown = np.zeros((cap, cap))
-                grown[:w, :w] = getattr(self, name)
-                setattr(self, name, grown)
-            self.lam = np.concatenate([self.lam, np.empty(w)])
-        lt = np.asarray(sla.lapack.dtrtrs(self.L[:w, :w], c, lower=1)[0]) if w else c
-        self.Hw[:, w] = hj
-        self.S[w, :w] = c
-        self.S[:w, w] = c
-        self.S[w, w] = d
-        self.L[w, :w] = lt
-        self.L[:w, w] = 0.0
-        self.L[w, w] = math.sqrt(max(d - float(lt @ lt), 1e-300))
-        self.lam[w] = lam_j
-        self.idx.append(j)
+    def grow(self) -> None:
+        """Double the capacity, keeping the contents."""
+        w, cap = self.w, 2 * self.cap
+        grown_hw = np.empty((self.Hw.shape[0], cap), order="F")
+        grown_hw[:, :w] = self.Hw[:, :w]
+        self.Hw = grown_hw
+        for name in ("S", "L"):
+            grown = np.zeros((cap, cap))
+            grown[:w, :w] = getattr(self, name)[:w, :w]
+            setattr(self, name, grown)
+        self.lam = np.concatenate([self.lam[:w], np.zeros(cap - w)])
+        self.ids = np.concatenate([self.ids[:w], np.empty(cap - w, dtype=np.intp)])
 
-    def set(self, idx: list[int], Hw: FloatArray, S: FloatArray, L: FloatArray) -> None:
+    def set(self, idx: IntArray, Hw: FloatArray, S: FloatArray, L: FloatArray) -> None:
         """Replace the whole set (multipliers to be filled in by the caller)."""
         w = len(idx)
-        cap = max(64, 1 << (w - 1).bit_length()) if w else 64
-        self.idx = idx
+        cap = max(64, 1 << w.bit_length())
+        self.w = w
+        self.ids = np.empty(cap, dtype=np.intp)
+        self.ids[:w] = idx
         self.Hw = np.empty((Hw.shape[0], cap), order="F")
         self.Hw[:, :w] = Hw
         self.S = np.zeros((cap, cap))
@@ -114,11 +115,12 @@ class _ActiveSet:
     def drop(self, pos: list[int]) -> bool:
         """Remove the constraints at these positions; False if S lost positive definiteness. The
         columns and the factor before the first removed position stay where they are."""
-        w = len(self.idx)
+        w = self.w
         keep = np.setdiff1d(np.arange(w), pos)
         first = int(min(pos))
-        self.idx = [self.idx[k] for k in keep]
         k = len(keep)
+        self.ids[:k] = self.ids[keep]
+        self.w = k
         tail = keep[first:]
         self.Hw[:, first:k] = self.Hw[:, tail]
         self.S[:k, :k] = self.S[np.ix_(keep, keep)]
@@ -128,7 +130,7 @@ class _ActiveSet:
     def refactor(self, start: int = 0) -> bool:
         """Cholesky factor of S from row ``start`` on (the rows before it are unchanged):
         L₂₁ = S₂₁L₁₁⁻ᵀ, L₂₂L₂₂ᵀ = S₂₂ − L₂₁L₂₁ᵀ."""
-        k = len(self.idx)
+        k = self.w
         if start >= k:
             return True
         try:
@@ -140,6 +142,7 @@ class _ActiveSet:
             self.L[start:k, start:k] = np.linalg.cholesky(self.S[start:k, start:k] - l21 @ l21.T)
         except np.linalg.LinAlgError:
             return False
+        self.L[:k, k:] = 0.0
         return True
 
 
@@ -308,8 +311,8 @@ class DualActiveSet:
         W = _ActiveSet(K.shape[0])
         it = 0
 
-        def result(status: str, y: FloatArray | None = None) -> ActiveSetResult:
-            wa = np.asarray(W.idx, dtype=np.intp)
+        def result(status: str, y: FloatArray | None = None, wa: IntArray | None = None) -> ActiveSetResult:
+            wa = W.idx if wa is None else wa
             y_out = np.zeros(m) if y is None else y
             return ActiveSetResult(status, x, y_out, it, crow[wa], csgn[wa].astype(np.intp))
 
@@ -334,11 +337,10 @@ class DualActiveSet:
                 sn[js] = 0.0
                 violated = np.flatnonzero(sn > tol)
                 if not negative.any() and not len(violated):
-                    W.idx = [int(j) for j in js]
                     y = np.zeros(m)
                     y[eq_rows] = nu
                     np.add.at(y, crow[js], csgn[js] * np.maximum(lam, 0.0))
-                    return result("solved", y)
+                    return result("solved", y, js)
                 js = np.union1d(js[~negative], violated)
             js = preferred  # the corrections may wander (measured on fuzz plans: a worse start)
         try:
@@ -361,62 +363,44 @@ class DualActiveSet:
         x = full[:n].copy()
         sn = Gs @ x - h_norm  # violation / ‖g‖ (> 0: violated)
         sn[active] = 0.0
-        rhs = np.zeros(K.shape[0])
+        factors = _lu_parts(lu)
+        info = np.array([len(W), 0, -1], dtype=np.intp)
+        hp = np.empty(K.shape[0])
+        vv = np.empty(W.cap)
         for _round in range(3):
             while True:
-                p = int(np.argmax(sn)) if len(sn) else -1
-                if p < 0 or sn[p] <= tol:
-                    break
                 if time.perf_counter() > deadline:
                     return result("run time limit reached")
-                cols, vals = row(p)
-                rhs[:] = 0.0
-                rhs[cols] = vals
-                hp = lu.solve(rhs)
-                gph = float(vals @ hp[cols])
-                lam_p = 0.0
-                while True:  # steps on λ_p until p is active (dropping blockers on the way)
-                    it += 1
-                    if it > max_iter:
-                        return result("maximum iterations reached")
-                    w = len(W)
-                    c = W.coupling(cols, vals)
-                    vv = W.solve_s(c) if w else c
-                    z = W.Hw[:n, :w] @ vv - hp[:n]  # change of x per unit λ_p
-                    gz = gph - float(c @ vv)  # = −g_pᵀz ≥ 0
-                    t_full = sn[p] * gnorm[p] / gz if gz > 1e-10 * gph else INF
-                    t_drop, jd = INF, -1
-                    dec = np.flatnonzero(vv > 0.0)  # λ_W changes by −vv per unit λ_p
-                    if len(dec):
-                        ratios = W.lam[dec] / vv[dec]
-                        k = int(np.argmin(ratios))
-                        t_drop, jd = float(ratios[k]), int(dec[k])
-                    if t_full == INF and t_drop == INF:
-                        # the dual ray λ_p = 1, λ_W = −vv (≥ 0), with the equality multipliers' rate,
-                        # leaves x unchanged and raises the dual objective without bound: a Farkas
-                        # certificate that g_p and the working set cannot hold together
-                        ray = np.zeros(m)
-                        ray[eq_rows] = (W.Hw[n:, :w] @ vv - hp[n:]) if w else -hp[n:]
-                        wa = np.asarray(W.idx, dtype=np.intp)
-                        np.add.at(ray, crow[wa], csgn[wa] * -vv)
-                        ray[crow[p]] += csgn[p]
-                        return result("primal infeasible", ray)
-                    t = min(t_full, t_drop)
-                    if t_full < INF:
-                        sn += t * (Gs @ z)
-                    W.lam[:w] -= t * vv
-                    lam_p += t
-                    if t_full <= t_drop:
-                        W.add(p, hp, c, gph, lam_p)
-                        active[p] = True
-                        sn[p] = 0.0
-                        break
-                    active[W.idx[jd]] = False
-                    if not W.drop([jd]):
-                        return result("numerical failure")
+                f = factors
+                code = dual_steps(
+                    f.Lp, f.Li, f.Lx, f.Ld, f.Up, f.Ui, f.Ux, f.Ud, f.perm_r, f.perm_c,
+                    Gs.indptr, Gs.indices, Gs.data, gnorm, sn, active,
+                    W.Hw, W.S, W.L, W.lam, W.ids, info, n, tol, max_iter, STEPS_PER_CALL, hp, vv,
+                )  # fmt: skip
+                W.w, it = int(info[0]), int(info[1])
+                if code == DONE:
+                    break
+                if code == FULL:
+                    W.grow()
+                    vv = np.empty(W.cap)
+                elif code == MAX_ITER:
+                    return result("maximum iterations reached")
+                elif code == FAILURE:
+                    return result("numerical failure")
+                elif code == INFEASIBLE:
+                    # the dual ray λ_p = 1, λ_W = −vv (≥ 0), with the equality multipliers' rate,
+                    # leaves x unchanged and raises the dual objective without bound: a Farkas
+                    # certificate that g_p and the working set cannot hold together
+                    p, w = int(info[2]), len(W)
+                    ray = np.zeros(m)
+                    ray[eq_rows] = W.Hw[n:, :w] @ vv[:w] - hp[n:]
+                    wa = W.idx
+                    np.add.at(ray, crow[wa], csgn[wa] * -vv[:w])
+                    ray[crow[p]] += csgn[p]
+                    return result("primal infeasible", ray)
             # the equality-constrained optimum on W, recomputed from scratch (no drift)
             w = len(W)
-            wa = np.asarray(W.idx, dtype=np.intp)
+            wa = W.idx
             if w:
                 W.lam[:w] = W.solve_s(csgn[wa] * (R @ base[:n])[crow[wa]] - h[wa])
             full = base - W.Hw[:, :w] @ W.lam[:w]
@@ -462,7 +446,7 @@ class DualActiveSet:
         keep, L = _independent(S)
         if not len(keep):
             return
-        W.set([int(js[k]) for k in keep], Hj[:, keep], S[np.ix_(keep, keep)], L)
+        W.set(js[keep], Hj[:, keep], S[np.ix_(keep, keep)], L)
         gx = np.array([vals @ base[cols] for cols, vals in g])
         while len(W):
             lam = W.solve_s(gx[keep] - h[js[keep]])
@@ -473,7 +457,21 @@ class DualActiveSet:
             keep = np.delete(keep, bad)
             if not W.drop(bad):
                 break
-        W.idx.clear()
+        W.w = 0
+
+
+#: Rows the compiled loop adds between two looks at the clock (a step takes ~20 µs).
+STEPS_PER_CALL = 16
+
+
+def _lu_parts(lu: spla.SuperLU) -> LUParts:
+    """SuperLU's factors Pr K Pc = L U split as :func:`busplan.dual_steps.lu_solve` reads them."""
+    L, U = lu.L, lu.U
+    Ls, Us = sp.tril(L, -1, format="csc"), sp.triu(U, 1, format="csc")
+    return LUParts(
+        Ls.indptr, Ls.indices, Ls.data, L.diagonal(), Us.indptr, Us.indices, Us.data, U.diagonal(),
+        lu.perm_r, lu.perm_c,
+    )  # fmt: skip
 
 
 #: A preferred row whose part of S = G H Gᵀ outside the span of the rows before it is below this

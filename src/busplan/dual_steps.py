@@ -1,0 +1,292 @@
+"""The inner loop of the dual active-set method (:mod:`busplan.active_set`), compiled with numba.
+
+One step of Goldfarb–Idnani costs a sparse solve with K₀, a product with the working set's columns
+and an update of every one-sided row's violation. In numpy each of these is a call with a fixed
+overhead of microseconds, and a cold 100 m plan takes ~90 steps; here the whole loop runs in compiled
+code, on the same data:
+
+- K₀'s sparse LU factors (SuperLU's, split into strictly triangular CSC parts and diagonals:
+  Pr K₀ Pc = L U), solved by :func:`lu_solve`;
+- the one-sided rows gⱼ/‖gⱼ‖ (CSR), their norms and violations sn (= gⱼᵀx/‖gⱼ‖ − hⱼ/‖gⱼ‖);
+- the working set: columns Hw = K₀⁻¹[G_Wᵀ; 0], S = G_W H G_Wᵀ, its Cholesky factor, the multipliers
+  λ and the rows' positions.
+
+Dropping a row removes its row and column from the factor and restores the trailing block by a
+rank-one update (LINPACK's cholupdate), O(|W|²) instead of a refactorisation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+class LUParts(NamedTuple):
+    """Sparse LU factors Pr K Pc = L U as :func:`lu_solve` reads them: the strictly lower part of L
+    (CSC indptr, indices, data) and L's diagonal, the same for U, and the permutations (SuperLU's
+    perm_r, perm_c)."""
+
+    Lp: IntArray
+    Li: IntArray
+    Lx: FloatArray
+    Ld: FloatArray
+    Up: IntArray
+    Ui: IntArray
+    Ux: FloatArray
+    Ud: FloatArray
+    perm_r: IntArray
+    perm_c: IntArray
+
+
+#: :func:`dual_steps` return codes.
+DONE, BUDGET, MAX_ITER, INFEASIBLE, FAILURE, FULL = 0, 1, 2, 3, 4, 5
+
+
+@njit(cache=True, nogil=True)
+def lu_solve(
+    Lp: IntArray,
+    Li: IntArray,
+    Lx: FloatArray,
+    Ld: FloatArray,
+    Up: IntArray,
+    Ui: IntArray,
+    Ux: FloatArray,
+    Ud: FloatArray,
+    perm_r: IntArray,
+    perm_c: IntArray,
+    b: FloatArray,
+    work: FloatArray,
+    out: FloatArray,
+) -> None:
+    """out = K⁻¹b for Pr K Pc = L U: y[perm_r] = b, L w = y (forward), U v = w (backward),
+    out = v[perm_c]. (Lp, Li, Lx) and (Up, Ui, Ux) are the strictly lower / upper parts in CSC,
+    Ld and Ud the diagonals."""
+    n = b.shape[0]
+    for i in range(n):
+        work[perm_r[i]] = b[i]
+    for j in range(n):
+        wj = work[j] / Ld[j]
+        work[j] = wj
+        if wj != 0.0:
+            for k in range(Lp[j], Lp[j + 1]):
+                work[Li[k]] -= Lx[k] * wj
+    for j in range(n - 1, -1, -1):
+        vj = work[j] / Ud[j]
+        work[j] = vj
+        if vj != 0.0:
+            for k in range(Up[j], Up[j + 1]):
+                work[Ui[k]] -= Ux[k] * vj
+    for i in range(n):
+        out[i] = work[perm_c[i]]
+
+
+@njit(cache=True, nogil=True)
+def _forward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
+    """out[:w] = L[:w, :w]⁻¹ b[:w] (L lower-triangular)."""
+    for i in range(w):
+        acc = b[i]
+        for j in range(i):
+            acc -= L[i, j] * out[j]
+        out[i] = acc / L[i, i]
+
+
+@njit(cache=True, nogil=True)
+def _backward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
+    """out[:w] = L[:w, :w]⁻ᵀ b[:w]."""
+    for i in range(w - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, w):
+            acc -= L[j, i] * out[j]
+        out[i] = acc / L[i, i]
+
+
+@njit(cache=True, nogil=True)
+def _remove(
+    Hw: FloatArray, S: FloatArray, Lw: FloatArray, lam: FloatArray, ids: IntArray, w: int, jd: int
+) -> bool:
+    """Remove working-set position jd (of w); False if the factor's update breaks down.
+
+    L without row jd is [[L₁₁, 0], [L₃₁, L₃₃]] with L₃₃L₃₃ᵀ = S₃₃ − L₃₁L₃₁ᵀ − l lᵀ (l, ``col``, the removed
+    column below the diagonal), so the new trailing block is L₃₃ updated by l: L' L'ᵀ = L₃₃L₃₃ᵀ + l lᵀ.
+    """
+    m = w - jd - 1
+    col = np.empty(m)
+    for i in range(m):
+        col[i] = Lw[jd + 1 + i, jd]
+    nk = Hw.shape[0]
+    for j in range(jd, w - 1):
+        for row in range(nk):
+            Hw[row, j] = Hw[row, j + 1]
+        lam[j] = lam[j + 1]
+        ids[j] = ids[j + 1]
+    for M in (S, Lw):
+        for i in range(w):
+            for j in range(jd, w - 1):
+                M[i, j] = M[i, j + 1]
+        for i in range(jd, w - 1):
+            for j in range(w - 1):
+                M[i, j] = M[i + 1, j]
+    for i in range(w):
+        Lw[i, w - 1] = 0.0
+        Lw[w - 1, i] = 0.0
+    for k in range(m):
+        a = jd + k
+        d = Lw[a, a]
+        r = math.sqrt(d * d + col[k] * col[k])
+        if not (d > 0.0 and math.isfinite(r)):
+            return False
+        c, s = r / d, col[k] / d
+        Lw[a, a] = r
+        for i in range(k + 1, m):
+            b = jd + i
+            Lw[b, a] = (Lw[b, a] + s * col[i]) / c
+            col[i] = c * col[i] - s * Lw[b, a]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def dual_steps(
+    Lp: IntArray,
+    Li: IntArray,
+    Lx: FloatArray,
+    Ld: FloatArray,
+    Up: IntArray,
+    Ui: IntArray,
+    Ux: FloatArray,
+    Ud: FloatArray,
+    perm_r: IntArray,
+    perm_c: IntArray,
+    Gp: IntArray,
+    Gi: IntArray,
+    Gx: FloatArray,
+    gnorm: FloatArray,
+    sn: FloatArray,
+    active: NDArray[np.bool_],
+    Hw: FloatArray,
+    S: FloatArray,
+    Lw: FloatArray,
+    lam: FloatArray,
+    ids: IntArray,
+    info: IntArray,
+    n: int,
+    tol: float,
+    max_iter: int,
+    budget: int,
+    hp: FloatArray,
+    vv: FloatArray,
+) -> int:
+    """Goldfarb–Idnani steps until no one-sided row is violated by more than tol (violation/‖g‖).
+
+    info = [|W|, steps so far, row added last]: read and updated. Each pass adds the most violated
+    row p: its column hp = K₀⁻¹[g_p; 0], then steps on λ_p, dropping the blocking rows (λ reaches 0),
+    until p joins W. Returns DONE; BUDGET after ``budget`` added rows (call again: the caller checks
+    its clock in between); MAX_ITER past ``max_iter`` steps; FULL when W has no room for one more
+    row (grow the arrays, call again); FAILURE if a drop breaks the factor; INFEASIBLE when a step
+    is unbounded in the dual (no primal step, no blocking row): then hp, vv[:|W|] and info[2] = p
+    hold the Farkas ray's parts.
+    """
+    nk = Hw.shape[0]
+    cap = Hw.shape[1]
+    rhs = np.zeros(nk)
+    work = np.empty(nk)
+    c = np.empty(cap)
+    z = np.empty(n)
+    added = 0
+    while True:
+        w = info[0]
+        p = -1
+        worst = tol
+        for j in range(sn.shape[0]):
+            if sn[j] > worst:
+                worst = sn[j]
+                p = j
+        if p < 0:
+            return DONE
+        if added >= budget:
+            return BUDGET
+        if w + 1 > cap:
+            return FULL
+        added += 1
+        info[2] = p
+        a, b = Gp[p], Gp[p + 1]
+        for k in range(a, b):
+            rhs[Gi[k]] = Gx[k] * gnorm[p]
+        lu_solve(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, rhs, work, hp)
+        gph = 0.0
+        for k in range(a, b):
+            gph += Gx[k] * gnorm[p] * hp[Gi[k]]
+            rhs[Gi[k]] = 0.0
+        lam_p = 0.0
+        while True:  # steps on λ_p until p is active (dropping blockers on the way)
+            info[1] += 1
+            if info[1] > max_iter:
+                return MAX_ITER
+            w = info[0]
+            for j in range(w):
+                acc = 0.0
+                for k in range(a, b):
+                    acc += Gx[k] * gnorm[p] * Hw[Gi[k], j]
+                c[j] = acc
+            _forward(Lw, w, c, work)
+            _backward(Lw, w, work, vv)
+            cv = 0.0
+            for j in range(w):
+                cv += c[j] * vv[j]
+            gz = gph - cv  # = −g_pᵀz ≥ 0
+            t_full = sn[p] * gnorm[p] / gz if gz > 1e-10 * gph else math.inf
+            t_drop, jd = math.inf, -1
+            for j in range(w):
+                if vv[j] > 0.0:
+                    ratio = lam[j] / vv[j]
+                    if ratio < t_drop:
+                        t_drop, jd = ratio, j
+            if t_full == math.inf and t_drop == math.inf:
+                return INFEASIBLE
+            t = min(t_full, t_drop)
+            if t_full < math.inf:
+                for r in range(n):
+                    z[r] = -hp[r]
+                for j in range(w):
+                    vj = vv[j]
+                    if vj != 0.0:
+                        for r in range(n):
+                            z[r] += Hw[r, j] * vj
+                for row in range(sn.shape[0]):
+                    acc = 0.0
+                    for k in range(Gp[row], Gp[row + 1]):
+                        acc += Gx[k] * z[Gi[k]]
+                    sn[row] += t * acc
+            for j in range(w):
+                lam[j] -= t * vv[j]
+            lam_p += t
+            if t_full <= t_drop:
+                # p joins W: column hp, couplings c, d = g_pᵀH g_p, factor row L⁻¹c
+                _forward(Lw, w, c, work)
+                acc = gph
+                for j in range(w):
+                    Lw[w, j] = work[j]
+                    Lw[j, w] = 0.0
+                    S[w, j] = c[j]
+                    S[j, w] = c[j]
+                    acc -= work[j] * work[j]
+                S[w, w] = gph
+                Lw[w, w] = math.sqrt(max(acc, 1e-300))
+                for r in range(nk):
+                    Hw[r, w] = hp[r]
+                lam[w] = lam_p
+                ids[w] = p
+                info[0] = w + 1
+                active[p] = True
+                sn[p] = 0.0
+                break
+            active[ids[jd]] = False
+            if not _remove(Hw, S, Lw, lam, ids, w, jd):
+                return FAILURE
+            info[0] = w - 1

@@ -1,0 +1,84 @@
+"""The compiled pieces of the dual active-set loop against independent truths: SciPy's own SuperLU
+solve, and a fresh Cholesky factorisation of the reduced matrix."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from busplan.active_set import DualActiveSet, _lu_parts
+from busplan.dual_steps import _remove, lu_solve
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_lu_solve_matches_superlu(seed: int) -> None:
+    """Pr K Pc = L U read back from SuperLU's factors solves K x = b as SuperLU does, for an
+    indefinite, unsymmetrically permuted sparse matrix."""
+    rng = np.random.default_rng(seed)
+    n = 80
+    K = sp.random(n, n, density=0.05, random_state=rng, data_rvs=rng.standard_normal)
+    K = (K + K.T + sp.diags(rng.choice([-3.0, 3.0], n))).tocsc()
+    lu = spla.splu(K, permc_spec="COLAMD")
+    b = rng.normal(size=n)
+    out = np.empty(n)
+    lu_solve(*_lu_parts(lu), b, np.empty(n), out)
+    np.testing.assert_allclose(out, lu.solve(b), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(K @ out, b, atol=1e-9)
+
+
+@pytest.mark.parametrize("jd", [0, 3, 6, 7])
+def test_remove_updates_the_factor_of_the_reduced_matrix(jd: int) -> None:
+    """Removing a position leaves the columns, multipliers and ids shifted down and a lower factor
+    of S without that row and column, equal to NumPy's Cholesky factor of the reduced S."""
+    rng = np.random.default_rng(jd)
+    w, cap, nk = 8, 12, 20
+    B = rng.normal(size=(w, w + 3))
+    S = np.zeros((cap, cap))
+    S[:w, :w] = B @ B.T
+    L = np.zeros((cap, cap))
+    L[:w, :w] = np.linalg.cholesky(S[:w, :w])
+    Hw = np.asfortranarray(rng.normal(size=(nk, cap)))
+    lam = rng.uniform(size=cap)
+    ids = np.arange(100, 100 + cap)
+    keep = [k for k in range(w) if k != jd]
+    expect_hw, expect_lam, expect_ids = Hw[:, keep].copy(), lam[keep].copy(), ids[keep].copy()
+    reduced = S[np.ix_(keep, keep)].copy()
+    assert _remove(Hw, S, L, lam, ids, w, jd)
+    k = w - 1
+    np.testing.assert_allclose(S[:k, :k], reduced)
+    np.testing.assert_allclose(L[:k, :k], np.linalg.cholesky(reduced), rtol=1e-12, atol=1e-12)
+    assert np.all(np.triu(L[:k, :k], 1) == 0.0) and np.all(L[:w, k] == 0.0)
+    np.testing.assert_array_equal(Hw[:, :k], expect_hw)
+    np.testing.assert_array_equal(lam[:k], expect_lam)
+    np.testing.assert_array_equal(ids[:k], expect_ids)
+
+
+def test_more_active_rows_than_the_first_capacity() -> None:
+    """150 active bounds (the working set starts with room for 64 and grows twice): the solution of
+    min ½‖x − c‖² s.t. x ≥ 1 with a coupling term is the one OSQP finds, and all 150 are active."""
+    n = 150
+    D = sp.diags([2.0 * np.ones(n), -0.5 * np.ones(n - 1)], [0, 1], format="csc")  # upper triangle
+    q = np.full(n, 1.0)  # pulls every x below its bound
+    A = sp.eye(n, format="csc")
+    lo, up = np.ones(n), np.full(n, np.inf)
+    res = DualActiveSet(D, A).solve(A.data.copy(), lo, up, q)
+    assert res.status == "solved"
+    assert len(res.active_rows) == n
+    np.testing.assert_allclose(res.x, 1.0, atol=1e-12)
+    Pf = (D + sp.triu(D, 1).T).toarray()
+    np.testing.assert_allclose(Pf @ res.x + q + res.y, 0.0, atol=1e-10)  # stationarity: y = −(P x + q)
+    assert np.all(res.y <= 1e-12)  # lower bounds: y ≤ 0
+
+
+def test_the_step_limit_and_the_clock_stop_the_loop() -> None:
+
+    n = 100
+    D = sp.eye(n, format="csc")
+    A = sp.eye(n, format="csc")
+    q, lo, up = np.ones(n), np.ones(n), np.full(n, np.inf)
+    qp = DualActiveSet(D, A)
+    assert qp.solve(A.data.copy(), lo, up, q, max_iter=10).status == "maximum iterations reached"
+    assert qp.solve(A.data.copy(), lo, up, q, deadline=0.0).status == "run time limit reached"
+    assert qp.solve(A.data.copy(), lo, up, q).iterations == n
