@@ -9,7 +9,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from busplan.active_set import DualActiveSet, _lu_parts
-from busplan.dual_steps import _remove, lu_solve
+from busplan.dual_steps import _remove, lu_solve, symmetric_product
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -82,3 +82,14 @@ def test_the_step_limit_and_the_clock_stop_the_loop() -> None:
     assert qp.solve(A.data.copy(), lo, up, q, max_iter=10).status == "maximum iterations reached"
     assert qp.solve(A.data.copy(), lo, up, q, deadline=0.0).status == "run time limit reached"
     assert qp.solve(A.data.copy(), lo, up, q).iterations == n
+
+
+def test_symmetric_product_of_an_upper_triangle() -> None:
+    rng = np.random.default_rng(3)
+    M = sp.random(40, 40, density=0.1, random_state=rng, data_rvs=rng.standard_normal)
+    M = (M + M.T + sp.eye(40)).tocsc()
+    up = sp.triu(M, format="csc")
+    v = rng.normal(size=40)
+    out = np.empty(40)
+    symmetric_product(up.indptr, up.indices, up.data, v, out)
+    np.testing.assert_allclose(out, M @ v, rtol=1e-13, atol=1e-13)

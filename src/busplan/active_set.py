@@ -29,7 +29,16 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
-from busplan.dual_steps import DONE, FAILURE, FULL, INFEASIBLE, MAX_ITER, LUParts, dual_steps
+from busplan.dual_steps import (
+    DONE,
+    FAILURE,
+    FULL,
+    INFEASIBLE,
+    MAX_ITER,
+    LUParts,
+    dual_steps,
+    symmetric_product,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -328,7 +337,7 @@ class DualActiveSet:
             )
             preferred = js
             for _try in range(FAST_ROUNDS):
-                sol = _equality_optimum(K, K_up, R, js, crow, csgn, h, qv, b_eq)
+                sol = _equality_optimum(K_up, Gs, gnorm, js, h, qv, b_eq)
                 if sol is None:
                     break
                 x, nu, lam = sol
@@ -542,12 +551,10 @@ class _KKTPattern(NamedTuple):
 
 
 def _equality_optimum(
-    K: sp.csc_matrix,
     K_up: sp.csc_matrix,
-    R: sp.csr_matrix,
+    Gs: sp.csr_matrix,
+    gnorm: FloatArray,
     js: IntArray,
-    crow: IntArray,
-    csgn: FloatArray,
     h: FloatArray,
     q: FloatArray,
     b_eq: FloatArray,
@@ -555,25 +562,29 @@ def _equality_optimum(
     """(x, ν, λ) of min ½xᵀPx + qᵀx s.t. Ex = b, G_J x = h_J (the one-sided rows js held as
     equalities) in one factorisation of
         [[P, Eᵀ, G_Jᵀ], [E, −δI, 0], [G_J, 0, −δI]] [x; ν; λ] = [−q; b; h_J]   (δ: REGULARISATION),
-    refined against δ = 0 to a residual ≤ 1e-11·(1 + ‖rhs‖∞); None if it cannot be.
+    refined against δ = 0 to a residual ≤ 1e-11·(1 + ‖rhs‖∞); None if it cannot be. K_up: K₀'s
+    upper triangle with −δ on the multipliers' diagonal; Gs, gnorm: the normalised one-sided rows
+    and their norms (G_J = the rows js of Gs times their norms).
 
     If λ ≥ 0 and x satisfies every other row, (x, ν, λ) meets all optimality conditions of the QP,
     and x is its unique minimiser (P is positive definite): this is how a replan whose active set
     did not change is solved by one factorisation, instead of the dual method's warm start, which
     needs a solve per preferred row (measured on benchmarks/bench_online.py's turn: ~1 ms against
     ~6 ms for 160 rows)."""
-    nk, k = K.shape[0], len(js)
-    n = R.shape[1]
-    Gj = R[crow[js]]
-    g_data = Gj.data * np.repeat(csgn[js], np.diff(Gj.indptr))
-    G = sp.csr_matrix((g_data, Gj.indices, Gj.indptr), shape=(k, n))
+    nk, k = K_up.shape[0], len(js)
+    n = Gs.shape[1]
+    counts = np.diff(Gs.indptr)[js]
+    g_indptr = np.concatenate([[0], np.cumsum(counts)])
+    pos = np.repeat(Gs.indptr[js] - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
+    g_indices = Gs.indices[pos]
+    g_data = Gs.data[pos] * np.repeat(gnorm[js], counts)
     # upper triangle of the augmented matrix: K₀'s, then one column per row of G ending in −δ
-    ends = Gj.indptr[1:]
+    ends = g_indptr[1:]
     up = sp.csc_matrix(
         (
             np.concatenate([K_up.data, np.insert(g_data, ends, -REGULARISATION)]),
-            np.concatenate([K_up.indices, np.insert(Gj.indices, ends, nk + np.arange(k))]),
-            np.concatenate([K_up.indptr, K_up.nnz + Gj.indptr[1:] + np.arange(1, k + 1)]),
+            np.concatenate([K_up.indices, np.insert(g_indices, ends, nk + np.arange(k))]),
+            np.concatenate([K_up.indptr, K_up.nnz + g_indptr[1:] + np.arange(1, k + 1)]),
         ),
         shape=(nk + k, nk + k),
     )
@@ -581,17 +592,18 @@ def _equality_optimum(
         ldl = qdldl.Solver(up, upper=True)
     except RuntimeError:
         return None
+    product = np.empty(nk + k)
 
-    def times(v: FloatArray) -> FloatArray:  # the unregularised augmented matrix times v
-        top = K @ v[:nk]
-        top[:n] += G.T @ v[nk:]
-        return np.concatenate([top, G @ v[:n]])
+    def residual(v: FloatArray) -> FloatArray:  # rhs − (the unregularised augmented matrix) v
+        symmetric_product(up.indptr, up.indices, up.data, v, product)
+        product[n:] += REGULARISATION * v[n:]
+        return rhs - product
 
     rhs = np.concatenate([-q, b_eq, h[js]])
     scale = 1.0 + float(np.max(np.abs(rhs), initial=0.0))
     sol = ldl.solve(rhs)
     for _ in range(REFINEMENTS + 1):
-        res = rhs - times(sol)
+        res = residual(sol)
         worst = float(np.max(np.abs(res), initial=0.0))
         if not math.isfinite(worst):
             return None

@@ -88,6 +88,25 @@ def lu_solve(
 
 
 @njit(cache=True, nogil=True)
+def symmetric_product(
+    indptr: IntArray, indices: IntArray, data: FloatArray, v: FloatArray, out: FloatArray
+) -> None:
+    """out = M v for the symmetric M whose upper triangle is the CSC matrix (indptr, indices, data)
+    (the KKT residuals of :func:`busplan.active_set._equality_optimum`)."""
+    out[:] = 0.0
+    for j in range(v.shape[0]):
+        vj = v[j]
+        acc = 0.0
+        for k in range(indptr[j], indptr[j + 1]):
+            i = indices[k]
+            a = data[k]
+            out[i] += a * vj
+            if i != j:
+                acc += a * v[i]
+        out[j] += acc
+
+
+@njit(cache=True, nogil=True)
 def _forward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
     """out[:w] = L[:w, :w]⁻¹ b[:w] (L lower-triangular)."""
     for i in range(w):
