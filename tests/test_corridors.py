@@ -71,6 +71,25 @@ def test_bounds_keep_the_query_shape() -> None:
     assert lower.shape == upper.shape == (3, 4, 5)
 
 
+@pytest.mark.parametrize("window", [0.0, 0.3])
+def test_bounds_around_are_the_tightest_of_three_queries(window: float) -> None:
+    """bounds_around(s, δ) = the tightest of bounds(s − δ), bounds(s), bounds(s + δ), beside obstacles
+    and outside the grid, in the query's shape."""
+    c = build(
+        band_regions(obstacle(shapely.box(30, -3, 34, -1)), obstacle(shapely.box(60, 1.2, 61, 3))),
+        window=window,
+    )
+    s = np.random.default_rng(1).uniform(-10.0, 110.0, (40, 25))
+    for kind in (BODY, WHEELS):
+        got_lo, got_hi = c.bounds_around(kind, s, 0.25)
+        los, his = zip(*(c.bounds(kind, s + d) for d in (-0.25, 0.0, 0.25)), strict=True)
+        assert got_lo.shape == s.shape
+        np.testing.assert_array_equal(got_lo, np.maximum.reduce(los))
+        np.testing.assert_array_equal(got_hi, np.minimum.reduce(his))
+    with pytest.raises(GeometryError, match="NaN"):
+        c.bounds_around(BODY, np.array([1.0, np.nan]), 0.25)
+
+
 def test_region_reaching_past_the_lateral_range_ends_at_the_segment_end() -> None:
     regions = [Region(Label.DRIVABLE, shapely.box(-50, -30, 150, 30))]
     c = build(regions, lateral_range=7.5)

@@ -373,6 +373,38 @@ def test_round_trips_with_hints_on_random_paths_that_may_loop(path: ReferencePat
     assert_projection(path, p, s_r, e_r)
 
 
+@FAST
+@given(path=smooth_paths(max_turn=None), seed=st.integers(0, 2**32 - 1))
+def test_body_feet_are_the_projections_of_the_body_points(path: ReferencePath, seed: int) -> None:
+    """body_feet(s, e_y, e_ψ, points) against the same computed step by step: the rear axle's
+    Cartesian pose (to_cartesian, heading), the points rotated onto it, their hinted projections
+    (to_road_with_tangent) and cos φ = cos(θ − ψ(ŝ)) from the headings, also on the extensions."""
+    rng = np.random.default_rng(seed)
+    n = 30
+    s = rng.uniform(-5.0, path.length + 5.0, n)
+    e_y = rng.uniform(-1.5, 1.5, n)
+    e_psi = rng.uniform(-0.4, 0.4, n)
+    px = np.array([-2.7, 0.0, 3.0, 6.0, 9.3, -2.7, 9.3])
+    py = np.array([1.27, 1.27, -1.27, 1.27, -1.27, -1.27, 0.0])
+    s_hat, e_hat, cos_phi = path.body_feet(s, e_y, e_psi, px, py)
+    xy = path.to_cartesian(s, e_y)
+    th = path.heading(s) + e_psi
+    c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
+    p = np.stack([xy[:, :1] + c * px - sn * py, xy[:, 1:] + sn * px + c * py], axis=-1)
+    hint = s[:, None] + px * np.cos(e_psi)[:, None] - py * np.sin(e_psi)[:, None]
+    s_ref, e_ref, _ = path.to_road_with_tangent(p, hint)
+    np.testing.assert_allclose(s_hat, s_ref, atol=1e-9)
+    np.testing.assert_allclose(e_hat, e_ref, atol=1e-9)
+    np.testing.assert_allclose(cos_phi, np.cos(th[:, None] - path.heading(s_hat)), atol=1e-9)
+    assert_projection(path, p.reshape(-1, 2), s_hat.ravel(), e_hat.ravel())
+
+
+def test_body_feet_reject_non_finite_states() -> None:
+    path = ReferencePath.from_points([(0.0, 0.0), (10.0, 0.0), (20.0, 2.0)])
+    with pytest.raises(GeometryError, match="e_y must be finite"):
+        path.body_feet([1.0], [np.nan], [0.0], [0.0], [1.0])
+
+
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_points_beyond_the_ends_project_onto_the_straight_extensions(sign: float) -> None:
     """Beyond both ends the path is the tangent line: a point γ(0) + σ t(0) + e n(0), σ < 0 (or past the

@@ -29,7 +29,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from busplan.geometry import ReferencePath
-from busplan.model import body_to_cartesian, pose_from_road
 from busplan.vehicle import Bus, Part, PointSet
 
 FloatArray = NDArray[np.float64]
@@ -93,14 +92,8 @@ def _projected(
     py: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """:func:`exact_offsets`, and cos φ (N, P): φ the bus's heading relative to the road at each
-    point's own station ŝ, as the dot product of the bus's direction with the path's unit tangent
-    at ŝ (from the projection's last evaluation)."""
-    x, y, th = pose_from_road(path, s, e_y, e_psi)
-    p = body_to_cartesian(x, y, th, px, py)
-    hint = s[:, None] + px[None, :] * np.cos(e_psi)[:, None] - py[None, :] * np.sin(e_psi)[:, None]
-    s_hat, e_hat, t = path.to_road_with_tangent(p, hint)
-    cos_phi = np.cos(th)[:, None] * t[..., 0] + np.sin(th)[:, None] * t[..., 1]
-    return s_hat, e_hat, cos_phi
+    point's own station ŝ (:meth:`ReferencePath.body_feet`)."""
+    return path.body_feet(s, e_y, e_psi, px, py)
 
 
 def arc_circle_slope(kappa: FloatArray, delta: FloatArray, y_q: FloatArray, e_psi: FloatArray) -> FloatArray:

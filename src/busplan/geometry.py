@@ -79,6 +79,9 @@ class ReferencePath:
         self._p1 = cl[0] + tl * (cl[1] + tl * (cl[2] + tl * cl[3]))
         d1 = cl[1] + tl * (2 * cl[2] + 3 * tl * cl[3])
         self._d1 = d1 / np.linalg.norm(d1)
+        # the straight extensions as plain numbers for the compiled kernels (an array argument of a
+        # compiled function called per point costs a reference count, ~10 ns each)
+        self._ends = tuple(float(v) for v in np.concatenate([self._p0, self._d0, self._p1, self._d1]))
         self._lookup = _NearestLookup(self, extension)
 
     # ------------------------------------------------------------------ construction
@@ -213,7 +216,7 @@ class ReferencePath:
         """
         out = np.empty((len(s), 2 * order + 2))
         _spline_rows(
-            self._tab, self._t.h, self.length, self._p0, self._d0, self._p1, self._d1,
+            self._tab, self._t.h, self.length, self._ends,
             np.ascontiguousarray(s, dtype=np.float64), out,
         )  # fmt: skip
         return out
@@ -308,7 +311,7 @@ class ReferencePath:
         limited to 2 m so that it cannot jump to a far branch (except along a straight extension,
         where the step is exact). Each point stops once its step is below 1e-9 m; ``iterations`` is
         the budget of most points, and the few still moving then (a hint far from the foot point)
-        continue, up to 60 steps in all (compiled: :func:`_newton_feet`).
+        continue, up to 60 steps in all (compiled: :func:`_foot`).
         Points farther from the path than its local radius of curvature may not converge (the
         distance along the path has no sharp minimum there). The residual |γ(s) + e_y n(s) − p| is
         below 1e-6 m after convergence (checked by the tests).
@@ -350,6 +353,31 @@ class ReferencePath:
         s, e_y, tangent = self._project(px, py, s, iterations, max(_MAX_ITERATIONS - iterations, 0))
         return s.reshape(shape), e_y.reshape(shape), tangent.reshape(*shape, 2)
 
+    def body_feet(
+        self, s: ArrayLike, e_y: ArrayLike, e_psi: ArrayLike, px: ArrayLike, py: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """T of vehicle-frame points (px, py) (P,) [m] with the rear axle at road states
+        (s, e_y, e_ψ) (N,) → (ŝ, ê_y, cos φ), each (N, P): the exact projection of every point,
+        started at the hint s + x_q cos e_ψ − y_q sin e_ψ (the point's own stretch of road where
+        the path comes back near itself), and φ the bus's heading relative to the road at ŝ. One
+        compiled pass (:func:`_body_feet`); equal to rounding to :meth:`to_road_with_tangent` of
+        the Cartesian points.
+
+        Raises :class:`GeometryError` for non-finite states or points."""
+        arrays = [np.ascontiguousarray(v, dtype=np.float64).ravel() for v in (s, e_y, e_psi, px, py)]
+        for name, a in zip(("s", "e_y", "e_psi", "px", "py"), arrays, strict=True):
+            if not np.isfinite(a).all():
+                raise GeometryError(f"{name} must be finite")
+        s_, ey, ep, qx, qy = arrays
+        if not (len(s_) == len(ey) == len(ep) and len(qx) == len(qy)):
+            raise GeometryError("s, e_y, e_psi must have one length and px, py another")
+        out = [np.empty((len(s_), len(qx))) for _ in range(3)]
+        _body_feet(
+            self._tab, self._t.h, self.length, self._ends,
+            s_, ey, ep, qx, qy, _MAX_ITERATIONS, *out,
+        )  # fmt: skip
+        return out[0], out[1], out[2]
+
     def _project(
         self, px: FloatArray, py: FloatArray, s: FloatArray, iterations: int, more: int = 0
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -362,10 +390,50 @@ class ReferencePath:
         e_y = np.empty_like(s)
         tangent = np.empty((len(s), 2))
         _newton_feet(
-            self._tab, self._t.h, self.length, self._p0, self._d0, self._p1, self._d1,
+            self._tab, self._t.h, self.length, self._ends,
             px, py, s, e_y, tangent, iterations + more,
         )  # fmt: skip
         return s, e_y, tangent
+
+
+@njit(cache=True, nogil=True)
+def _foot(
+    tab: FloatArray,
+    h: float,
+    length: float,
+    ends: tuple[float, ...],
+    qx: float,
+    qy: float,
+    sk: float,
+    max_steps: int,
+) -> tuple[float, float, float, float]:
+    """The foot point of (qx, qy) on the path by Newton's method on f(s) = (γ(s) − q)·γ'(s) from
+    station sk → (s, e_y, unit tangent x, y there).
+
+    f'(s) = |γ'|² + (γ − q)·γ'' (floored at 1e-3); a step is limited to 2 m except along a straight
+    extension, where Newton is exact. tab is the (9, n) coefficient block of
+    :class:`ReferencePath` (x0..x3, y0..y3, knot), h its spacing; ends the start point, start unit
+    tangent, end point and end unit tangent (x, y each) of the straight extensions.
+    e_y = (γ(s) − q) × γ'(s) / |γ'(s)| at the final station (or at the one before, when the last
+    step was below 1e-9 m: e_y is stationary in s at the foot point)."""
+    e = tx = ty = 0.0
+    for it in range(max_steps + 1):
+        x, y, dx, dy, ddx, ddy, _, _ = _spline_point(tab, h, length, ends, sk)
+        rx, ry = x - qx, y - qy
+        speed = math.sqrt(dx * dx + dy * dy)
+        e, tx, ty = (rx * dy - ry * dx) / speed, dx / speed, dy / speed
+        if it == max_steps:
+            break
+        step = (rx * dx + ry * dy) / max(dx * dx + dy * dy + rx * ddx + ry * ddy, 1e-3)
+        if abs(step) < 1e-9:
+            break
+        if abs(step) > 2.0:
+            ahead = sk - step
+            along = (sk < 0.0 and ahead < 0.0) or (sk > length and ahead > length)
+            if not along:
+                step = 2.0 if step > 0.0 else -2.0
+        sk -= step
+    return sk, e, tx, ty
 
 
 @njit(cache=True, nogil=True)
@@ -373,10 +441,7 @@ def _newton_feet(
     tab: FloatArray,
     h: float,
     length: float,
-    p0: FloatArray,
-    d0: FloatArray,
-    p1: FloatArray,
-    d1: FloatArray,
+    ends: tuple[float, ...],
     px: FloatArray,
     py: FloatArray,
     s: FloatArray,
@@ -384,54 +449,75 @@ def _newton_feet(
     tangent: FloatArray,
     max_steps: int,
 ) -> None:
-    """Foot points of (px, py) on the path by Newton's method on f(s) = (γ(s) − p)·γ'(s), one point
-    at a time, from stations s (overwritten) → s, e_y and the unit tangent (N, 2) (written).
-
-    f'(s) = |γ'|² + (γ − p)·γ'' (floored at 1e-3); a step is limited to 2 m except along a straight
-    extension, where Newton is exact. tab is the (9, n) coefficient block of
-    :class:`ReferencePath` (x0..x3, y0..y3, knot), h its spacing; p0, d0 / p1, d1 the start / end
-    points and unit tangents of the straight extensions. e_y = (γ(s) − p) × γ'(s) / |γ'(s)| at the
-    final station (or at the one before, when the last step was below 1e-9 m: e_y is stationary in
-    s at the foot point)."""
-    n = tab.shape[1]
+    """:func:`_foot` of every point (px, py) from stations s (overwritten) → s, e_y and the unit
+    tangent (N, 2) (written)."""
     for k in range(px.shape[0]):
-        sk = s[k]
-        for _ in range(max_steps + 1):
-            if sk < 0.0:
-                ds = sk
-                x, y = p0[0] + ds * d0[0], p0[1] + ds * d0[1]
-                dx, dy, ddx, ddy = d0[0], d0[1], 0.0, 0.0
-            elif sk > length:
-                ds = sk - length
-                x, y = p1[0] + ds * d1[0], p1[1] + ds * d1[1]
-                dx, dy, ddx, ddy = d1[0], d1[1], 0.0, 0.0
-            else:
-                j = min(int(sk / h), n - 1)
-                t = sk - tab[8, j]
-                x0, x1, x2, x3 = tab[0, j], tab[1, j], tab[2, j], tab[3, j]
-                y0, y1, y2, y3 = tab[4, j], tab[5, j], tab[6, j], tab[7, j]
-                x = x0 + t * (x1 + t * (x2 + t * x3))
-                y = y0 + t * (y1 + t * (y2 + t * y3))
-                dx = x1 + t * (2.0 * x2 + 3.0 * t * x3)
-                dy = y1 + t * (2.0 * y2 + 3.0 * t * y3)
-                ddx = 2.0 * x2 + 6.0 * t * x3
-                ddy = 2.0 * y2 + 6.0 * t * y3
-            rx, ry = x - px[k], y - py[k]
-            speed = math.sqrt(dx * dx + dy * dy)
-            e_y[k] = (rx * dy - ry * dx) / speed
-            tangent[k, 0], tangent[k, 1] = dx / speed, dy / speed
-            if _ == max_steps:
-                break
-            step = (rx * dx + ry * dy) / max(dx * dx + dy * dy + rx * ddx + ry * ddy, 1e-3)
-            if abs(step) < 1e-9:
-                break
-            if abs(step) > 2.0:
-                ahead = sk - step
-                along = (sk < 0.0 and ahead < 0.0) or (sk > length and ahead > length)
-                if not along:
-                    step = 2.0 if step > 0.0 else -2.0
-            sk -= step
-        s[k] = sk
+        s[k], e_y[k], tangent[k, 0], tangent[k, 1] = _foot(
+            tab, h, length, ends, px[k], py[k], s[k], max_steps
+        )
+
+
+@njit(cache=True, nogil=True)
+def _body_feet(
+    tab: FloatArray,
+    h: float,
+    length: float,
+    ends: tuple[float, ...],
+    s: FloatArray,
+    e_y: FloatArray,
+    e_psi: FloatArray,
+    px: FloatArray,
+    py: FloatArray,
+    max_steps: int,
+    s_hat: FloatArray,
+    e_hat: FloatArray,
+    cos_phi: FloatArray,
+) -> None:
+    """:meth:`ReferencePath.body_feet`, station by station: the rear axle at γ(s_i) + e_y,i n(s_i)
+    with heading θ_i = ψ(s_i) + e_ψ,i ((cos ψ, sin ψ) the unit tangent, so no angle is unwrapped),
+    each point q at p = rear axle + R(θ_i) q, projected from the hint s_i + x_q cos e_ψ − y_q sin e_ψ;
+    cos φ = (cos θ_i, sin θ_i)·τ(ŝ)."""
+    for i in range(s.shape[0]):
+        gx, gy, dx, dy, _, _, _, _ = _spline_point(tab, h, length, ends, s[i])
+        speed = math.sqrt(dx * dx + dy * dy)
+        cx, cy = dx / speed, dy / speed  # (cos ψ, sin ψ)
+        ax, ay = gx - e_y[i] * cy, gy + e_y[i] * cx
+        ce, se = math.cos(e_psi[i]), math.sin(e_psi[i])
+        c, sn = cx * ce - cy * se, cy * ce + cx * se  # (cos θ, sin θ)
+        for k in range(px.shape[0]):
+            qx = ax + c * px[k] - sn * py[k]
+            qy = ay + sn * px[k] + c * py[k]
+            hint = s[i] + px[k] * ce - py[k] * se
+            sh, eh, tx, ty = _foot(tab, h, length, ends, qx, qy, hint, max_steps)
+            s_hat[i, k], e_hat[i, k], cos_phi[i, k] = sh, eh, c * tx + sn * ty
+
+
+@njit(cache=True, nogil=True)
+def _spline_point(
+    tab: FloatArray, h: float, length: float, ends: tuple[float, ...], sk: float
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """γ and its first three derivatives at one station: (x, y, x', y', x'', y'', x⁽³⁾, y⁽³⁾). Horner
+    on the cubic of s's grid cell (tab, h, ends as in :func:`_foot`); the straight extensions
+    outside [0, length]."""
+    if sk < 0.0:
+        return ends[0] + sk * ends[2], ends[1] + sk * ends[3], ends[2], ends[3], 0.0, 0.0, 0.0, 0.0
+    if sk > length:
+        ds = sk - length
+        return ends[4] + ds * ends[6], ends[5] + ds * ends[7], ends[6], ends[7], 0.0, 0.0, 0.0, 0.0
+    j = min(int(sk / h), tab.shape[1] - 1)
+    t = sk - tab[8, j]
+    x0, x1, x2, x3 = tab[0, j], tab[1, j], tab[2, j], tab[3, j]
+    y0, y1, y2, y3 = tab[4, j], tab[5, j], tab[6, j], tab[7, j]
+    return (
+        x0 + t * (x1 + t * (x2 + t * x3)),
+        y0 + t * (y1 + t * (y2 + t * y3)),
+        x1 + t * (2.0 * x2 + 3.0 * t * x3),
+        y1 + t * (2.0 * y2 + 3.0 * t * y3),
+        2.0 * x2 + 6.0 * t * x3,
+        2.0 * y2 + 6.0 * t * y3,
+        6.0 * x3,
+        6.0 * y3,
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -439,44 +525,18 @@ def _spline_rows(
     tab: FloatArray,
     h: float,
     length: float,
-    p0: FloatArray,
-    d0: FloatArray,
-    p1: FloatArray,
-    d1: FloatArray,
+    ends: tuple[float, ...],
     s: FloatArray,
     out: FloatArray,
 ) -> None:
     """γ and its derivatives at stations s into the columns of ``out`` (one row per station): x, y,
     then x', y', x'', y'', x⁽³⁾, y⁽³⁾ as far as its columns go. Horner on the cubic of s's grid
-    cell (tab, h as in :func:`_newton_feet`); the straight extensions outside [0, length]."""
-    n = tab.shape[1]
-    rows = out.shape[1]
+    cell (tab, h, ends as in :func:`_foot`); the straight extensions outside [0, length]."""
+    cols = out.shape[1]
     for k in range(s.shape[0]):
-        sk = s[k]
-        if sk < 0.0 or sk > length:
-            if sk < 0.0:
-                bx, by, ux, uy, ds = p0[0], p0[1], d0[0], d0[1], sk
-            else:
-                bx, by, ux, uy, ds = p1[0], p1[1], d1[0], d1[1], sk - length
-            out[k, 0] = bx + ds * ux
-            out[k, 1] = by + ds * uy
-            if rows > 2:
-                out[k, 2] = ux
-                out[k, 3] = uy
-            for r in range(4, rows):
-                out[k, r] = 0.0
-            continue
-        j = min(int(sk / h), n - 1)
-        t = sk - tab[8, j]
-        for c in range(2):
-            a0, a1, a2, a3 = tab[4 * c, j], tab[4 * c + 1, j], tab[4 * c + 2, j], tab[4 * c + 3, j]
-            out[k, c] = a0 + t * (a1 + t * (a2 + t * a3))
-            if rows > 2:
-                out[k, 2 + c] = a1 + t * (2.0 * a2 + 3.0 * t * a3)
-            if rows > 4:
-                out[k, 4 + c] = 2.0 * a2 + 6.0 * t * a3
-            if rows > 6:
-                out[k, 6 + c] = 6.0 * a3
+        v = _spline_point(tab, h, length, ends, s[k])
+        for c in range(cols):
+            out[k, c] = v[c]
 
 
 class _NearestLookup:

@@ -213,7 +213,7 @@ def step_map(grid: StationGrid, z: FloatArray, u: FloatArray, repeat: int = 1) -
     """F(z_i, u_i): the exact state at s_{i+1} from z_i at s_i with curvature u_i, for all i at once.
 
     z: (repeat·N, 2), u: (repeat·N,): ``repeat`` sets of N station states, one after the other.
-    One step of :func:`rollout_states` for each (compiled; six Newton steps each, no domain checks:
+    One step of :func:`rollout_states` for each (compiled; Newton to rounding, no domain checks:
     the caller linearises around a valid rollout).
     """
     out = np.empty((len(u), 2))
@@ -229,6 +229,30 @@ def step_map(grid: StationGrid, z: FloatArray, u: FloatArray, repeat: int = 1) -
 
 
 @njit(cache=True, nogil=True)
+def _step(
+    px: float, py: float, th: float, gx: float, gy: float, tx: float, ty: float, psi1: float, u: float
+) -> tuple[float, float]:
+    """One step of the exact map: from the rear-axle pose (px, py, θ) at station i, drive an arc of
+    curvature u to the normal of station i + 1 (point (gx, gy), unit tangent (tx, ty), heading
+    ψ_{i+1}) → (e_y, e_ψ) there. Newton on the arc length as in :func:`rollout_states`, at most six
+    steps, to rounding. Plain numbers, not arrays: an array argument of a compiled function called
+    per station costs a reference count."""
+    sig = ((gx - px) * tx + (gy - py) * ty) / max(math.cos(th - psi1), 0.05)
+    for _ in range(_NEWTON):
+        half = 0.5 * u * sig
+        chord = sig * (math.sin(half) / half if half != 0.0 else 1.0)
+        f = (px + chord * math.cos(th + half) - gx) * tx + (py + chord * math.sin(th + half) - gy) * ty
+        d = f / max(math.cos(th + u * sig - psi1), 0.05)
+        sig -= d
+        if abs(d) < 1e-13:  # quadratic convergence: what is left is below rounding
+            break
+    half = 0.5 * u * sig
+    chord = sig * (math.sin(half) / half if half != 0.0 else 1.0)
+    qx, qy = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
+    return (qy - gy) * tx - (qx - gx) * ty, th + u * sig - psi1
+
+
+@njit(cache=True, nogil=True)
 def _step_rows(
     g: FloatArray, t: FloatArray, psi: FloatArray, z: FloatArray, u: FloatArray, out: FloatArray
 ) -> None:
@@ -237,21 +261,42 @@ def _step_rows(
     n = psi.shape[0] - 1
     for k in range(u.shape[0]):
         i = k % n
-        ey, ep, uk = z[k, 0], z[k, 1], u[k]
-        px, py = g[i, 0] - ey * t[i, 1], g[i, 1] + ey * t[i, 0]
-        th = psi[i] + ep
+        ey, ep = z[k, 0], z[k, 1]
+        out[k, 0], out[k, 1] = _step(
+            g[i, 0] - ey * t[i, 1], g[i, 1] + ey * t[i, 0], psi[i] + ep,
+            g[i + 1, 0], g[i + 1, 1], t[i + 1, 0], t[i + 1, 1], psi[i + 1], u[k],
+        )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _linearised_steps(
+    g: FloatArray,
+    t: FloatArray,
+    psi: FloatArray,
+    z: FloatArray,
+    u: FloatArray,
+    h: float,
+    A: FloatArray,
+    B: FloatArray,
+    F: FloatArray,
+) -> None:
+    """The loop of :func:`discretize`: F_i = F(z̄_i, ū_i) and the central differences (step h) of F
+    in e_y, e_ψ (the columns of A_i) and u (B_i), station by station."""
+    for i in range(u.shape[0]):
+        gx0, gy0, tx0, ty0, psi0 = g[i, 0], g[i, 1], t[i, 0], t[i, 1], psi[i]
         gx, gy, tx, ty, psi1 = g[i + 1, 0], g[i + 1, 1], t[i + 1, 0], t[i + 1, 1], psi[i + 1]
-        sig = ((gx - px) * tx + (gy - py) * ty) / max(math.cos(th - psi1), 0.05)
-        for _ in range(_NEWTON):
-            half = 0.5 * uk * sig
-            chord = sig * (math.sin(half) / half if half != 0.0 else 1.0)
-            f = (px + chord * math.cos(th + half) - gx) * tx + (py + chord * math.sin(th + half) - gy) * ty
-            sig -= f / max(math.cos(th + uk * sig - psi1), 0.05)
-        half = 0.5 * uk * sig
-        chord = sig * (math.sin(half) / half if half != 0.0 else 1.0)
-        qx, qy = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
-        out[k, 0] = (qy - gy) * tx - (qx - gx) * ty
-        out[k, 1] = th + uk * sig - psi1
+        ey, ep, ui = z[i, 0], z[i, 1], u[i]
+        F[i, 0], F[i, 1] = _step(gx0 - ey * ty0, gy0 + ey * tx0, psi0 + ep, gx, gy, tx, ty, psi1, ui)
+        for col in range(3):
+            dy, dp, du = (h, 0.0, 0.0) if col == 0 else ((0.0, h, 0.0) if col == 1 else (0.0, 0.0, h))
+            e1, e2 = ey + dy, ey - dy
+            a0, a1 = _step(gx0 - e1 * ty0, gy0 + e1 * tx0, psi0 + ep + dp, gx, gy, tx, ty, psi1, ui + du)
+            b0, b1 = _step(gx0 - e2 * ty0, gy0 + e2 * tx0, psi0 + ep - dp, gx, gy, tx, ty, psi1, ui - du)
+            d0, d1 = (a0 - b0) / (2.0 * h), (a1 - b1) / (2.0 * h)
+            if col < 2:
+                A[i, 0, col], A[i, 1, col] = d0, d1
+            else:
+                B[i, 0], B[i, 1] = d0, d1
 
 
 def discretize(
@@ -263,19 +308,11 @@ def discretize(
     G = F(z̄, ū) − A z̄ − B ū (N, 2) and F(z̄, ū) (N, 2): z_{i+1} = A_i z_i + B_i u_i + G_i is exact at
     (z̄, ū) and first-order accurate around it.
     """
-    zb = np.asarray(z_bar, dtype=float)[: grid.n]
-    ub = np.asarray(u_bar, dtype=float)[: grid.n]
-    # the seven evaluations (centre, ±h in e_y, e_ψ and u) in one vectorised call
-    dz = np.array([[0, 0, 0], [h, 0, 0], [-h, 0, 0], [0, h, 0], [0, -h, 0], [0, 0, h], [0, 0, -h]])
+    zb = np.ascontiguousarray(np.asarray(z_bar, dtype=float)[: grid.n])
+    ub = np.ascontiguousarray(np.asarray(u_bar, dtype=float)[: grid.n])
     n = grid.n
-    z7 = (zb[None, :, :] + dz[:, None, :2]).reshape(-1, 2)
-    u7 = (ub[None, :] + dz[:, 2:3]).ravel()
-    F7 = step_map(grid, z7, u7, repeat=7).reshape(7, n, 2)
-    F = F7[0]
-    A = np.empty((n, 2, 2))
-    A[:, :, 0] = (F7[1] - F7[2]) / (2 * h)
-    A[:, :, 1] = (F7[3] - F7[4]) / (2 * h)
-    B = (F7[5] - F7[6]) / (2 * h)
+    A, B, F = np.empty((n, 2, 2)), np.empty((n, 2)), np.empty((n, 2))
+    _linearised_steps(grid.gamma, grid.tangent, grid.psi, zb, ub, float(h), A, B, F)
     G = F - np.einsum("nij,nj->ni", A, zb) - B * ub[:, None]
     return A, B, G, F
 

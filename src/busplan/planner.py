@@ -445,8 +445,7 @@ def _anchored_bounds(
     """The corridor bounds valid for every station within ``delta`` [m] of ``anchor``: the tightest of
     the bounds at anchor − δ, anchor and anchor + δ (their windows of half-width w ≥ δ/2 overlap, so
     together they cover [anchor − δ − w, anchor + δ + w])."""
-    los, his = zip(*(corridors.bounds(kind, anchor + d) for d in (-delta, 0.0, delta)), strict=True)
-    return np.maximum.reduce(los), np.minimum.reduce(his)
+    return corridors.bounds_around(kind, anchor, delta)
 
 
 def _bounds(

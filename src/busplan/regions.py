@@ -18,6 +18,7 @@ from functools import cached_property
 
 import numpy as np
 import shapely
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from shapely.geometry.base import BaseGeometry
@@ -352,6 +353,55 @@ class Corridors:
         lower = np.maximum(b.win_lower[a], b.win_lower[c])
         upper = np.minimum(b.win_upper[a], b.win_upper[c])
         return lower, upper
+
+    def bounds_around(self, kind: CorridorKind, s: ArrayLike, delta: float) -> tuple[FloatArray, FloatArray]:
+        """The tightest of :meth:`bounds` at s − δ, s and s + δ [m] (any shape of s), in one compiled
+        pass (:func:`_window_bounds`): the bounds valid for every station within δ of s when the
+        window's half-width w ≥ δ/2 (the three windows then cover [s − δ − w, s + δ + w]).
+
+        Raises :class:`GeometryError` if any s is NaN."""
+        s = np.asarray(s, dtype=float)
+        if np.isnan(s).any():
+            where = np.argwhere(np.isnan(s))[0].tolist()
+            raise GeometryError(f"corridor query stations must be numbers, got NaN at index {where}")
+        b = self._b[kind]
+        flat = np.ascontiguousarray(s).ravel()
+        lower, upper = np.empty_like(flat), np.empty_like(flat)
+        h = self.spacing
+        _window_bounds(
+            b.win_lower, b.win_upper, self.s_min, h, np.nextafter(float(self.n_cells), 0.0),
+            self.settings.window / h, self._pad, self._m, flat, float(delta), lower, upper,
+        )  # fmt: skip
+        return lower.reshape(s.shape), upper.reshape(s.shape)
+
+
+@njit(cache=True, nogil=True)
+def _window_bounds(
+    win_lower: FloatArray,
+    win_upper: FloatArray,
+    s_min: float,
+    h: float,
+    top: float,
+    q: float,
+    pad: int,
+    m: int,
+    s: FloatArray,
+    delta: float,
+    lower: FloatArray,
+    upper: FloatArray,
+) -> None:
+    """:meth:`Corridors.bounds` at s − δ, s, s + δ, tightest of the three, point by point: cell
+    coordinate x = clip((s − s_min)/h, 0, top), windows starting at ⌊x − q⌋ + pad and
+    ⌊x + q⌋ + pad − m + 1 of the padded sliding max/min."""
+    for k in range(s.shape[0]):
+        lo, hi = -math.inf, math.inf
+        for d in (-delta, 0.0, delta):
+            x = min(max((s[k] + d - s_min) / h, 0.0), top)
+            a = math.floor(x - q) + pad
+            c = math.floor(x + q) + pad - m + 1
+            lo = max(lo, win_lower[a], win_lower[c])
+            hi = min(hi, win_upper[a], win_upper[c])
+        lower[k], upper[k] = lo, hi
 
 
 # ---------------------------------------------------------------------- helpers
