@@ -472,10 +472,39 @@ def test_a_passed_deadline_raises_and_an_infinite_one_changes_nothing() -> None:
 
 def test_the_deadline_is_checked_within_the_foot_point_search(monkeypatch: pytest.MonkeyPatch) -> None:
     """A clock that ticks once per look: the third check is the first step of the foot-point search,
-    which on a 300 m road (3000 stations, two steps) reports the stations done so far."""
+    which on a 300 m road (3000 stations, twelve steps of 7-8 blocks with a deadline) reports the
+    stations done so far."""
     ticks = iter(range(1, 100))
     monkeypatch.setattr(corridor_cuts, "time", SimpleNamespace(perf_counter=lambda: float(next(ticks))))
     regions = [Region(Label.DRIVABLE, shapely.box(-50, -2, 350, 2))]
     path = straight_path(300.0)
-    with pytest.raises(TimeLimitError, match=r"foot points: s = 0\.00–150\.40 m done"):
+    with pytest.raises(TimeLimitError, match=r"foot points: s = 0\.00–25\.60 m done"):
         Corridors.build(label_space(regions), path, regions, s_min=0.0, s_max=300.0, deadline=2.5)
+
+
+def test_a_finite_deadline_is_checked_every_few_metres_of_the_foot_search(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """With a deadline the foot-point search looks at the clock every TIMED_GROUP blocks of stations
+    (140 m at h = 0.1 m: 44 blocks, 6 looks), not once per GROUP (one look), and builds the same
+    corridors."""
+    regions = band_regions(obstacle(shapely.box(40.0, -0.5, 45.0, 1.0)))
+    space, path = label_space(regions), straight_path()
+    looks: list[str] = []
+    check = corridor_cuts.Deadline.check
+
+    def counted(self: corridor_cuts.Deadline, stage: str, s_done: float) -> None:
+        looks.append(stage)
+        check(self, stage, s_done)
+
+    monkeypatch.setattr(corridor_cuts.Deadline, "check", counted)
+    kw = {"s_min": -5.0, "s_max": 135.0}
+    untimed = Corridors.build(space, path, regions, **kw)
+    assert looks.count("foot points") == 1
+    looks.clear()
+    timed = Corridors.build(space, path, regions, **kw, deadline=time.perf_counter() + 3600.0)
+    blocks = -(-(len(timed.stations)) // corridor_cuts.BLOCK)
+    assert looks.count("foot points") == -(-blocks // corridor_cuts.TIMED_GROUP) > 1
+    for kind in (BODY, WHEELS):
+        np.testing.assert_array_equal(untimed.lower(kind), timed.lower(kind))
+        np.testing.assert_array_equal(untimed.upper(kind), timed.upper(kind))

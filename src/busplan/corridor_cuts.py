@@ -18,12 +18,14 @@ segment (:func:`station_intervals`) and the boundary pieces inside each cell (:f
 Side obstacles are cut with the normal segments directly (:func:`segment_cuts`).
 
 Everything is vectorised over stations, vertices and edges; the only loop is over groups of
-:data:`GROUP` blocks of stations in the foot search, with a deadline check after each (:class:`Deadline`).
+:data:`GROUP` (or :data:`TIMED_GROUP`) blocks of stations in the foot search, with a deadline check
+after each (:class:`Deadline`).
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -45,6 +47,9 @@ BLOCK = 32  # stations per block of the bracket search
 CHUNK = 16  # consecutive ring vertices per chunk of the bracket search
 MONOTONE = 0.9  # largest bound on κ·e for which d_j(v) is taken as monotone over a block
 GROUP = 64  # blocks per step between two deadline checks (~200 m at h = 0.1 m)
+#: Blocks per step when a deadline is set: ~25 m at h = 0.1 m, a few milliseconds between two
+#: checks (a 140 m road in one step of :data:`GROUP` blocks took 31 ms, past a 24 ms limit).
+TIMED_GROUP = 8
 
 
 @dataclass(frozen=True)
@@ -211,8 +216,8 @@ def find_feet(
     """Every foot with |t| ≤ ``reach`` [m] of every vertex on the stations s_0..s_n + h: its bracket
     (:func:`_brackets`), then Newton's method from the estimate of :func:`_first_foot`.
 
-    The blocks of stations are processed up to :data:`GROUP` at a time, with a deadline check after
-    each step."""
+    The blocks of stations are processed up to :data:`GROUP` at a time (:data:`TIMED_GROUP` when a
+    deadline is set), with a deadline check after each step."""
     n_blocks = -(-(len(f.stations) - 1) // BLOCK)
     if len(b.x) == 0:
         none = np.zeros(0)
@@ -223,7 +228,8 @@ def find_feet(
     centre, rho = np.stack([0.5 * (x0 + x1), 0.5 * (y0 + y1)], axis=1), 0.5 * np.hypot(x1 - x0, y1 - y0)
     tree = cKDTree(centre)
     out = []
-    steps = np.array_split(np.arange(n_blocks), -(-n_blocks // GROUP))
+    group = GROUP if clock.at == math.inf else TIMED_GROUP
+    steps = np.array_split(np.arange(n_blocks), -(-n_blocks // group))
     for blocks in steps:
         k, j, d0, d1, e0, mono = _brackets(b, f, blocks, tree, centre, rho, reach, singular_margin)
         hint = _first_foot(f, j, d0, e0, max(1.0 - singular_margin, 1e-3))

@@ -254,8 +254,8 @@ class Corridors:
         s_min, s_max: first and last station [m]; may lie outside [0, path.length] (the path
             continues straight there).
         deadline: a ``time.perf_counter()`` value [s]; it is checked before the first stage, between
-            stages and after every :data:`~busplan.corridor_cuts.GROUP` blocks of stations
-            (~200 m at h = 0.1 m) of the foot-point search.
+            stages and after every :data:`~busplan.corridor_cuts.TIMED_GROUP` blocks of stations
+            (~25 m at h = 0.1 m) of the foot-point search.
 
         Raises :class:`SettingsError` for s_min ≥ s_max or non-finite stations,
         :class:`ScenarioError` for a region side other than "left", "right" or None, and
