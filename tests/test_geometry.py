@@ -534,3 +534,12 @@ def test_shapes_are_preserved() -> None:
     assert s_r.shape == e_r.shape == (3, 4)
     np.testing.assert_allclose(s_r, s, atol=1e-9)
     assert path.to_road(np.empty((0, 2)))[0].shape == (0,)
+
+
+def test_nan_stations_evaluate_to_nan() -> None:
+    """The compiled evaluation never turns a NaN station into a table index: NaN in, NaN out."""
+    path = ReferencePath.from_points([(0.0, 0.0), (10.0, 0.0), (20.0, 3.0)])
+    s = np.array([np.nan, 5.0, -np.inf, np.inf])
+    p = path.position(s)
+    assert np.isnan(p[0]).all() and np.isfinite(p[1]).all()
+    assert np.isnan(path.curvature(s)[0]) and np.isnan(path.tangent(s)[0]).all()

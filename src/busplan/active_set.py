@@ -151,7 +151,6 @@ class _ActiveSet:
             self.L[start:k, start:k] = np.linalg.cholesky(self.S[start:k, start:k] - l21 @ l21.T)
         except np.linalg.LinAlgError:
             return False
-        self.L[:k, k:] = 0.0
         return True
 
 
@@ -469,7 +468,8 @@ class DualActiveSet:
         W.w = 0
 
 
-#: Rows the compiled loop adds between two looks at the clock (a step takes ~20 µs).
+#: Rows the compiled loop adds between two looks at the clock (a step takes ~0.1 ms on a 100 m plan,
+#: so the deadline is seen within ~2 ms).
 STEPS_PER_CALL = 16
 
 

@@ -498,7 +498,9 @@ def _spline_point(
 ) -> tuple[float, float, float, float, float, float, float, float]:
     """γ and its first three derivatives at one station: (x, y, x', y', x'', y'', x⁽³⁾, y⁽³⁾). Horner
     on the cubic of s's grid cell (tab, h, ends as in :func:`_foot`); the straight extensions
-    outside [0, length]."""
+    outside [0, length]; NaN at a NaN station (never an index from it)."""
+    if math.isnan(sk):
+        return math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan
     if sk < 0.0:
         return ends[0] + sk * ends[2], ends[1] + sk * ends[3], ends[2], ends[3], 0.0, 0.0, 0.0, 0.0
     if sk > length:
