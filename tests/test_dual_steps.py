@@ -93,3 +93,31 @@ def test_symmetric_product_of_an_upper_triangle() -> None:
     out = np.empty(40)
     symmetric_product(up.indptr, up.indices, up.data, v, out)
     np.testing.assert_allclose(out, M @ v, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_screening_does_not_change_the_steps(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rows far inside their bounds are updated only when x has moved far enough to reach them. On
+    random QPs whose rows lie from millimetres to metres inside their bounds, the answer and the
+    step count equal those of the unscreened loop (the outer function run as Python with a
+    screening distance of 0, which brings every row up to date at every step)."""
+    import busplan.dual_steps as ds
+
+    rng = np.random.default_rng(seed)
+    n, m = 40, 120
+    M = sp.random(n, n, density=0.1, random_state=rng) + sp.eye(n)
+    P = sp.triu((M @ M.T).tocsc(), format="csc")
+    q = 5.0 * rng.normal(size=n)
+    A = sp.random(m, n, density=0.05, random_state=rng, data_rvs=rng.standard_normal).tocsc()
+    A = (A + sp.csc_matrix((rng.normal(size=m), (np.arange(m), rng.integers(0, n, m))), shape=(m, n))).tocsc()
+    A.sum_duplicates()
+    A.sort_indices()
+    ax = A @ rng.normal(size=n)
+    lo, up = ax - rng.uniform(0.0, 3.0, m), ax + rng.uniform(0.0, 3.0, m)
+    screened = DualActiveSet(P, A).solve(A.data.copy(), lo, up, q)
+    monkeypatch.setattr(ds, "SCREEN", 0.0)  # read by the Python form only: every row refreshed each step
+    monkeypatch.setattr("busplan.active_set.dual_steps", ds.dual_steps.py_func)
+    plain = DualActiveSet(P, A).solve(A.data.copy(), lo, up, q)
+    assert screened.status == plain.status == "solved"
+    assert screened.iterations == plain.iterations > 5
+    np.testing.assert_allclose(screened.x, plain.x, atol=1e-10)
