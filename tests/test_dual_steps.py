@@ -8,7 +8,8 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from busplan.active_set import DualActiveSet, _lu_parts
+import busplan.dual_steps as ds
+from busplan.active_set import DualActiveSet, _equality_optimum, _lu_parts, _Shortcut
 from busplan.dual_steps import _remove, lu_solve, symmetric_product
 
 
@@ -101,8 +102,6 @@ def test_screening_does_not_change_the_steps(seed: int, monkeypatch: pytest.Monk
     random QPs whose rows lie from millimetres to metres inside their bounds, the answer and the
     step count equal those of the unscreened loop (the outer function run as Python with a
     screening distance of 0, which brings every row up to date at every step)."""
-    import busplan.dual_steps as ds
-
     rng = np.random.default_rng(seed)
     n, m = 40, 120
     M = sp.random(n, n, density=0.1, random_state=rng) + sp.eye(n)
@@ -121,3 +120,33 @@ def test_screening_does_not_change_the_steps(seed: int, monkeypatch: pytest.Monk
     assert screened.status == plain.status == "solved"
     assert screened.iterations == plain.iterations > 5
     np.testing.assert_allclose(screened.x, plain.x, atol=1e-10)
+
+
+def test_the_kept_kkt_pattern_gives_the_exact_equality_optimum() -> None:
+    """A sequence of row sets J (growing, shrinking, growing again) through one _Shortcut: each answer
+    equals the dense KKT solve of exactly those rows held as equalities (rows of the kept pattern
+    outside J must have no effect), and a set inside the pattern is refactorised, not re-analysed."""
+    rng = np.random.default_rng(7)
+    n, n_eq, rows = 30, 4, 40
+    M = rng.normal(size=(n, n))
+    P = M @ M.T + n * np.eye(n)
+    E = rng.normal(size=(n_eq, n))
+    Gn = rng.normal(size=(rows, n)) * (rng.random((rows, n)) < 0.15)
+    Gn[np.arange(rows), rng.integers(0, n, rows)] = 1.0
+    gnorm = np.linalg.norm(Gn, axis=1)
+    Gs = sp.csr_matrix(Gn / gnorm[:, None])
+    q, b_eq, h = rng.normal(size=n), rng.normal(size=n_eq), rng.normal(size=rows)
+    K = np.block([[P, E.T], [E, np.zeros((n_eq, n_eq))]])
+    K_up = sp.triu(sp.csc_matrix(K + np.diag(np.r_[np.zeros(n), np.full(n_eq, -1e-12)])), format="csc")
+    shortcut, key = _Shortcut(), b"qp"
+    for js, reused in [([1, 5, 9], False), ([1, 9], True), ([1, 2, 9, 20], False), ([2, 20], True)]:
+        j = np.array(js)
+        before = shortcut.solver
+        sol = _equality_optimum(shortcut, key, K_up, Gs, gnorm, j, h, q, b_eq)
+        assert (shortcut.solver is before) is reused  # refactorised in place, or analysed anew
+        assert sol is not None
+        G = Gn[j]
+        A = np.block([[K, np.r_[G.T, np.zeros((n_eq, len(j)))]], [G, np.zeros((len(j), n_eq + len(j)))]])
+        want = np.linalg.solve(A, np.r_[-q, b_eq, h[j]])
+        np.testing.assert_allclose(np.concatenate(sol), want, atol=1e-9)
+        assert set(js) <= set(shortcut.rows.tolist())

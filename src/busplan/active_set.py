@@ -206,6 +206,7 @@ class DualActiveSet:
         self._csr_indices, self._csr_indptr = by_row.indices, by_row.indptr
         self._signed: dict[bytes, tuple[IntArray, IntArray, IntArray, IntArray]] = {}
         self._kkt: dict[bytes, _KKTPattern] = {}
+        self._shortcut = _Shortcut()
 
     def _kkt_pattern(self, eq: NDArray[np.bool_]) -> _KKTPattern:
         """K₀'s patterns for this set of equality rows (cached): see :class:`_KKTPattern`."""
@@ -329,6 +330,7 @@ class DualActiveSet:
         b_eq = 0.5 * (lower[eq_rows] + upper[eq_rows])
         js = _preferred(prefer, m, up, lo) if prefer is not None else np.zeros(0, np.intp)
         if len(js):
+            key = eq.tobytes() + up.tobytes() + b"|" + lo.tobytes()  # what the positions js index
             # the preferred rows as the active set, corrected a few times (primal-dual active set:
             # drop the rows with λ < 0, add the violated ones); accepted only once optimal
             K_up = sp.csc_matrix(
@@ -336,7 +338,7 @@ class DualActiveSet:
             )
             preferred = js
             for _try in range(FAST_ROUNDS):
-                sol = _equality_optimum(K_up, Gs, gnorm, js, h, qv, b_eq)
+                sol = _equality_optimum(self._shortcut, key, K_up, Gs, gnorm, js, h, qv, b_eq)
                 if sol is None:
                     break
                 x, nu, lam = sol
@@ -550,7 +552,78 @@ class _KKTPattern(NamedTuple):
     gather_upper: IntArray
 
 
+class _Shortcut:
+    """The KKT matrix of :func:`_equality_optimum` in a pattern kept across tries and SQP iterations,
+    so that QDLDL's symbolic analysis (AMD ordering, elimination tree: ~0.28 ms of a 0.31 ms
+    factorisation at 100 m) is done once per pattern and each try only refactorises numerically.
+
+    The pattern holds the rows U ⊇ J of every try so far: a row of U outside J gets zero couplings
+    and −1 on its diagonal, so its multiplier is exactly 0 and the system is exactly that of J. U
+    grows when a try brings a row outside it, and starts again from J when it has become more than
+    twice as large as needed (a long run of replans). ``key`` identifies the equality rows and the
+    one-sided rows whose positions J indexes."""
+
+    def __init__(self) -> None:
+        self.key = b""
+        self.rows = np.zeros(0, np.intp)
+        self.solver: qdldl.Solver | None = None
+
+    def matrix(
+        self, key: bytes, K_up: sp.csc_matrix, Gs: sp.csr_matrix, gnorm: FloatArray, js: IntArray
+    ) -> tuple[sp.csc_matrix, NDArray[np.bool_], bool]:
+        """(the augmented upper triangle for rows js, which rows of U are js, whether the pattern is
+        the one factorised before)."""
+        known = key == self.key and self.solver is not None
+        same = known and not len(np.setdiff1d(js, self.rows)) and len(self.rows) <= 2 * len(js) + 64
+        if not same:
+            rows = np.union1d(self.rows, js) if known else js.copy()
+            if len(rows) > 2 * len(js) + 64:
+                rows = js.copy()
+            self.key, self.rows, self.solver = key, rows, None
+            self._layout(K_up, Gs)
+        enabled = np.isin(self.rows, js, assume_unique=True)
+        g_data = Gs.data[self._pos] * (gnorm[self.rows] * enabled)[self._row]
+        data = np.empty(self._nnz)
+        data[: K_up.nnz] = K_up.data
+        data[self._g_slots] = g_data
+        data[self._d_slots] = np.where(enabled, -REGULARISATION, -1.0)
+        nk, k = K_up.shape[0], len(self.rows)
+        up = sp.csc_matrix((data, self._indices, self._indptr), shape=(nk + k, nk + k))
+        return up, enabled, same
+
+    def _layout(self, K_up: sp.csc_matrix, Gs: sp.csr_matrix) -> None:
+        nk, rows = K_up.shape[0], self.rows
+        k = len(rows)
+        counts = np.diff(Gs.indptr)[rows]
+        g_indptr = np.concatenate([[0], np.cumsum(counts)])
+        self._pos = np.repeat(Gs.indptr[rows] - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
+        self._row = np.repeat(np.arange(k), counts)
+        # column nk + i: row i's entries of G, then its diagonal
+        col_start = K_up.nnz + g_indptr[:-1] + np.arange(k)
+        self._g_slots = np.repeat(col_start - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
+        self._d_slots = col_start + counts
+        self._nnz = K_up.nnz + g_indptr[-1] + k
+        self._indices = np.empty(self._nnz, dtype=np.intp)
+        self._indices[: K_up.nnz] = K_up.indices
+        self._indices[self._g_slots] = Gs.indices[self._pos]
+        self._indices[self._d_slots] = nk + np.arange(k)
+        self._indptr = np.concatenate([K_up.indptr, K_up.nnz + g_indptr[1:] + np.arange(1, k + 1)])
+
+    def factor(self, up: sp.csc_matrix, same: bool) -> qdldl.Solver | None:
+        """QDLDL's factors of ``up``: a numeric refactorisation when the pattern is the one analysed."""
+        try:
+            if same and self.solver is not None:
+                self.solver.update(up, upper=True)
+            else:
+                self.solver = qdldl.Solver(up, upper=True)
+        except (RuntimeError, ValueError):
+            self.solver = None
+        return self.solver
+
+
 def _equality_optimum(
+    shortcut: _Shortcut,
+    key: bytes,
     K_up: sp.csc_matrix,
     Gs: sp.csr_matrix,
     gnorm: FloatArray,
@@ -559,47 +632,37 @@ def _equality_optimum(
     q: FloatArray,
     b_eq: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-    """(x, ν, λ) of min ½xᵀPx + qᵀx s.t. Ex = b, G_J x = h_J (the one-sided rows js held as
+    """(x, ν, λ) of min ½xᵀPx + qᵀx s.t. Ex = b, G_J x = h_J (the one-sided rows js, sorted, held as
     equalities) in one factorisation of
         [[P, Eᵀ, G_Jᵀ], [E, −δI, 0], [G_J, 0, −δI]] [x; ν; λ] = [−q; b; h_J]   (δ: REGULARISATION),
     refined against δ = 0 to a residual ≤ 1e-11·(1 + ‖rhs‖∞); None if it cannot be. K_up: K₀'s
     upper triangle with −δ on the multipliers' diagonal; Gs, gnorm: the normalised one-sided rows
-    and their norms (G_J = the rows js of Gs times their norms).
+    and their norms (G_J = the rows js of Gs times their norms); shortcut, key: the kept pattern
+    (:class:`_Shortcut`).
 
     If λ ≥ 0 and x satisfies every other row, (x, ν, λ) meets all optimality conditions of the QP,
     and x is its unique minimiser (P is positive definite): this is how a replan whose active set
     did not change is solved by one factorisation, instead of the dual method's warm start, which
     needs a solve per preferred row (measured on benchmarks/bench_online.py's turn: ~1 ms against
     ~6 ms for 160 rows)."""
-    nk, k = K_up.shape[0], len(js)
+    nk = K_up.shape[0]
     n = Gs.shape[1]
-    counts = np.diff(Gs.indptr)[js]
-    g_indptr = np.concatenate([[0], np.cumsum(counts)])
-    pos = np.repeat(Gs.indptr[js] - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
-    g_indices = Gs.indices[pos]
-    g_data = Gs.data[pos] * np.repeat(gnorm[js], counts)
-    # upper triangle of the augmented matrix: K₀'s, then one column per row of G ending in −δ
-    ends = g_indptr[1:]
-    up = sp.csc_matrix(
-        (
-            np.concatenate([K_up.data, np.insert(g_data, ends, -REGULARISATION)]),
-            np.concatenate([K_up.indices, np.insert(g_indices, ends, nk + np.arange(k))]),
-            np.concatenate([K_up.indptr, K_up.nnz + g_indptr[1:] + np.arange(1, k + 1)]),
-        ),
-        shape=(nk + k, nk + k),
-    )
-    try:
-        ldl = qdldl.Solver(up, upper=True)
-    except RuntimeError:
+    up, enabled, same = shortcut.matrix(key, K_up, Gs, gnorm, js)
+    ldl = shortcut.factor(up, same)
+    if ldl is None:
         return None
-    product = np.empty(nk + k)
+    product = np.empty(up.shape[0])
+    # the regularisation put back: the multipliers of E and of J (the other rows' −1 is exact)
+    back = np.concatenate([np.full(nk - n, REGULARISATION), np.where(enabled, REGULARISATION, 0.0)])
 
     def residual(v: FloatArray) -> FloatArray:  # rhs − (the unregularised augmented matrix) v
         symmetric_product(up.indptr, up.indices, up.data, v, product)
-        product[n:] += REGULARISATION * v[n:]
+        product[n:] += back * v[n:]
         return rhs - product
 
-    rhs = np.concatenate([-q, b_eq, h[js]])
+    h_rows = np.zeros(len(enabled))
+    h_rows[enabled] = h[js]
+    rhs = np.concatenate([-q, b_eq, h_rows])
     scale = 1.0 + float(np.max(np.abs(rhs), initial=0.0))
     sol = ldl.solve(rhs)
     for _ in range(REFINEMENTS + 1):
@@ -608,6 +671,6 @@ def _equality_optimum(
         if not math.isfinite(worst):
             return None
         if worst <= 1e-11 * scale:
-            return sol[:n], sol[n:nk], sol[nk:]
+            return sol[:n], sol[n:nk], sol[nk:][enabled]
         sol = sol + ldl.solve(res)
     return None
