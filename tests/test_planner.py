@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 from functools import cache
@@ -13,7 +14,7 @@ import pytest
 from shapely.geometry import box
 
 import busplan
-from busplan import PlannerSettings, PlanStatus
+from busplan import PlannerSettings, PlanStatus, planner
 from busplan.geometry import ReferencePath
 from busplan.scenario import Label, Region, Scenario, StartState
 from busplan.vehicle import Bus
@@ -188,3 +189,32 @@ def test_the_stopping_test_allows_for_a_slow_contraction(rho: float) -> None:
     else:
         assert estimate == float(steps[k]) >= rest
     assert _remaining(0.01, None) == 0.01 and _remaining(0.01, 0.0101) == 0.01
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_the_garbage_collector_is_held_during_a_plan_and_given_back(
+    enabled: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """No cyclic collection can fall inside a plan (it is off while the SQP runs, also in a plan
+    nested in another), and the collector's state is as the caller left it afterwards."""
+    seen: list[bool] = []
+    sqp = planner._sqp
+
+    def spy(*args: object, **kw: object) -> busplan.Plan:
+        seen.append(gc.isenabled())
+        return sqp(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(planner, "_sqp", spy)
+    sc = busplan.load_scenario(EXAMPLES / "tight_passage.toml")
+    was = gc.isenabled()
+    try:
+        gc.enable() if enabled else gc.disable()
+        with planner._collector_held():
+            assert busplan.plan(sc).status is PlanStatus.SOLVED
+            assert not gc.isenabled()
+        assert gc.isenabled() is enabled
+        assert busplan.plan(sc).status is PlanStatus.SOLVED
+        assert gc.isenabled() is enabled
+    finally:
+        gc.enable() if was else gc.disable()
+    assert seen == [False, False]

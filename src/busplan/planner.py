@@ -10,10 +10,14 @@ judge:     the rolled-out path is measured in the Cartesian frame (busplan.verif
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
 import math
+import threading
 import time
 from collections import OrderedDict
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,6 +115,35 @@ def _blas_controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
+_held_lock = threading.Lock()
+_held = {"count": 0, "was_enabled": False}
+
+
+@contextlib.contextmanager
+def _collector_held() -> Iterator[None]:
+    """Python's cyclic garbage collector held off while a plan runs, and given back as it was.
+
+    Why: numba's compiled kernels keep ~50,000 Python objects alive, and a full collection of the
+    process's objects then takes 40-80 ms (20 ms without them), far longer than a warm replan; one
+    falling inside a plan broke its time limit (5 of 1,952 time-limited fuzz plans). A plan
+    allocates little that only the collector can free, so collections simply run after it. Nested
+    and concurrent plans share the hold (the last one out gives it back). An application with a
+    control loop can also move its long-lived objects out of the collector's way once, after the
+    first plan: ``gc.freeze()`` (docs/online.md)."""
+    with _held_lock:
+        if _held["count"] == 0:
+            _held["was_enabled"] = gc.isenabled()
+            gc.disable()
+        _held["count"] += 1
+    try:
+        yield
+    finally:
+        with _held_lock:
+            _held["count"] -= 1
+            if _held["count"] == 0 and _held["was_enabled"]:
+                gc.enable()
+
+
 def plan(
     scenario: Scenario,
     settings: PlannerSettings | None = None,
@@ -157,7 +190,7 @@ def plan(
     # The QPs' dense factorisations are small: BLAS threads only contend for the cores (measured: a
     # 200×200 Cholesky 0.5 ms on one thread, 28 ms with OpenBLAS's threads on a busy 2-core machine).
     deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
-    with _blas_controller().limit(limits=1, user_api="blas"):
+    with _blas_controller().limit(limits=1, user_api="blas"), _collector_held():
         try:
             prob = _prepare(
                 scenario, cfg, corridors, s_start, horizon, start or scenario.start, fixed_curvature, deadline
