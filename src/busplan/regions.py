@@ -340,10 +340,7 @@ class Corridors:
         queries outside the grid get the end cells' bounds). O(1) per point, no Python loop.
 
         Raises :class:`GeometryError` if any s is NaN."""
-        s = np.asarray(s, dtype=float)
-        if np.isnan(s).any():
-            where = np.argwhere(np.isnan(s))[0].tolist()
-            raise GeometryError(f"corridor query stations must be numbers, got NaN at index {where}")
+        s = _query_stations(s)
         b = self._b[kind]
         h = self.spacing
         x = np.clip((s - self.s_min) / h, 0.0, np.nextafter(float(self.n_cells), 0.0))
@@ -360,10 +357,7 @@ class Corridors:
         window's half-width w ≥ δ/2 (the three windows then cover [s − δ − w, s + δ + w]).
 
         Raises :class:`GeometryError` if any s is NaN."""
-        s = np.asarray(s, dtype=float)
-        if np.isnan(s).any():
-            where = np.argwhere(np.isnan(s))[0].tolist()
-            raise GeometryError(f"corridor query stations must be numbers, got NaN at index {where}")
+        s = _query_stations(s)
         b = self._b[kind]
         flat = np.ascontiguousarray(s).ravel()
         lower, upper = np.empty_like(flat), np.empty_like(flat)
@@ -405,6 +399,15 @@ def _window_bounds(
 
 
 # ---------------------------------------------------------------------- helpers
+def _query_stations(s: ArrayLike) -> FloatArray:
+    """Corridor query stations as floats; :class:`GeometryError` if any is NaN."""
+    out = np.asarray(s, dtype=float)
+    if np.isnan(out).any():
+        where = np.argwhere(np.isnan(out))[0].tolist()
+        raise GeometryError(f"corridor query stations must be numbers, got NaN at index {where}")
+    return out
+
+
 def _frozen(a: FloatArray) -> FloatArray:
     a = np.ascontiguousarray(a, dtype=float)
     a.setflags(write=False)
