@@ -79,21 +79,8 @@ def exact_offsets(
     The Newton projection starts at the hint ŝ ≈ s̄ + x_q cos ē_ψ − y_q sin ē_ψ, so the projection
     is the one belonging to the bus's own stretch of road where the path comes back near itself.
     """
-    s_hat, e_hat, _ = _projected(path, s, e_y, e_psi, px, py)
+    s_hat, e_hat, _ = path.body_feet(s, e_y, e_psi, px, py)
     return s_hat, e_hat
-
-
-def _projected(
-    path: ReferencePath,
-    s: FloatArray,
-    e_y: FloatArray,
-    e_psi: FloatArray,
-    px: FloatArray,
-    py: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """:func:`exact_offsets`, and cos φ (N, P): φ the bus's heading relative to the road at each
-    point's own station ŝ (:meth:`ReferencePath.body_feet`)."""
-    return path.body_feet(s, e_y, e_psi, px, py)
 
 
 def arc_circle_slope(kappa: FloatArray, delta: FloatArray, y_q: FloatArray, e_psi: FloatArray) -> FloatArray:
@@ -201,7 +188,7 @@ class ExactLine:
         px: FloatArray,
         py: FloatArray,
     ) -> PointOffsets:
-        s_hat, e_hat, cos_phi = _projected(path, s, e_y, e_psi, px, py)
+        s_hat, e_hat, cos_phi = path.body_feet(s, e_y, e_psi, px, py)  # φ: heading relative to the road at ŝ
         c = np.maximum(cos_phi, 0.05)
         return PointOffsets(s_hat, e_hat, np.cos(e_psi)[:, None] / c, px[None, :] / c)
 
