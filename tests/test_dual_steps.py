@@ -150,3 +150,17 @@ def test_the_kept_kkt_pattern_gives_the_exact_equality_optimum() -> None:
         want = np.linalg.solve(A, np.r_[-q, b_eq, h[j]])
         np.testing.assert_allclose(np.concatenate(sol), want, atol=1e-9)
         assert set(js) <= set(shortcut.rows.tolist())
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_gather_columns_in_place_equals_fancy_indexing(seed: int) -> None:
+    """Permutations with cycles, subsets with dropped columns, and the identity: A[:, :m] = A[:, keep]."""
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        ncol = int(rng.integers(1, 14))
+        m = int(rng.integers(0, ncol + 1))
+        keep = rng.permutation(ncol)[:m].astype(np.intp)
+        A = np.asfortranarray(rng.normal(size=(7, ncol)))
+        want = A[:, keep].copy()
+        ds.gather_columns(A, keep)
+        np.testing.assert_array_equal(A[:, :m], want)

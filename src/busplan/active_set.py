@@ -37,6 +37,7 @@ from busplan.dual_steps import (
     MAX_ITER,
     LUParts,
     dual_steps,
+    gather_columns,
     symmetric_product,
 )
 
@@ -106,15 +107,16 @@ class _ActiveSet:
         self.lam = np.concatenate([self.lam[:w], np.zeros(cap - w)])
         self.ids = np.concatenate([self.ids[:w], np.empty(cap - w, dtype=np.intp)])
 
-    def set(self, idx: IntArray, Hw: FloatArray, S: FloatArray, L: FloatArray) -> None:
-        """Replace the whole set (multipliers to be filled in by the caller)."""
+    def adopt(self, idx: IntArray, Hw: FloatArray, S: FloatArray, L: FloatArray) -> None:
+        """Replace the whole set by rows idx whose columns are Hw[:, :len(idx)] (Hw, Fortran order,
+        becomes the set's own array; its width is the capacity); multipliers to be filled in by the
+        caller."""
         w = len(idx)
-        cap = max(64, 1 << w.bit_length())
+        cap = Hw.shape[1]
         self.w = w
         self.ids = np.empty(cap, dtype=np.intp)
         self.ids[:w] = idx
-        self.Hw = np.empty((Hw.shape[0], cap), order="F")
-        self.Hw[:, :w] = Hw
+        self.Hw = Hw
         self.S = np.zeros((cap, cap))
         self.S[:w, :w] = S
         self.L = np.zeros((cap, cap))
@@ -130,8 +132,7 @@ class _ActiveSet:
         k = len(keep)
         self.ids[:k] = self.ids[keep]
         self.w = k
-        tail = keep[first:]
-        self.Hw[:, first:k] = self.Hw[:, tail]
+        gather_columns(self.Hw, keep)  # in place: the columns before ``first`` stay
         self.S[:k, :k] = self.S[np.ix_(keep, keep)]
         self.lam[:k] = self.lam[keep]
         return self.refactor(first)
@@ -440,23 +441,30 @@ class DualActiveSet:
         """Make the preferred constraints active with their equality-constrained multipliers; drop
         those with λ < 0 in rounds. Rows dependent on the others are left out (:func:`_independent`);
         W stays empty if none is left."""
-        nk = len(base)
+        nk, k = len(base), len(js)
         g = [row(int(j)) for j in js]
         counts = [len(cols) for cols, _ in g]
         cols_all = np.concatenate([cols for cols, _ in g])
         vals_all = np.concatenate([vals for _, vals in g])
-        GJ = sp.csr_matrix(
-            (vals_all, cols_all, np.concatenate([[0], np.cumsum(counts)])), shape=(len(js), nk)
-        )
-        B = np.zeros((nk, len(js)), order="F")
-        B[cols_all, np.repeat(np.arange(len(js)), counts)] = vals_all
-        Hj = lu.solve(B)
-        S = np.asarray(GJ @ Hj)  # G_J H G_Jᵀ
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        GJ = sp.csr_matrix((vals_all, cols_all, starts), shape=(k, nk))
+        # the columns K₀⁻¹[g_j; 0], solved WARM_CHUNK at a time straight into the working set's array
+        # (one nk × cap array, not the right-hand sides, solutions and selected columns as copies)
+        Hw = np.empty((nk, max(64, k + max(32, k // 4))), order="F")  # room for the dual steps to add
+        S = np.empty((k, k))  # G_J H G_Jᵀ
+        for c0 in range(0, k, WARM_CHUNK):
+            c1 = min(c0 + WARM_CHUNK, k)
+            B = np.zeros((nk, c1 - c0), order="F")
+            sel = slice(starts[c0], starts[c1])
+            B[cols_all[sel], np.repeat(np.arange(c1 - c0), counts[c0:c1])] = vals_all[sel]
+            Hw[:, c0:c1] = lu.solve(B)
+            S[:, c0:c1] = GJ @ Hw[:, c0:c1]
         S = 0.5 * (S + S.T)
         keep, L = _independent(S)
         if not len(keep):
             return
-        W.set(js[keep], Hj[:, keep], S[np.ix_(keep, keep)], L)
+        gather_columns(Hw, keep)
+        W.adopt(js[keep], Hw, S[np.ix_(keep, keep)], L)
         gx = np.array([vals @ base[cols] for cols, vals in g])
         while len(W):
             lam = W.solve_s(gx[keep] - h[js[keep]])
@@ -469,6 +477,9 @@ class DualActiveSet:
                 break
         W.w = 0
 
+
+#: Preferred rows solved at a time in the dual method's warm start (the right-hand sides' size).
+WARM_CHUNK = 64
 
 #: Rows the compiled loop adds between two looks at the clock (a step takes ~0.1 ms on a 100 m plan,
 #: so the deadline is seen within ~2 ms).

@@ -416,3 +416,48 @@ def _steps(
             if not _remove(Hw, S, Lw, lam, ids, w, jd):
                 return FAILURE
             info[0] = w - 1
+
+
+@njit(cache=True, nogil=True)
+def gather_columns(A: FloatArray, keep: IntArray) -> None:
+    """A[:, :m] = A[:, keep] in place (m = len(keep); keep distinct column indices), with one spare
+    column: the working set's columns after a warm start picks its rows, without a second copy of
+    them (nk × |J| doubles, ~100 MB for a 1 km plan).
+
+    Column d receives old column keep[d]. Taking keep[d] → d as edges, every column has at most one
+    edge in and one out, so they form paths and cycles: a path is copied from its end (a
+    destination whose old column nobody needs) backwards, a cycle with its first column saved."""
+    m = keep.shape[0]
+    rows = A.shape[0]
+    needed_by = np.full(A.shape[1], -1, dtype=np.intp)
+    for d in range(m):
+        needed_by[keep[d]] = d
+    done = np.zeros(m, dtype=np.bool_)
+    for end in range(m):
+        if needed_by[end] >= 0 or done[end]:
+            continue
+        cur = end
+        while cur < m and not done[cur]:
+            src = keep[cur]
+            if src != cur:
+                for r in range(rows):
+                    A[r, cur] = A[r, src]
+            done[cur] = True
+            cur = src
+    spare = np.empty(rows)
+    for start in range(m):
+        if done[start]:
+            continue
+        for r in range(rows):
+            spare[r] = A[r, start]
+        cur = start
+        while True:
+            src = keep[cur]
+            done[cur] = True
+            if src == start:
+                for r in range(rows):
+                    A[r, cur] = spare[r]
+                break
+            for r in range(rows):
+                A[r, cur] = A[r, src]
+            cur = src
