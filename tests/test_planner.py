@@ -218,3 +218,21 @@ def test_the_garbage_collector_is_held_during_a_plan_and_given_back(
     finally:
         gc.enable() if was else gc.disable()
     assert seen == [False, False]
+
+
+def test_warm_up_plans_its_scene_once_per_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    """warm_up() plans a small built-in scene (cold, then warm-started) the first time, then nothing."""
+    calls: list[str] = []
+    real = planner.plan
+
+    def counted(scene: Scenario, *args: object, **kw: object) -> busplan.Plan:
+        result = real(scene, *args, **kw)  # type: ignore[arg-type]
+        calls.append(result.status.value)
+        return result
+
+    monkeypatch.setattr(planner, "plan", counted)
+    monkeypatch.setattr(planner, "_warmed", False)
+    busplan.warm_up()
+    assert calls == ["solved", "solved"]
+    busplan.warm_up()
+    assert len(calls) == 2

@@ -22,7 +22,7 @@ from busplan.errors import (
 from busplan.geometry import ReferencePath
 from busplan.online import OnlinePlanner, OnlineSettings
 from busplan.plan import Plan, PlanStatus
-from busplan.planner import plan
+from busplan.planner import plan, warm_up
 from busplan.scenario import Label, Region, Scenario, StartState, load_scenario
 from busplan.settings import PlannerSettings
 from busplan.vehicle import PRESETS, Bus
@@ -51,5 +51,6 @@ __all__ = [
     "load_scenario",
     "plan",
     "verify",
+    "warm_up",
 ]
 __version__ = "0.1.0"

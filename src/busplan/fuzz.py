@@ -47,7 +47,7 @@ from busplan.errors import BusplanError, InputFileError
 from busplan.files import write_json
 from busplan.plan import Plan, PlanStatus
 from busplan.planner import plan as run_plan
-from busplan.planner import resolve_settings
+from busplan.planner import resolve_settings, warm_up
 from busplan.scenario import Scenario, scenario_from_dict
 from busplan.vehicle import PRESETS, Bus
 from busplan.verify import verify
@@ -694,9 +694,12 @@ def _jobs(seed: int, n: int) -> Iterator[tuple[int, int]]:
 
 def _results(seed: int, n: int, workers: int) -> Iterator[CaseResult]:
     if workers <= 1:
+        warm_up()
         yield from map(_run_one, _jobs(seed, n))
         return
-    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+    # each worker compiles or loads the planner's kernels before its first case, so that no case's
+    # time (and no time-limited case's overrun) includes them
+    with multiprocessing.get_context("spawn").Pool(workers, initializer=warm_up) as pool:
         results = pool.imap_unordered(_run_one, _jobs(seed, n))
         for _ in range(n):
             try:  # a worker that dies (e.g. a segfault) loses its cases: stop waiting for them

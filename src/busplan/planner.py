@@ -23,11 +23,14 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from shapely.geometry import box
 from threadpoolctl import ThreadpoolController
 
 from busplan.active_set import DualActiveSet
 from busplan.distortion import BodyModel, PointOffsets, body_spec
+from busplan.dual_steps import gather_columns
 from busplan.errors import TimeLimitError
+from busplan.geometry import ReferencePath
 from busplan.model import (
     ModelError,
     Rollout,
@@ -55,9 +58,9 @@ from busplan.qp import (
     start_block,
 )
 from busplan.regions import CorridorKind, Corridors, CorridorSettings, label_space
-from busplan.scenario import Scenario, StartState
+from busplan.scenario import Label, Region, Scenario, StartState
 from busplan.settings import PlannerSettings
-from busplan.vehicle import PointSet
+from busplan.vehicle import Bus, PointSet
 from busplan.verify import verify
 
 FloatArray = NDArray[np.float64]
@@ -945,3 +948,33 @@ def _failed(
         timing=Timing(time.perf_counter() - t_start, timing["geometry"], timing["assembly"], timing["solve"]),
         diagnosis=(diag,),
     )
+
+
+# ---------------------------------------------------------------------- start-up
+_warmed = False
+
+
+def warm_up() -> None:
+    """Compile (the first run after an install) or load (later runs) the planner's numba kernels
+    now, by planning a small built-in scene once per process, so that the first real plan does not
+    pay for it: seconds for a compilation, ~0.3 s for loading from the on-disk cache. Call it at
+    start-up before time-limited planning (``busplan fuzz`` does, in every worker); plain ``plan()``
+    calls work without it, their first one is just slower."""
+    global _warmed
+    if _warmed:
+        return
+    ref = ReferencePath.from_points([(x, 0.0) for x in np.arange(0.0, 41.0, 2.0)])
+    regions = (
+        Region(Label.DRIVABLE, box(-20.0, -2.0, 70.0, 2.0), "lane"),
+        Region(Label.DRIVABLE, box(-20.0, 2.0, 70.0, 5.0), "opposite lane"),
+        Region(Label.SWEEPABLE, box(-20.0, -3.5, 70.0, -2.0), "curb"),
+        Region(Label.OBSTACLE, box(22.0, -3.0, 28.0, -0.8), "stopped vehicle"),
+    )
+    scene = Scenario("warm-up", Bus(), ref, regions)
+    first = plan(scene)
+    if (
+        first.active_set is not None
+    ):  # a warm-started replan: the KKT shortcut and the dual method's warm start
+        plan(scene, warm_start=first.active_set, s_start=1.0, horizon=20.0)
+    gather_columns(np.zeros((1, 2), order="F"), np.array([1, 0], dtype=np.intp))
+    _warmed = True
