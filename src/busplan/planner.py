@@ -972,9 +972,8 @@ def warm_up() -> None:
     )
     scene = Scenario("warm-up", Bus(), ref, regions)
     first = plan(scene)
-    if (
-        first.active_set is not None
-    ):  # a warm-started replan: the KKT shortcut and the dual method's warm start
+    if first.active_set is not None:
+        # a warm-started replan: the KKT shortcut and the dual method's warm start
         plan(scene, warm_start=first.active_set, s_start=1.0, horizon=20.0)
     gather_columns(np.zeros((1, 2), order="F"), np.array([1, 0], dtype=np.intp))
     _warmed = True
