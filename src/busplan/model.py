@@ -209,25 +209,6 @@ def _rollout_rows(
     return -1, 0.0
 
 
-def step_map(grid: StationGrid, z: FloatArray, u: FloatArray, repeat: int = 1) -> FloatArray:
-    """F(z_i, u_i): the exact state at s_{i+1} from z_i at s_i with curvature u_i, for all i at once.
-
-    z: (repeat·N, 2), u: (repeat·N,): ``repeat`` sets of N station states, one after the other.
-    One step of :func:`rollout_states` for each (compiled; Newton to rounding, no domain checks:
-    the caller linearises around a valid rollout).
-    """
-    out = np.empty((len(u), 2))
-    _step_rows(
-        grid.gamma,
-        grid.tangent,
-        grid.psi,
-        np.ascontiguousarray(z, dtype=np.float64),
-        np.ascontiguousarray(u, dtype=np.float64),
-        out,
-    )
-    return out
-
-
 @njit(cache=True, nogil=True)
 def _step(
     px: float, py: float, th: float, gx: float, gy: float, tx: float, ty: float, psi1: float, u: float
@@ -250,22 +231,6 @@ def _step(
     chord = sig * (math.sin(half) / half if half != 0.0 else 1.0)
     qx, qy = px + chord * math.cos(th + half), py + chord * math.sin(th + half)
     return (qy - gy) * tx - (qx - gx) * ty, th + u * sig - psi1
-
-
-@njit(cache=True, nogil=True)
-def _step_rows(
-    g: FloatArray, t: FloatArray, psi: FloatArray, z: FloatArray, u: FloatArray, out: FloatArray
-) -> None:
-    """The loop of :func:`step_map`: row k of ``out`` is the state at station (k mod N) + 1 from
-    state z[k] at station k mod N with curvature u[k] (N = len(psi) − 1)."""
-    n = psi.shape[0] - 1
-    for k in range(u.shape[0]):
-        i = k % n
-        ey, ep = z[k, 0], z[k, 1]
-        out[k, 0], out[k, 1] = _step(
-            g[i, 0] - ey * t[i, 1], g[i, 1] + ey * t[i, 0], psi[i] + ep,
-            g[i + 1, 0], g[i + 1, 1], t[i + 1, 0], t[i + 1, 1], psi[i + 1], u[k],
-        )  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
