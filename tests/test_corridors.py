@@ -13,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from busplan import corridor_cuts
+from busplan import regions as regions_module
 from busplan.errors import GeometryError, ScenarioError, SettingsError, TimeLimitError
 from busplan.geometry import ReferencePath
 from busplan.regions import CorridorKind, Corridors, CorridorSettings, LabelledSpace, label_space
@@ -51,6 +52,74 @@ def build(regions: list[Region], s_min: float = 0.0, s_max: float = 100.0, **kw:
     )
 
 
+# ---------------------------------------------------------------------- labelled space
+def _closed_by_union(polys: list[shapely.Geometry]) -> shapely.Geometry:
+    """The definition: the cascaded union, then the closing by SEAM (a disc, then mitred)."""
+    u = shapely.union_all(polys)
+    return u.buffer(regions_module.SEAM).buffer(-regions_module.SEAM, join_style="mitre")
+
+
+@st.composite
+def overlapping_polygons(draw: st.DrawFn) -> list[shapely.Geometry]:
+    """Rotated boxes, discs and a box with a hole, overlapping or edge to edge."""
+    polys: list[shapely.Geometry] = []
+    for _ in range(draw(st.integers(1, 6))):
+        x, y = draw(st.floats(-20, 20)), draw(st.floats(-5, 5))
+        w, h = draw(st.floats(0.5, 15)), draw(st.floats(0.5, 6))
+        kind = draw(st.sampled_from(["box", "disc", "holed"]))
+        if kind == "disc":
+            polys.append(shapely.Point(x, y).buffer(0.5 * w, quad_segs=draw(st.integers(2, 32))))
+            continue
+        box = shapely.box(x, y, x + w, y + h)
+        if kind == "holed":
+            box = box.difference(shapely.box(x + 0.25 * w, y + 0.25 * h, x + 0.75 * w, y + 0.75 * h))
+        polys.append(shapely.affinity.rotate(box, draw(st.floats(0, 180)), origin=(0, 0)))
+    return polys
+
+
+@settings(max_examples=60, deadline=None)
+@given(polys=overlapping_polygons())
+def test_closed_union_of_a_collection_is_the_closing_of_the_union(polys: list[shapely.Geometry]) -> None:
+    """The dilated collection is the dilated union: the two routes agree to the chords of the disc
+    (≤ 5 µm), and the result covers the union but for those chords."""
+    fast, ref = regions_module._closed_union(polys), _closed_by_union(polys)
+    assert fast.is_valid
+    assert shapely.hausdorff_distance(fast.boundary, ref.boundary) <= 1e-5
+    assert shapely.union_all(polys).buffer(-1e-5).difference(fast).area <= 1e-12
+
+
+def test_label_space_closes_seams_between_bands_and_keeps_real_gaps() -> None:
+    """Bands edge to edge, their shared edge sampled at different points and off by 0.5 mm, merge;
+    a 5 mm gap stays unlabelled (obstacle); obstacles are cut out; sweepable = allowed ∖ drivable."""
+    lane = shapely.Polygon([(0, -2), (100, -2), (100, 2), *[(x, 2.0) for x in np.linspace(100, 0, 37)]])
+    opposite = shapely.Polygon(
+        [(0, 2.0005), *[(x, 2.0005) for x in np.linspace(0, 100, 51)], (100, 5), (0, 5)]
+    )
+    curb = shapely.box(0, -3.5, 100, -2.005)  # 5 mm gap below the lane
+    van = shapely.box(40, -1, 48, 1)
+    space = label_space(
+        [
+            Region(Label.DRIVABLE, lane),
+            Region(Label.DRIVABLE, opposite),
+            Region(Label.SWEEPABLE, curb),
+            Region(Label.OBSTACLE, van),
+        ]
+    )
+    expected_drivable = shapely.box(0, -2, 100, 5).difference(van)
+    assert space.drivable.symmetric_difference(expected_drivable).area < 1e-6
+    assert not space.allowed.contains(shapely.Point(20, -2.0025))  # the real gap
+    assert space.allowed.contains(shapely.Point(20, -3.0)) and space.sweepable.contains(
+        shapely.Point(20, -3.0)
+    )
+    assert space.obstacles.equals(van)
+    binary = label_space(
+        [Region(Label.DRIVABLE, lane), Region(Label.SWEEPABLE, curb)], sweepable_is_obstacle=True
+    )
+    assert binary.allowed.equals(binary.drivable) and binary.obstacles.contains(shapely.Point(20, -3.0))
+    empty = label_space([Region(Label.OBSTACLE, van)])
+    assert empty.allowed.is_empty and empty.drivable.is_empty
+
+
 # ---------------------------------------------------------------------- straight road
 def test_straight_band_body_reaches_sweepable_and_wheels_stay_on_drivable() -> None:
     c = build(band_regions(), s_min=-5.0, s_max=105.0)
@@ -63,6 +132,21 @@ def test_straight_band_body_reaches_sweepable_and_wheels_stay_on_drivable() -> N
         lower, upper = c.bounds(kind, s)
         np.testing.assert_allclose(lower, lo, atol=1e-9)
         np.testing.assert_allclose(upper, hi, atol=1e-9)
+
+
+@pytest.mark.parametrize("poke", [5e-9, -5e-9])
+def test_wheel_corridor_is_clipped_to_the_body_where_their_edges_meet(poke: float) -> None:
+    """Drivable and allowed space share an edge, computed separately: the drivable one a few 1e-9 m
+    outside (or inside) the allowed one. The wheel corridor stays open, inside both."""
+    allowed = shapely.box(-50, -3.5, 150, 2)
+    drivable = shapely.box(-50, -2, 150, 2 + poke)
+    space = LabelledSpace(allowed, drivable, shapely.Polygon())
+    c = Corridors.build(space, straight_path(), (), s_min=0.0, s_max=100.0)
+    np.testing.assert_allclose(c.upper(WHEELS), min(2.0, 2.0 + poke), atol=1e-12)
+    np.testing.assert_allclose(c.lower(WHEELS), -2.0, atol=1e-12)
+    assert (c.upper(WHEELS) <= c.upper(BODY)).all()
+    lower, upper = c.bounds(WHEELS, np.linspace(0.0, 100.0, 500))
+    assert (lower < upper).all()
 
 
 def test_bounds_keep_the_query_shape() -> None:

@@ -73,9 +73,21 @@ class LabelledSpace:
 SEAM = 1e-3
 
 
-def _close_seams(g: BaseGeometry) -> BaseGeometry:
-    """Morphological closing by SEAM with mitred joins (corners stay sharp)."""
-    return g.buffer(SEAM, join_style="mitre").buffer(-SEAM, join_style="mitre")
+def _closed_union(polygons: Sequence[BaseGeometry]) -> BaseGeometry:
+    """The union U of ``polygons`` with its seams closed: (⋃P ⊕ D) ⊖ B, D the disc of radius SEAM
+    and the erosion ⊖ B by SEAM with mitred joins (corners stay sharp).
+
+    The disc dilation distributes over unions, U ⊕ D = ⋃(P ⊕ D), and GEOS buffers a collection as
+    the union of its parts' buffers, so U is never formed on its own. (A mitred dilation would not
+    distribute: a part's corner near another part's edge grows a mitre spike that fills a notch of
+    U by up to 0.1 mm.) GEOS inscribes the disc's arcs by chords, 8 per quarter, so convex corners
+    come back cut by ≤ SEAM·(1 − cos(π/32)) ≈ 5 µm. For a lane and a curb band sharing a 100 m edge
+    sampled at different stations this takes 0.7 ms against 2.6 ms for a cascaded union then the
+    closing (tests/test_corridors.py compares the two routes)."""
+    if not polygons:
+        return shapely.Polygon()
+    grown = shapely.GeometryCollection(list(polygons)).buffer(SEAM)
+    return grown.buffer(-SEAM, join_style="mitre")
 
 
 def label_space(
@@ -90,22 +102,19 @@ def label_space(
     interrupted); past it :class:`busplan.errors.TimeLimitError` is raised."""
     regions = list(regions)
 
-    def union(*labels: Label) -> BaseGeometry:
+    def polygons(*labels: Label) -> list[BaseGeometry]:
         if time.perf_counter() > deadline:
             raise TimeLimitError("time limit reached while labelling the space")
-        return shapely.union_all([r.polygon for r in regions if r.label in labels])
+        return [r.polygon for r in regions if r.label in labels]
 
-    obstacles = union(Label.OBSTACLE)
-    drivable_raw = union(Label.DRIVABLE)
-    sweep_raw = union(Label.SWEEPABLE)
-    # one cascaded union of all free polygons: 3-4× faster than drivable ∪ sweepable where a lane
-    # and a curb band share a long edge sampled at different stations (the same set to 1e-15 m²)
-    free_raw = drivable_raw if sweepable_is_obstacle else union(Label.DRIVABLE, Label.SWEEPABLE)
-    drivable = _close_seams(drivable_raw).difference(obstacles)
-    allowed = _close_seams(free_raw).difference(obstacles)
+    obstacles = shapely.union_all(polygons(Label.OBSTACLE))
+    drivable = _closed_union(polygons(Label.DRIVABLE)).difference(obstacles)
+    free = (Label.DRIVABLE,) if sweepable_is_obstacle else (Label.DRIVABLE, Label.SWEEPABLE)
+    allowed = _closed_union(polygons(*free)).difference(obstacles)
     for g in (allowed, drivable):
         shapely.prepare(g)
-    return LabelledSpace(allowed, drivable, obstacles, sweep_raw if sweepable_is_obstacle else None)
+    swept = shapely.union_all(polygons(Label.SWEEPABLE)) if sweepable_is_obstacle else None
+    return LabelledSpace(allowed, drivable, obstacles, swept)
 
 
 # ====================================================================== lateral corridors
@@ -225,9 +234,11 @@ class Corridors:
              intervals with t_hi ≤ its smallest t there; side="right" only intervals with t_lo ≥ its
              largest t. Among the admitted intervals the nearest to 0 is taken as above; if none is
              admitted, the station is closed.
-           WHEELS: among the drivable intervals lying inside the chosen body interval, the one
-           containing, else nearest to, the body's held point clip(0, body t_lo, body t_hi); closed
-           where the body is closed.
+           WHEELS: among the drivable intervals clipped to the chosen body interval (those that
+           overlap it), the one containing, else nearest to, the body's held point
+           clip(0, body t_lo, body t_hi); closed where the body is closed. (Clipping, not a
+           containment test: where a drivable edge is also the allowed edge, the two are computed
+           apart and may differ by ~1e-8 m either way.)
         3. Cells. The bound on the open cell (s_j, s_{j+1}) × (lower, upper) starts as the tightest
            of its two stations, [max(lo_j, lo_{j+1}), min(hi_j, hi_{j+1})], and is then cleared of
            every piece of the region's boundary inside it: the edges of step 1, mapped to (s, t)
@@ -293,7 +304,10 @@ class Corridors:
         body_lo, body_hi = _choose(st, lo, hi, ok, zero, n + 1)
         open_ = body_lo <= body_hi
         held = np.clip(zero, np.where(open_, body_lo, 0.0), np.where(open_, body_hi, 0.0))
-        ok = open_[st_w] & (lo_w >= body_lo[st_w] - TOL) & (hi_w <= body_hi[st_w] + TOL)
+        # the wheelbase is part of the body: drivable intervals are clipped to the body's, so that a
+        # drivable edge on the body's edge, computed ~1e-8 m apart, neither pokes out nor is rejected
+        lo_w, hi_w = np.maximum(lo_w, body_lo[st_w]), np.minimum(hi_w, body_hi[st_w])
+        ok = open_[st_w] & (lo_w < hi_w)
         wheel_lo, wheel_hi = _choose(st_w, lo_w, hi_w, ok, held, n + 1)
         clock.check("station intervals", float(s_max))
 
