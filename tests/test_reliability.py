@@ -238,13 +238,13 @@ def test_the_judge_stops_at_the_planners_deadline(monkeypatch: pytest.MonkeyPatc
     judge stage that runs past the limit ends the plan as not_converged and unverified (never solved,
     never a verdict), and the message says why. Without a time limit the same plan is solved."""
     judge = sys.modules["busplan.verify"]  # the module (busplan.verify is also the function)
-    real = judge.swept_area
+    real = judge.max_depth
 
-    def slow_swept_area(*args: Any, **kwargs: Any) -> Any:
+    def slow_max_depth(*args: Any, **kwargs: Any) -> Any:
         time.sleep(0.6)  # one stage of the judge that takes longer than the time left
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(judge, "swept_area", slow_swept_area)
+    monkeypatch.setattr(judge, "max_depth", slow_max_depth)
     sc = load_scenario(EXAMPLE)
     result = busplan.plan(sc, PlannerSettings(time_limit=0.5))
     assert result.status is PlanStatus.NOT_CONVERGED, result.message

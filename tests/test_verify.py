@@ -205,12 +205,37 @@ def test_without_the_report_figures_the_verdict_is_the_same() -> None:
         lean = verify(scenario(*regions), x, 0 * x, 0 * x, require_wheels_in_drivable=False, report=False)
         assert lean.max_overhang_exit is None and lean.swept_area_outside_drivable is None
         assert full.max_overhang_exit is not None and full.swept_area_outside_drivable is not None
-        assert dataclasses.replace(lean, max_overhang_exit=None, swept_area_outside_drivable=None) == (
-            dataclasses.replace(full, max_overhang_exit=None, swept_area_outside_drivable=None)
-        )
+        assert dataclasses.replace(lean, figures=None) == dataclasses.replace(full, figures=None)
         d = lean.to_dict()
         assert d["max_overhang_exit"] is None and d["swept_area_outside_drivable"] is None
     assert not verify(scenario(*blocked), x, 0 * x, 0 * x, report=False).safe
+
+
+def test_report_figures_are_measured_when_first_read(monkeypatch: pytest.MonkeyPatch) -> None:
+    """verify() returns before the swept area is measured; the first read measures both figures once,
+    and a pickled or compared verdict carries the measured values."""
+    import importlib
+    import pickle
+
+    judge = importlib.import_module("busplan.verify")
+    calls: list[int] = []
+    real = judge.swept_area
+
+    def counted(*args: object) -> float:
+        calls.append(1)
+        return real(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(judge, "swept_area", counted)
+    x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
+    v = verify(scenario(*lane_edge_regions()), x, 0 * x, 0 * x, require_wheels_in_drivable=False)
+    assert calls == [] and v.safe
+    area = v.swept_area_outside_drivable
+    assert calls == [1] and area == pytest.approx(D_EXIT * (TRAVEL + BUS.length), rel=0.02)
+    assert v.max_overhang_exit == pytest.approx(D_EXIT, abs=0.01) and calls == [1]
+    w = verify(scenario(*lane_edge_regions()), x, 0 * x, 0 * x, require_wheels_in_drivable=False)
+    back = pickle.loads(pickle.dumps(w))
+    assert len(calls) == 2 and back.swept_area_outside_drivable == area and back == v
+    assert len(calls) == 2
 
 
 def test_swept_area_of_a_straight_drive_over_a_lane_edge() -> None:

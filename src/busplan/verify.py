@@ -57,7 +57,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -93,6 +94,37 @@ class VerificationError(BusplanError, ValueError):
     allowed or drivable space to judge against."""
 
 
+class ReportFigures:
+    """The verdict's report figures (max_overhang_exit [m], swept_area_outside_drivable [m²]), measured
+    on first use: they are not part of ``safe`` and cost about half the judge's time, which a caller
+    that plans every cycle and reads only the safety figures need not pay. The measurement keeps the
+    judged samples alive until then; pickling or copying measures first."""
+
+    __slots__ = ("_measure", "_values")
+
+    def __init__(
+        self, measure: Callable[[], tuple[float, float]] | None, values: tuple[float, float] | None = None
+    ):
+        self._measure = measure
+        self._values = values
+
+    def values(self) -> tuple[float, float]:
+        """(max_overhang_exit, swept_area_outside_drivable), measured now if not yet."""
+        if self._values is None:
+            assert self._measure is not None
+            self._values = self._measure()
+            self._measure = None  # release the samples
+        return self._values
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (ReportFigures, (None, self.values()))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ReportFigures) and self.values() == other.values()
+
+    __hash__ = None  # type: ignore[assignment]
+
+
 @dataclass(frozen=True)
 class Verdict:
     """What the judge measured on a path (lengths in [m], areas in [m²], angles in [rad]).
@@ -102,29 +134,40 @@ class Verdict:
     penetration: δ(body, allowed), the deepest point of the body inside obstacle space, 0 when clear.
     min_clearance: min over poses of dist(body, obstacle space), 0 when touching or penetrating.
     wheel_exit: δ(wheelbase rectangle, drivable).
-    max_overhang_exit: δ(body, drivable), the paper's "maximum amount the body exits the road"; None
-        when not computed (``verify(report=False)``: the report figures, not part of ``safe``).
-    swept_area_outside_drivable: area of S ∖ drivable [m²], S the region swept by the body moving
-        through the samples (see the module docstring; ≥ the union of the sampled bodies); None when
-        not computed.
     max_curvature: max |κ| of the interpolating arcs [1/m].
     max_curvature_rate: max |κ_{i+1} − κ_i| / ((ℓ_i + ℓ_{i+1})/2) over consecutive arcs [1/m per m].
     max_heading_mismatch: max |ψ_{i+1} − (end heading of arc i)| [rad].
     problems: why it is unsafe, each naming the path length and (x, y).
     worst_penetration_at: (x, y) of the deepest body point in obstacle space [m], None when clear.
+    figures: the report figures below, measured when first read (None: not measured at all,
+        ``verify(report=False)``).
+
+    Properties (the report figures, not part of ``safe``):
+    max_overhang_exit: δ(body, drivable), the paper's "maximum amount the body exits the road"; None
+        without ``figures``.
+    swept_area_outside_drivable: area of S ∖ drivable [m²], S the region swept by the body moving
+        through the samples (see the module docstring; ≥ the union of the sampled bodies); None
+        without ``figures``.
     """
 
     safe: bool
     penetration: float
     min_clearance: float
     wheel_exit: float
-    max_overhang_exit: float | None
-    swept_area_outside_drivable: float | None
     max_curvature: float
     max_curvature_rate: float
     max_heading_mismatch: float
     problems: tuple[str, ...]
     worst_penetration_at: tuple[float, float] | None
+    figures: ReportFigures | None = field(default=None, repr=False)
+
+    @property
+    def max_overhang_exit(self) -> float | None:
+        return None if self.figures is None else self.figures.values()[0]
+
+    @property
+    def swept_area_outside_drivable(self) -> float | None:
+        return None if self.figures is None else self.figures.values()[1]
 
     def to_dict(self) -> dict[str, Any]:
         """The verdict as written in plan files (floats rounded to 1e-6)."""
@@ -360,11 +403,12 @@ def verify(
     space: the scenario's labelled space, if already computed (``label_space(scenario.regions)``); pass
         the same object to judge many paths cheaply (its regions are prepared once and cached).
     deadline: a ``time.perf_counter()`` value, checked between the judge's stages (sampling, obstacle
-        space, drivable space, swept area); past it the judge stops with
-        :class:`busplan.errors.TimeLimitError` (a judgement is complete or not given).
-    report: also measure the report figures max_overhang_exit and swept_area_outside_drivable (about
-        half the judge's time on a 60 m plan); without them they are None, and ``safe`` and every
-        other figure are the same.
+        space, drivable space); past it the judge stops with
+        :class:`busplan.errors.TimeLimitError` (a judgement is complete or not given). The report
+        figures are measured after, when first read, whatever the deadline.
+    report: give the report figures max_overhang_exit and swept_area_outside_drivable, measured when
+        first read (about half the judge's time on a 60 m plan, :class:`ReportFigures`); without
+        them they are None, and ``safe`` and every other figure are the same.
 
     Raises :class:`VerificationError` for invalid poses or options, or a scenario without allowed or
     drivable space.
@@ -428,15 +472,12 @@ def verify(
     wheel = max_depth(wheels, wheel_out, drivable, near_drivable)
     if require_wheels_in_drivable:
         depth_problem("wheelbase leaves drivable space", wheel, wheels, wheel_out, drivable)
-    overhang: float | None = None
-    swept: float | None = None
-    if report:
+    on_time("drivable space")
+
+    def measure_report() -> tuple[float, float]:
         off_road = ~bodies.inside(drivable, near_drivable)
         overhang = max_depth(bodies, np.flatnonzero(off_road), drivable, near_drivable).value
-    on_time("drivable space")
-    if report:
-        swept = swept_area(bodies, sx, sy, sh, curv, bus.outline(), off_road, drivable)
-    on_time("swept area")
+        return overhang, swept_area(bodies, sx, sy, sh, curv, bus.outline(), off_road, drivable)
 
     kin = _kinematics(arcs, ha, bus)
     if check_kinematics:
@@ -452,11 +493,10 @@ def verify(
         penetration=pen.value,
         min_clearance=clearance,
         wheel_exit=wheel.value,
-        max_overhang_exit=overhang,
-        swept_area_outside_drivable=swept,
         max_curvature=kin.max_curvature,
         max_curvature_rate=kin.max_curvature_rate,
         max_heading_mismatch=kin.max_heading_mismatch,
         problems=tuple(problems),
         worst_penetration_at=pen.point if pen.value > 0 else None,
+        figures=ReportFigures(measure_report) if report else None,
     )
