@@ -185,3 +185,34 @@ def test_the_warm_start_keeps_a_maximal_independent_subset_of_the_preferred_rows
     for j in set(range(6)) - set(keep.tolist()):
         coef, *_ = np.linalg.lstsq(basis.T, G[j], rcond=None)
         assert np.abs(basis.T @ coef - G[j]).max() < 1e-9
+
+
+def test_one_solver_across_bound_patterns_and_values_equals_fresh_solvers() -> None:
+    """One instance keeps per bound pattern (equalities, upper, lower rows) the matrices whose data
+    each solve replaces, the last PATTERNS of them: solving a sequence that cycles through more
+    patterns than that, with new values each time and a warm start from the last active set,
+    gives each time what a fresh instance gives, and the KKT conditions hold."""
+    from busplan import active_set
+
+    P, q, A, lo0, up0 = random_qp(11, n=24, m=50)
+    solver = DualActiveSet(P, A)
+    rng = np.random.default_rng(3)
+    patterns = []
+    for _ in range(active_set.PATTERNS + 3):
+        lo, up = lo0.copy(), up0.copy()
+        free = rng.random(len(lo)) < 0.15
+        lo[free & (np.arange(len(lo)) >= 4)] = -np.inf
+        patterns.append((lo, up))
+    last = None
+    for step in range(3 * len(patterns)):
+        lo, up = patterns[(7 * step) % len(patterns)]
+        data = A.data * (1.0 + 0.05 * rng.standard_normal(A.nnz))
+        Ak = sp.csc_matrix((data, A.indices, A.indptr), shape=A.shape)
+        prefer = None if last is None else (last.active_rows, last.active_sides)
+        res = solver.solve(data, lo, up, q, prefer=prefer)
+        fresh = DualActiveSet(P, A).solve(data.copy(), lo, up, q)
+        assert res.status == fresh.status == "solved"
+        np.testing.assert_allclose(res.x, fresh.x, atol=1e-8)
+        check_kkt(P, q, Ak, lo, up, res.x, res.y)
+        assert len(solver._rows) <= active_set.PATTERNS
+        last = res

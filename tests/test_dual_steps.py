@@ -164,3 +164,25 @@ def test_gather_columns_in_place_equals_fancy_indexing(seed: int) -> None:
         want = A[:, keep].copy()
         ds.gather_columns(A, keep)
         np.testing.assert_array_equal(A[:, :m], want)
+
+
+@pytest.mark.parametrize("lower", [True, False])
+def test_split_triangle_equals_scipy_tril_triu(lower: bool) -> None:
+    """The strict triangle and the diagonal of a triangular CSC matrix with unsorted indices and a
+    missing diagonal entry, against scipy.sparse.tril/triu and .diagonal()."""
+    rng = np.random.default_rng(5)
+    n = 40
+    M = sp.random(n, n, density=0.2, random_state=rng, data_rvs=rng.standard_normal) + sp.eye(n)
+    T = (sp.tril(M) if lower else sp.triu(M)).tolil()
+    T[17, 17] = 0.0
+    T = T.tocsc()
+    T.eliminate_zeros()
+    order = rng.permutation(T.nnz)  # unsort within columns
+    cols = np.repeat(np.arange(n), np.diff(T.indptr))
+    by_col = np.lexsort((order, cols))
+    indices, data = T.indices[by_col], T.data[by_col]
+    p, i, x, d = ds.split_triangle(T.indptr, indices, data, lower)
+    got = sp.csc_matrix((x, i, p), shape=(n, n)).toarray()
+    want = (sp.tril(T, -1) if lower else sp.triu(T, 1)).toarray()
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(d, T.diagonal())

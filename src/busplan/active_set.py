@@ -38,6 +38,7 @@ from busplan.dual_steps import (
     LUParts,
     dual_steps,
     gather_columns,
+    split_triangle,
     symmetric_product,
 )
 
@@ -204,8 +205,12 @@ class DualActiveSet:
             (np.arange(1.0, len(self._indices) + 1.0), self._indices, self._indptr), shape=pattern.shape
         ).tocsr()
         self._csr_perm = np.rint(by_row.data).astype(np.intp) - 1
-        self._csr_indices, self._csr_indptr = by_row.indices, by_row.indptr
-        self._signed: dict[bytes, tuple[IntArray, IntArray, IntArray, IntArray]] = {}
+        # A by rows, its data replaced by each solve (one matrix, not one per solve)
+        self._R = sp.csr_matrix(
+            (np.zeros(len(self._indices)), by_row.indices, by_row.indptr), shape=pattern.shape
+        )
+        self._csr_row = np.repeat(np.arange(self.m), np.diff(by_row.indptr))
+        self._rows: dict[bytes, _Rows] = {}
         self._kkt: dict[bytes, _KKTPattern] = {}
         self._shortcut = _Shortcut()
 
@@ -255,22 +260,36 @@ class DualActiveSet:
             )
         return self._kkt[key]
 
-    def _signed_pattern(
-        self, up: IntArray, lo: IntArray, R: sp.csr_matrix
-    ) -> tuple[IntArray, IntArray, IntArray, IntArray]:
-        """For the one-sided rows (uppers ``up``, then lowers ``lo``): the positions in R's data of
-        their entries in order, the CSR indices and indptr, and each entry's one-sided row; cached
-        per set of bounded rows."""
-        key = up.tobytes() + b"|" + lo.tobytes()
-        if key not in self._signed:
-            crow = np.concatenate([up, lo])
-            counts = np.diff(R.indptr)[crow]
-            starts = R.indptr[:-1][crow]
-            g_indptr = np.concatenate([[0], np.cumsum(counts)])
-            g_row = np.repeat(np.arange(len(crow)), counts)
-            src = starts[g_row] + (np.arange(len(g_row)) - g_indptr[:-1][g_row])
-            self._signed[key] = (src, R.indices[src], g_indptr, g_row)
-        return self._signed[key]
+    def _rows_of(
+        self, key: bytes, eq: NDArray[np.bool_], has_up: NDArray[np.bool_], has_lo: NDArray[np.bool_]
+    ) -> _Rows:
+        """The :class:`_Rows` of this bound pattern (cached, the last :data:`PATTERNS`)."""
+        up, lo = np.flatnonzero(has_up), np.flatnonzero(has_lo)
+        crow = np.concatenate([up, lo])
+        R = self._R
+        counts = np.diff(R.indptr)[crow]
+        starts = R.indptr[:-1][crow]
+        g_indptr = np.concatenate([[0], np.cumsum(counts)])
+        g_row = np.repeat(np.arange(len(crow)), counts)
+        src = starts[g_row] + (np.arange(len(g_row)) - g_indptr[:-1][g_row])
+        index = np.full((2, self.m), -1, np.intp)
+        index[0, up] = np.arange(len(up))
+        index[1, lo] = len(up) + np.arange(len(lo))
+        rows = _Rows(
+            kkt=self._kkt_pattern(eq),
+            up=up,
+            lo=lo,
+            crow=crow,
+            csgn=np.concatenate([np.ones(len(up)), -np.ones(len(lo))]),
+            src=src,
+            g_row=g_row,
+            Gs=sp.csr_matrix((np.zeros(len(src)), R.indices[src], g_indptr), shape=(len(crow), self.n)),
+            position=index,
+        )
+        while len(self._rows) >= PATTERNS:
+            del self._rows[next(iter(self._rows))]
+        self._rows[key] = rows
+        return rows
 
     def solve(
         self,
@@ -296,28 +315,29 @@ class DualActiveSet:
         tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's)."""
         n, m = self.n, self.m
         qv = np.zeros(n) if q is None else np.asarray(q, dtype=float)
-        R = sp.csr_matrix((data[self._csr_perm], self._csr_indices, self._csr_indptr), shape=(m, n))
+        R = self._R
+        R.data = data[self._csr_perm]
         eq = np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 1e-12 * (1.0 + np.abs(lower)))
-        kkt = self._kkt_pattern(eq)
+        # one-sided constraints g_jᵀx ≤ h_j: the upper bounds (g = a_i), then the lower ones (g = −a_i)
+        has_up, has_lo = ~eq & (upper < INF), ~eq & (lower > -INF)
+        key = (eq.view(np.uint8) | (has_up.view(np.uint8) << 1) | (has_lo.view(np.uint8) << 2)).tobytes()
+        rows = self._rows.get(key)
+        if rows is None:
+            rows = self._rows_of(key, eq, has_up, has_lo)
+        kkt, up, lo, crow, csgn = rows.kkt, rows.up, rows.lo, rows.crow, rows.csgn
         eq_rows = kkt.eq_rows
         values = np.concatenate([self.P_full.data, data[kkt.sel], [self._reg, -REGULARISATION]])
-        K = sp.csc_matrix((values[kkt.gather], kkt.full.indices, kkt.full.indptr), shape=kkt.full.shape)
-        # one-sided constraints g_jᵀx ≤ h_j: the upper bounds (g = a_i), then the lower ones (g = −a_i)
-        up = np.flatnonzero(~eq & (upper < INF))
-        lo = np.flatnonzero(~eq & (lower > -INF))
-        crow = np.concatenate([up, lo])
-        csgn = np.concatenate([np.ones(len(up)), -np.ones(len(lo))])
+        K = kkt.full
+        K.data = values[kkt.gather]
         h = csgn * np.concatenate([upper[up], lower[lo]])
-        sq = np.zeros(m)
-        nonempty = np.diff(R.indptr) > 0
-        sq[nonempty] = np.add.reduceat(R.data**2, R.indptr[:-1][nonempty])
+        sq = np.bincount(self._csr_row, weights=R.data * R.data, minlength=m)
         gnorm = np.sqrt(sq[crow])
         gnorm[gnorm == 0.0] = 1.0
         scale = csgn / gnorm
         h_norm = h / gnorm  # the bounds of the normalised rows
         # the one-sided rows g_j/‖g_j‖ as one CSR matrix: violations and their changes in one product
-        src, g_indices, g_indptr, g_row = self._signed_pattern(up, lo, R)
-        Gs = sp.csr_matrix((R.data[src] * scale[g_row], g_indices, g_indptr), shape=(len(crow), n))
+        Gs = rows.Gs
+        Gs.data = R.data[rows.src] * scale[rows.g_row]
         W = _ActiveSet(K.shape[0])
         it = 0
 
@@ -329,14 +349,12 @@ class DualActiveSet:
         x = np.zeros(n)
         tol = self.tolerance if tolerance is None else tolerance
         b_eq = 0.5 * (lower[eq_rows] + upper[eq_rows])
-        js = _preferred(prefer, m, up, lo) if prefer is not None else np.zeros(0, np.intp)
+        js = _preferred(prefer, rows.position) if prefer is not None else np.zeros(0, np.intp)
         if len(js):
-            key = eq.tobytes() + up.tobytes() + b"|" + lo.tobytes()  # what the positions js index
             # the preferred rows as the active set, corrected a few times (primal-dual active set:
             # drop the rows with λ < 0, add the violated ones); accepted only once optimal
-            K_up = sp.csc_matrix(
-                (values[kkt.gather_upper], kkt.upper.indices, kkt.upper.indptr), shape=K.shape
-            )
+            K_up = kkt.upper
+            K_up.data = values[kkt.gather_upper]
             preferred = js
             for _try in range(FAST_ROUNDS):
                 sol = _equality_optimum(self._shortcut, key, K_up, Gs, gnorm, js, h, qv, b_eq)
@@ -489,11 +507,9 @@ STEPS_PER_CALL = 16
 def _lu_parts(lu: spla.SuperLU) -> LUParts:
     """SuperLU's factors Pr K Pc = L U split as :func:`busplan.dual_steps.lu_solve` reads them."""
     L, U = lu.L, lu.U
-    Ls, Us = sp.tril(L, -1, format="csc"), sp.triu(U, 1, format="csc")
-    return LUParts(
-        Ls.indptr, Ls.indices, Ls.data, L.diagonal(), Us.indptr, Us.indices, Us.data, U.diagonal(),
-        lu.perm_r, lu.perm_c,
-    )  # fmt: skip
+    Lp, Li, Lx, Ld = split_triangle(L.indptr, L.indices, L.data, True)
+    Up, Ui, Ux, Ud = split_triangle(U.indptr, U.indices, U.data, False)
+    return LUParts(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, lu.perm_r, lu.perm_c)
 
 
 #: A preferred row whose part of S = G H Gᵀ outside the span of the rows before it is below this
@@ -524,12 +540,11 @@ def _independent(S: FloatArray) -> tuple[IntArray, FloatArray]:
     return ok[sel], L
 
 
-def _preferred(prefer: tuple[IntArray, IntArray], m: int, up: IntArray, lo: IntArray) -> IntArray:
-    """Positions among the one-sided constraints (uppers ``up``, then lowers ``lo``) of the
-    preferred (row, side) pairs that exist as inequalities here (sorted, unique)."""
-    index = np.full((2, m), -1, np.intp)
-    index[0, up] = np.arange(len(up))
-    index[1, lo] = len(up) + np.arange(len(lo))
+def _preferred(prefer: tuple[IntArray, IntArray], index: IntArray) -> IntArray:
+    """Positions among the one-sided constraints of the preferred (row, side) pairs that exist as
+    inequalities here (sorted, unique); ``index`` (2, m): the position of each row's upper bound
+    (row 0) and lower bound (row 1), −1 where it has none."""
+    m = index.shape[1]
     rows, sides = np.asarray(prefer[0], dtype=np.intp), np.asarray(prefer[1])
     ok = (rows >= 0) & (rows < m)
     js = index[(sides[ok] < 0).astype(np.intp), rows[ok]]
@@ -553,7 +568,8 @@ class _KKTPattern(NamedTuple):
     """K₀ = [[P, Eᵀ], [E, 0]] for one set of equality rows E: the rows, their entries in A's CSC
     data (sel), K₀'s full pattern and the upper triangle with −δ on the multipliers' diagonal
     (the matrix QDLDL factorises), each with the gather from the values
-    [P data, A data of the equality rows, the costless variables' regularisation, −δ]."""
+    [P data, A data of the equality rows, the costless variables' regularisation, −δ]. Each solve
+    puts its values into ``full`` and ``upper`` (their data is replaced, the patterns stay)."""
 
     eq_rows: IntArray
     sel: IntArray
@@ -561,6 +577,29 @@ class _KKTPattern(NamedTuple):
     gather: IntArray
     upper: sp.csc_matrix
     gather_upper: IntArray
+
+
+class _Rows(NamedTuple):
+    """What one bound pattern of the rows (which are equalities, which have an upper or a lower
+    bound) fixes in :meth:`DualActiveSet.solve`: K₀'s pattern, the one-sided rows (uppers ``up``,
+    then lowers ``lo``) with their rows of A and signs, the positions in A's CSR data of their
+    entries and each entry's one-sided row, the normalised rows' matrix (its data replaced by
+    each solve) and each (side, row)'s position (for :func:`_preferred`)."""
+
+    kkt: _KKTPattern
+    up: IntArray
+    lo: IntArray
+    crow: IntArray
+    csgn: FloatArray
+    src: IntArray
+    g_row: IntArray
+    Gs: sp.csr_matrix
+    position: IntArray
+
+
+#: Bound patterns kept per :class:`DualActiveSet` (an SQP uses one or two; a replan's held prefix
+#: of curvatures changes its equality rows).
+PATTERNS = 8
 
 
 class _Shortcut:
@@ -578,6 +617,8 @@ class _Shortcut:
         self.key = b""
         self.rows = np.zeros(0, np.intp)
         self.solver: qdldl.Solver | None = None
+        self._member = np.zeros(0, bool)  # which one-sided rows are in U
+        self._up = sp.csc_matrix((0, 0))  # the augmented matrix in U's pattern (data replaced per try)
 
     def matrix(
         self, key: bytes, K_up: sp.csc_matrix, Gs: sp.csr_matrix, gnorm: FloatArray, js: IntArray
@@ -585,22 +626,25 @@ class _Shortcut:
         """(the augmented upper triangle for rows js, which rows of U are js, whether the pattern is
         the one factorised before)."""
         known = key == self.key and self.solver is not None
-        same = known and not len(np.setdiff1d(js, self.rows)) and len(self.rows) <= 2 * len(js) + 64
+        same = known and bool(self._member[js].all()) and len(self.rows) <= 2 * len(js) + 64
         if not same:
             rows = np.union1d(self.rows, js) if known else js.copy()
             if len(rows) > 2 * len(js) + 64:
                 rows = js.copy()
             self.key, self.rows, self.solver = key, rows, None
+            self._member = np.zeros(Gs.shape[0], bool)
+            self._member[rows] = True
             self._layout(K_up, Gs)
-        enabled = np.isin(self.rows, js, assume_unique=True)
+        chosen = np.zeros(Gs.shape[0], bool)
+        chosen[js] = True
+        enabled = chosen[self.rows]
         g_data = Gs.data[self._pos] * (gnorm[self.rows] * enabled)[self._row]
         data = np.empty(self._nnz)
         data[: K_up.nnz] = K_up.data
         data[self._g_slots] = g_data
         data[self._d_slots] = np.where(enabled, -REGULARISATION, -1.0)
-        nk, k = K_up.shape[0], len(self.rows)
-        up = sp.csc_matrix((data, self._indices, self._indptr), shape=(nk + k, nk + k))
-        return up, enabled, same
+        self._up.data = data
+        return self._up, enabled, same
 
     def _layout(self, K_up: sp.csc_matrix, Gs: sp.csr_matrix) -> None:
         nk, rows = K_up.shape[0], self.rows
@@ -618,7 +662,9 @@ class _Shortcut:
         self._indices[: K_up.nnz] = K_up.indices
         self._indices[self._g_slots] = Gs.indices[self._pos]
         self._indices[self._d_slots] = nk + np.arange(k)
-        self._indptr = np.concatenate([K_up.indptr, K_up.nnz + g_indptr[1:] + np.arange(1, k + 1)])
+        indptr = np.concatenate([K_up.indptr, K_up.nnz + g_indptr[1:] + np.arange(1, k + 1)])
+        size = nk + k
+        self._up = sp.csc_matrix((np.zeros(self._nnz), self._indices, indptr), shape=(size, size))
 
     def factor(self, up: sp.csc_matrix, same: bool) -> qdldl.Solver | None:
         """QDLDL's factors of ``up``: a numeric refactorisation when the pattern is the one analysed."""

@@ -91,6 +91,32 @@ def lu_solve(
 
 
 @njit(cache=True, nogil=True)
+def split_triangle(
+    indptr: IntArray, indices: IntArray, data: FloatArray, lower: bool
+) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
+    """The strictly lower (``lower``) or strictly upper part of a triangular CSC matrix (indptr,
+    indices, data), as CSC arrays, and its diagonal (an absent diagonal entry reads 0)."""
+    n = indptr.shape[0] - 1
+    p = np.empty(n + 1, dtype=np.intp)
+    i_out = np.empty(indices.shape[0], dtype=np.intp)
+    x_out = np.empty(indices.shape[0])
+    d = np.zeros(n)
+    k_out = 0
+    for j in range(n):
+        p[j] = k_out
+        for k in range(indptr[j], indptr[j + 1]):
+            i = indices[k]
+            if i == j:
+                d[j] = data[k]
+            elif (i > j) == lower:
+                i_out[k_out] = i
+                x_out[k_out] = data[k]
+                k_out += 1
+    p[n] = k_out
+    return p, i_out[:k_out], x_out[:k_out], d
+
+
+@njit(cache=True, nogil=True)
 def symmetric_product(
     indptr: IntArray, indices: IntArray, data: FloatArray, v: FloatArray, out: FloatArray
 ) -> None:
