@@ -9,7 +9,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import busplan.dual_steps as ds
-from busplan.active_set import DualActiveSet, _equality_optimum, _lu_parts, _Shortcut
+from busplan.active_set import COLD_CAP, DualActiveSet, _equality_optimum, _lu_parts, _Shortcut
 from busplan.dual_steps import _remove, lu_solve, symmetric_product
 
 
@@ -57,9 +57,9 @@ def test_remove_updates_the_factor_of_the_reduced_matrix(jd: int) -> None:
 
 
 def test_more_active_rows_than_the_first_capacity() -> None:
-    """150 active bounds (the working set starts with room for 64 and grows twice): the solution of
-    min ½‖x − c‖² s.t. x ≥ 1 with a coupling term is the one OSQP finds, and all 150 are active."""
-    n = 150
+    """More active bounds than twice the working set's first room (COLD_CAP; it grows twice): the
+    solution of min ½‖x − c‖² s.t. x ≥ 1 with a coupling term is x = 1, and all are active."""
+    n = 2 * COLD_CAP + 44
     D = sp.diags([2.0 * np.ones(n), -0.5 * np.ones(n - 1)], [0, 1], format="csc")  # upper triangle
     q = np.full(n, 1.0)  # pulls every x below its bound
     A = sp.eye(n, format="csc")
@@ -186,3 +186,50 @@ def test_split_triangle_equals_scipy_tril_triu(lower: bool) -> None:
     want = (sp.tril(T, -1) if lower else sp.triu(T, 1)).toarray()
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(d, T.diagonal())
+
+
+def test_bound_kinds_and_one_sided_rows_equal_their_numpy_definitions() -> None:
+    """Row kinds (equality within 1e-12·(1 + |l|), upper, lower, both, free) and the normalised
+    one-sided rows with their bounds, against the same quantities written with NumPy and SciPy."""
+    rng = np.random.default_rng(9)
+    m, n = 60, 25
+    A = sp.random(m, n, density=0.15, random_state=rng, data_rvs=rng.standard_normal, format="csc")
+    A = A.tolil()
+    A[7, :] = 0.0  # an empty row: its norm counts as 1
+    A = A.tocsc()
+    A.eliminate_zeros()
+    lower, upper = rng.normal(size=m), rng.normal(size=m) + 3.0
+    upper[rng.random(m) < 0.2], lower[rng.random(m) < 0.2] = np.inf, -np.inf
+    lower[:12] = rng.normal(size=12)
+    upper[:10] = lower[:10]  # equalities
+    upper[10] = lower[10] + 5e-13  # equal within the tolerance
+    upper[11] = lower[11] + 1e-9  # not
+    kinds = np.empty(m, dtype=np.uint8)
+    ds.bound_kinds(lower, upper, kinds)
+    eq = np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 1e-12 * (1.0 + np.abs(lower)))
+    up, lo = np.flatnonzero(~eq & (upper < np.inf)), np.flatnonzero(~eq & (lower > -np.inf))
+    np.testing.assert_array_equal(kinds == 1, eq)
+    np.testing.assert_array_equal(np.flatnonzero(kinds & 2), up)
+    np.testing.assert_array_equal(np.flatnonzero(kinds & 4), lo)
+    assert kinds[10] == 1 and kinds[11] != 1
+
+    R = A.tocsr()
+    by_row = sp.csc_matrix((np.arange(1.0, A.nnz + 1.0), A.indices, A.indptr), shape=A.shape).tocsr()
+    perm = np.rint(by_row.data).astype(np.intp) - 1
+    crow = np.concatenate([up, lo])
+    csgn = np.concatenate([np.ones(len(up)), -np.ones(len(lo))])
+    counts = np.diff(R.indptr)[crow]
+    g_indptr = np.concatenate([[0], np.cumsum(counts)])
+    g_row = np.repeat(np.arange(len(crow)), counts)
+    src = R.indptr[:-1][crow][g_row] + (np.arange(len(g_row)) - g_indptr[:-1][g_row])
+    out = [np.empty(A.nnz), *(np.empty(len(crow)) for _ in range(3)), np.empty(len(src))]
+    ds.one_sided_rows(A.data, perm, R.indptr, crow, csgn, len(up), lower, upper, src, g_row, *out)
+    r_data, gnorm, h, h_norm, g_data = out
+    np.testing.assert_array_equal(r_data, R.data)
+    norms = np.sqrt(np.asarray(R.multiply(R).sum(axis=1)).ravel())[crow]
+    norms[norms == 0.0] = 1.0
+    np.testing.assert_allclose(gnorm, norms, rtol=1e-15)
+    np.testing.assert_array_equal(h, csgn * np.r_[upper[up], lower[lo]])
+    np.testing.assert_allclose(h_norm, h / norms, rtol=1e-15)
+    G = sp.csr_matrix((g_data, R.indices[src], g_indptr), shape=(len(crow), n)).toarray()
+    np.testing.assert_allclose(G, (R.toarray()[crow] * (csgn / norms)[:, None]), rtol=1e-15, atol=0)

@@ -137,6 +137,9 @@ def test_rollout_agrees_with_cartesian_bicycle_integration() -> None:
     s_back, _ = path.to_road(np.c_[ro.x, ro.y], grid.stations)
     np.testing.assert_allclose(s_back, grid.stations, atol=1e-9)
     assert worst < 1e-6
+    # the poses from the grid's stored γ, t, ψ are the path's own conversion of the road states
+    x, y, th = model.pose_from_road(path, grid.stations, ro.e_y, ro.e_psi)
+    np.testing.assert_allclose(np.c_[ro.x, ro.y, ro.heading], np.c_[x, y, th], rtol=0, atol=1e-12)
 
 
 def test_pose_conversions_are_inverse() -> None:

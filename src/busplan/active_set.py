@@ -36,8 +36,10 @@ from busplan.dual_steps import (
     INFEASIBLE,
     MAX_ITER,
     LUParts,
+    bound_kinds,
     dual_steps,
     gather_columns,
+    one_sided_rows,
     split_triangle,
     symmetric_product,
 )
@@ -209,7 +211,6 @@ class DualActiveSet:
         self._R = sp.csr_matrix(
             (np.zeros(len(self._indices)), by_row.indices, by_row.indptr), shape=pattern.shape
         )
-        self._csr_row = np.repeat(np.arange(self.m), np.diff(by_row.indptr))
         self._rows: dict[bytes, _Rows] = {}
         self._kkt: dict[bytes, _KKTPattern] = {}
         self._shortcut = _Shortcut()
@@ -260,11 +261,11 @@ class DualActiveSet:
             )
         return self._kkt[key]
 
-    def _rows_of(
-        self, key: bytes, eq: NDArray[np.bool_], has_up: NDArray[np.bool_], has_lo: NDArray[np.bool_]
-    ) -> _Rows:
-        """The :class:`_Rows` of this bound pattern (cached, the last :data:`PATTERNS`)."""
-        up, lo = np.flatnonzero(has_up), np.flatnonzero(has_lo)
+    def _rows_of(self, key: bytes, code: NDArray[np.uint8]) -> _Rows:
+        """The :class:`_Rows` of the bound pattern ``code`` (:func:`~busplan.dual_steps.bound_kinds`;
+        cached, the last :data:`PATTERNS`)."""
+        eq = code == 1
+        up, lo = np.flatnonzero(code & 2), np.flatnonzero(code & 4)
         crow = np.concatenate([up, lo])
         R = self._R
         counts = np.diff(R.indptr)[crow]
@@ -315,30 +316,28 @@ class DualActiveSet:
         tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's)."""
         n, m = self.n, self.m
         qv = np.zeros(n) if q is None else np.asarray(q, dtype=float)
-        R = self._R
-        R.data = data[self._csr_perm]
-        eq = np.isfinite(lower) & np.isfinite(upper) & (upper - lower <= 1e-12 * (1.0 + np.abs(lower)))
-        # one-sided constraints g_jᵀx ≤ h_j: the upper bounds (g = a_i), then the lower ones (g = −a_i)
-        has_up, has_lo = ~eq & (upper < INF), ~eq & (lower > -INF)
-        key = (eq.view(np.uint8) | (has_up.view(np.uint8) << 1) | (has_lo.view(np.uint8) << 2)).tobytes()
+        data, lower, upper = (np.ascontiguousarray(v, dtype=np.float64) for v in (data, lower, upper))
+        kinds = np.empty(m, dtype=np.uint8)
+        bound_kinds(lower, upper, kinds)
+        key = kinds.tobytes()
         rows = self._rows.get(key)
         if rows is None:
-            rows = self._rows_of(key, eq, has_up, has_lo)
-        kkt, up, lo, crow, csgn = rows.kkt, rows.up, rows.lo, rows.crow, rows.csgn
+            rows = self._rows_of(key, kinds)
+        kkt, up, crow, csgn = rows.kkt, rows.up, rows.crow, rows.csgn
         eq_rows = kkt.eq_rows
         values = np.concatenate([self.P_full.data, data[kkt.sel], [self._reg, -REGULARISATION]])
         K = kkt.full
         K.data = values[kkt.gather]
-        h = csgn * np.concatenate([upper[up], lower[lo]])
-        sq = np.bincount(self._csr_row, weights=R.data * R.data, minlength=m)
-        gnorm = np.sqrt(sq[crow])
-        gnorm[gnorm == 0.0] = 1.0
-        scale = csgn / gnorm
-        h_norm = h / gnorm  # the bounds of the normalised rows
-        # the one-sided rows g_j/‖g_j‖ as one CSR matrix: violations and their changes in one product
-        Gs = rows.Gs
-        Gs.data = R.data[rows.src] * scale[rows.g_row]
-        W = _ActiveSet(K.shape[0])
+        # one-sided constraints g_jᵀx ≤ h_j: the upper bounds (g = a_i), then the lower ones (g = −a_i),
+        # and the normalised rows g_j/‖g_j‖ as one CSR matrix: violations and their changes in one product
+        R, Gs = self._R, rows.Gs
+        R.data, Gs.data = np.empty(len(data)), np.empty(len(rows.src))
+        gnorm, h, h_norm = np.empty(len(crow)), np.empty(len(crow)), np.empty(len(crow))
+        one_sided_rows(
+            data, self._csr_perm, R.indptr, crow, csgn, len(up), lower, upper, rows.src, rows.g_row,
+            R.data, gnorm, h, h_norm, Gs.data,
+        )  # fmt: skip
+        W = _ActiveSet(K.shape[0], COLD_CAP)
         it = 0
 
         def result(status: str, y: FloatArray | None = None, wa: IntArray | None = None) -> ActiveSetResult:
@@ -596,6 +595,10 @@ class _Rows(NamedTuple):
     Gs: sp.csr_matrix
     position: IntArray
 
+
+#: Room for active rows a solve starts with (doubled when full): a cold 100 m plan's first QP
+#: ends with ~85, and growing past 64 copied its columns once (0.3 ms).
+COLD_CAP = 128
 
 #: Bound patterns kept per :class:`DualActiveSet` (an SQP uses one or two; a replan's held prefix
 #: of curvatures changes its equality rows).

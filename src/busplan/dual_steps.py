@@ -91,6 +91,58 @@ def lu_solve(
 
 
 @njit(cache=True, nogil=True)
+def bound_kinds(lower: FloatArray, upper: FloatArray, code: NDArray[np.uint8]) -> None:
+    """Each row's kind of bounds: code 1 for an equality (l and u finite, u − l ≤ 1e-12·(1 + |l|)),
+    else 2·[u < ∞] + 4·[l > −∞] (0: a free row)."""
+    for i in range(lower.shape[0]):
+        lo, up = lower[i], upper[i]
+        if math.isfinite(lo) and math.isfinite(up) and up - lo <= 1e-12 * (1.0 + abs(lo)):
+            code[i] = 1
+        else:
+            code[i] = (2 if up < math.inf else 0) + (4 if lo > -math.inf else 0)
+
+
+@njit(cache=True, nogil=True)
+def one_sided_rows(
+    data: FloatArray,
+    perm: IntArray,
+    indptr: IntArray,
+    crow: IntArray,
+    csgn: FloatArray,
+    n_up: int,
+    lower: FloatArray,
+    upper: FloatArray,
+    src: IntArray,
+    g_row: IntArray,
+    r_data: FloatArray,
+    gnorm: FloatArray,
+    h: FloatArray,
+    h_norm: FloatArray,
+    g_data: FloatArray,
+) -> None:
+    """The one-sided rows g_jᵀx ≤ h_j of one solve, from A's CSC ``data``: r_data = data[perm] (A by
+    rows, CSR ``indptr``); for row j (A's row crow[j], sign csgn[j]; the first n_up bound from
+    above) ‖a‖ (1 for an empty row), h_j = csgn_j·(u or l), h_j/‖a‖; and the entries of the
+    normalised rows, g_data = r_data[src]·csgn/‖a‖ (each entry's row g_row)."""
+    for k in range(perm.shape[0]):
+        r_data[k] = data[perm[k]]
+    for j in range(crow.shape[0]):
+        r = crow[j]
+        sq = 0.0
+        for k in range(indptr[r], indptr[r + 1]):
+            sq += r_data[k] * r_data[k]
+        g = math.sqrt(sq)
+        if g == 0.0:
+            g = 1.0
+        gnorm[j] = g
+        h[j] = csgn[j] * (upper[r] if j < n_up else lower[r])
+        h_norm[j] = h[j] / g
+    for k in range(src.shape[0]):
+        j = g_row[k]
+        g_data[k] = r_data[src[k]] * (csgn[j] / gnorm[j])
+
+
+@njit(cache=True, nogil=True)
 def split_triangle(
     indptr: IntArray, indices: IntArray, data: FloatArray, lower: bool
 ) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:

@@ -333,8 +333,12 @@ def rollout(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> Rollout:
 
 def rollout_from_states(grid: StationGrid, z: FloatArray, sigma: FloatArray, u: ArrayLike) -> Rollout:
     """The :class:`Rollout` of road states z (N+1, 2) and arc lengths σ already computed by
-    :func:`rollout_states` for curvature u (no second integration)."""
+    :func:`rollout_states` for curvature u (no second integration). The poses are
+    γ_i + e_y·n_i and ψ_i + e_ψ from the grid's own γ, t, ψ (as :func:`pose_from_road`, without
+    evaluating the path again)."""
     s = grid.stations
-    x, y, th = pose_from_road(grid.path, s, z[:, 0], z[:, 1])
+    t, e = grid.tangent, z[:, 0]
+    x, y = grid.gamma[:, 0] - e * t[:, 1], grid.gamma[:, 1] + e * t[:, 0]
+    th = grid.psi + z[:, 1]
     uu = np.asarray(u, dtype=float)
     return Rollout(s, z[:, 0], z[:, 1], x, y, th, np.concatenate([uu, uu[-1:]]), sigma)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 from numpy.typing import NDArray
 from shapely.geometry import box
 from threadpoolctl import ThreadpoolController
@@ -463,16 +464,39 @@ def _row_values(prob: _Problem, A: FloatArray, B: FloatArray, off: PointOffsets)
     return vals
 
 
-def _sagitta(spacing: FloatArray, kappa: FloatArray, e_hat: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """How far a straight edge between two neighbouring points bows in the road-aligned frame [m].
+@njit(cache=True, nogil=True)
+def _shrink(
+    lo: FloatArray,
+    hi: FloatArray,
+    spacing: FloatArray,
+    kappa: FloatArray,
+    e_hat: FloatArray,
+    margin: FloatArray,
+    shift: FloatArray,
+    big: float,
+    bad: NDArray[np.bool_],
+) -> None:
+    """The rows' bounds from the corridor bounds (lo, hi) (N, P) [m] of P points, in place: each
+    shrunk by its margin (N, P) [m] and by the sagitta of the straight edge to its neighbour
+    (``spacing`` (P,) [m]) in the road-aligned frame, clipped to ±big, hi raised to lo where they
+    cross (``bad``, reported by the caller), then shifted by the linearisation's constant (N, P).
 
-    A chord of length c at distance d = 1/|κ| − ... from the centre of curvature bows towards the
-    centre by c²/(8d) (d = (1 − κ ê_y)/|κ|): towards +e_y in a left turn (upper bound at risk),
-    towards −e_y in a right turn (lower bound at risk). Returns (margin_lower, margin_upper).
-    """
-    g = np.maximum(1.0 - kappa * e_hat, 0.05)
-    bow = spacing**2 / 8.0 * np.abs(kappa) / g
-    return np.where(kappa < 0, bow, 0.0), np.where(kappa > 0, bow, 0.0)
+    Sagitta: a chord of length c at distance d = (1 − κ ê_y)/|κ| (≥ 0.05/|κ|) from the centre of
+    curvature bows towards the centre by c²/(8d): towards +e_y in a left turn (the upper bound is
+    at risk), towards −e_y in a right turn (the lower bound)."""
+    for i in range(lo.shape[0]):
+        for k in range(lo.shape[1]):
+            kap = kappa[i, k]
+            g = max(1.0 - kap * e_hat[i, k], 0.05)
+            bow = spacing[k] * spacing[k] / 8.0 * abs(kap) / g
+            a = lo[i, k] + margin[i, k] + (bow if kap < 0.0 else 0.0)
+            b = hi[i, k] - margin[i, k] - (bow if kap > 0.0 else 0.0)
+            bad[i, k] = not (a <= b)
+            a = min(max(a, -big), big)
+            b = min(max(b, -big), big)
+            b = max(b, a)
+            lo[i, k] = a + shift[i, k]
+            hi[i, k] = b + shift[i, k]
 
 
 def _anchored_bounds(
@@ -509,10 +533,9 @@ def _bounds(
         kind: CorridorKind, sl: slice, pts: PointSet, margin: float | FloatArray, label: str
     ) -> tuple[FloatArray, FloatArray]:
         lo, hi = _anchored_bounds(prob.corridors, kind, anchor[:, sl], delta)
-        m_lo, m_hi = _sagitta(pts.spacing[None, :], kap[:, sl], off.e_hat[:, sl])
-        lo = lo + margin + m_lo
-        hi = hi - margin - m_hi
-        bad = ~(lo <= hi)
+        bad = np.empty(lo.shape, dtype=bool)
+        margins = np.broadcast_to(np.asarray(margin, dtype=float), lo.shape)
+        _shrink(lo, hi, pts.spacing, kap[:, sl], off.e_hat[:, sl], margins, shift[:, sl], BIG, bad)
         if bad.any():
             s_bad = off.s_hat[:, sl][bad]
             closed.append(
@@ -526,10 +549,7 @@ def _bounds(
                     "enough there",
                 )
             )
-        lo = np.clip(lo, -BIG, BIG)
-        hi = np.clip(hi, -BIG, BIG)
-        hi = np.maximum(hi, lo)
-        return lo + shift[:, sl], hi + shift[:, sl]
+        return lo, hi
 
     # rows after the dynamics (whose bounds, = G, the caller puts in front): start, points, ...
     ls: list[FloatArray] = [prob.z0, np.array([prob.u0])]
