@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from numba import njit
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
@@ -570,51 +571,95 @@ def clear_cells(
     """Tighten the cell bounds (cl, cu) [m], shape (parts, n), in place so that no boundary piece of
     a part lies inside its cells' intervals (step 3 of :meth:`Corridors.build`): each edge is cut at
     the cell ends (u ∈ [u0, u1] along v → w, u linear in s), each piece's t-range [a, b] widened by
-    the bend bound δ; an edge within one cell is a single piece (u ∈ [0, 1])."""
-    n, h, s0, st = f.n, f.h, f.stations[0], f.stations
-    v, sv, ev, sw, ew = edges.v, edges.sv, edges.tv, edges.sw, edges.tw
-    s_lo, s_hi = np.minimum(sv, sw), np.maximum(sv, sw)
-    c0 = np.floor((s_lo - s0) / h).astype(np.intp)
-    c1 = np.floor((s_hi - s0) / h).astype(np.intp)
-    one = (c0 == c1) & (c0 >= 0) & (c0 < n)
-    one[one] &= (s_lo[one] >= st[c0[one]]) & (s_hi[one] <= st[c0[one] + 1])
-    single, multi = np.flatnonzero(one), np.flatnonzero(~one)
-    lo1, hi1 = _widen(
-        f, c0[single], ev[single], ev[single] + (ew[single] - ev[single]), (sw - sv)[single], singular_margin
-    )
-    c, k = _expand(np.maximum(c0[multi], 0), np.minimum(c1[multi], n - 1) + 1, multi)
-    svk, evk, ewk = sv[k], ev[k], ew[k]
-    ds = sw[k] - svk
-    flat = ds == 0.0
-    safe = ds + flat  # 1 where flat
-    sa, sb = st[c], st[c + 1]
-    ua, ub = (sa - svk) / safe, (sb - svk) / safe
-    u0 = np.clip(np.minimum(ua, ub), 0.0, 1.0) * ~flat  # a flat edge is whole: u ∈ [0, 1]
-    u1 = np.maximum(np.clip(np.maximum(ua, ub), 0.0, 1.0), flat)
-    valid = (flat & (svk >= sa) & (svk <= sb)) | (~flat & (u1 > u0))
-    lo2, hi2 = _widen(f, c, evk + u0 * (ewk - evk), evk + u1 * (ewk - evk), ds * (u1 - u0), singular_margin)
-    c, k = np.r_[c0[single], c[valid]], np.r_[single, k[valid]]
-    lo, hi = np.r_[lo1, lo2[valid]], np.r_[hi1, hi2[valid]]
+    the bend bound δ (:func:`_cell_pieces`); an edge within one cell is a single piece (u ∈ [0, 1])."""
     flat_l, flat_u = cl.reshape(-1), cu.reshape(-1)
-    cg = b.part[v[k]] * n + c
-    hit = np.flatnonzero((hi > flat_l[cg] + TOL) & (lo < flat_u[cg] - TOL))
-    k = k[hit]
-    _clear(flat_l, flat_u, cg[hit], c[hit], v[k], sv[k], lo[hit], hi[hit], b, st)
+    v = edges.v
+    cg, c, k, lo, hi = _cell_pieces(
+        edges.sv, edges.tv, edges.sw, edges.tw, b.part[v], f.stations, f.n, f.h, f.kappa_cell,
+        singular_margin, flat_l, flat_u,
+    )  # fmt: skip
+    _clear(flat_l, flat_u, cg, c, v[k], edges.sv[k], lo, hi, b, f.stations)
 
 
-def _widen(
-    f: Frame, c: IntArray, ta: FloatArray, tb: FloatArray, ds: FloatArray, mu: float
-) -> tuple[FloatArray, FloatArray]:
-    """The t-range [a − δ, b + δ] [m] of a piece in cell c from t_a to t_b over ds [m] in s: with κ
-    the larger |κ| of the cell's stations and q = 1 − κt (≥ 1 − μ),
-    δ = 2|κ| (q_max² ds² + 2 (b − a)²) / (8 q_min) bounds the bend of the straight edge in (s, t)."""
-    a, b = np.minimum(ta, tb), np.maximum(ta, tb)
-    kap = f.kappa_cell[c]
-    qa, qb = 1.0 - kap * a, 1.0 - kap * b
-    q_min = np.maximum(np.minimum(qa, qb), 1.0 - mu)
-    q_max = np.maximum(qa, qb)
-    delta = 2.0 * np.abs(kap) * (q_max**2 * ds**2 + 2.0 * (b - a) ** 2) / (8.0 * q_min)
-    return a - delta, b + delta
+@njit(cache=True, nogil=True)
+def _cell_pieces(
+    sv: FloatArray,
+    tv: FloatArray,
+    sw: FloatArray,
+    tw: FloatArray,
+    part: IntArray,
+    st: FloatArray,
+    n: int,
+    h: float,
+    kappa_cell: FloatArray,
+    mu: float,
+    cl: FloatArray,
+    cu: FloatArray,
+) -> tuple[IntArray, IntArray, IntArray, FloatArray, FloatArray]:
+    """The pieces of the edges (s, t) = (sv, tv) → (sw, tw) [m] in the cells they cross that enter
+    their part's cell interval: (flat cell index part·n + c, cell c, edge, a − δ, b + δ).
+
+    An edge within one cell [s_c, s_c+1] is one piece, u ∈ [0, 1]; another is cut at the ends of the
+    cells c0..c1 of its s-range (clipped to the grid), u = (s − s_v)/(s_w − s_v), u ∈ [u0, u1] (a
+    flat edge, s_v = s_w, is whole in its cell). A piece from t_a to t_b over ds in s, in a cell of
+    (larger-|κ|) curvature κ, with q = 1 − κt (≥ 1 − μ), has the t-range [a − δ, b + δ], a, b its
+    smaller and larger end, δ = 2|κ| (q_max² ds² + 2 (b − a)²) / (8 q_min), which bounds the bend of
+    the straight edge in (s, t). It enters the interval if b + δ > cl + TOL and a − δ < cu − TOL."""
+    m = sv.shape[0]
+    s0 = st[0]
+    first = np.empty(m, dtype=np.intp)
+    last = np.empty(m, dtype=np.intp)
+    single = np.empty(m, dtype=np.bool_)
+    total = 0
+    for e in range(m):
+        s_lo, s_hi = min(sv[e], sw[e]), max(sv[e], sw[e])
+        if not (math.isfinite(s_lo) and math.isfinite(s_hi)):
+            first[e], last[e], single[e] = 0, -1, False
+            continue
+        c0 = math.floor(min(max((s_lo - s0) / h, -1.0), n + 1.0))
+        c1 = math.floor(min(max((s_hi - s0) / h, -1.0), n + 1.0))
+        one = c0 == c1 and 0 <= c0 < n and s_lo >= st[c0] and s_hi <= st[c0 + 1]
+        single[e] = one
+        first[e], last[e] = (c0, c0) if one else (max(c0, 0), min(c1, n - 1))
+        total += max(last[e] - first[e] + 1, 0)
+    cg = np.empty(total, dtype=np.intp)
+    cell = np.empty(total, dtype=np.intp)
+    edge = np.empty(total, dtype=np.intp)
+    lo = np.empty(total)
+    hi = np.empty(total)
+    q = 0
+    for e in range(m):
+        ev, ew = tv[e], tw[e]
+        ds = sw[e] - sv[e]
+        for c in range(first[e], last[e] + 1):
+            if single[e]:
+                ta, tb, piece = ev, ev + (ew - ev), ds
+            else:
+                flat = ds == 0.0
+                safe = ds + 1.0 if flat else ds
+                ua, ub = (st[c] - sv[e]) / safe, (st[c + 1] - sv[e]) / safe
+                u0 = 0.0 if flat else min(max(min(ua, ub), 0.0), 1.0)
+                u1 = 1.0 if flat else min(max(max(ua, ub), 0.0), 1.0)
+                if flat:
+                    if not (sv[e] >= st[c] and sv[e] <= st[c + 1]):
+                        continue
+                elif not u1 > u0:
+                    continue
+                ta, tb, piece = ev + u0 * (ew - ev), ev + u1 * (ew - ev), ds * (u1 - u0)
+            a, b = min(ta, tb), max(ta, tb)
+            kap = kappa_cell[c]
+            qa, qb = 1.0 - kap * a, 1.0 - kap * b
+            q_min = max(min(qa, qb), 1.0 - mu)
+            q_max = max(qa, qb)
+            delta = (
+                2.0 * abs(kap) * (q_max * q_max * (piece * piece) + 2.0 * ((b - a) * (b - a))) / (8.0 * q_min)
+            )
+            a, b = a - delta, b + delta
+            g = part[e] * n + c
+            if b > cl[g] + TOL and a < cu[g] - TOL:
+                cg[q], cell[q], edge[q], lo[q], hi[q] = g, c, e, a, b
+                q += 1
+    return cg[:q], cell[:q], edge[:q], lo[:q], hi[:q]
 
 
 def _clear(
