@@ -312,50 +312,85 @@ def _brackets(
     keep = np.where(mono, keep, (np.abs(da) <= (e[i] - a[i]) * h * slope + rh) & ~beyond)
     i, g, mono = i[keep], g[keep], mono[keep]
 
-    # monotone pairs
-    k, blk = _expand(b.chunks[g[mono]], b.chunks[g[mono] + 1], i[mono])
-    x, y = b.x[k], b.y[k]
-    lo, hi = a[blk], e[blk]
-    da, de = f.ahead(x, y, lo), f.ahead(x, y, hi)
-    ok = np.flatnonzero((da >= 0.0) & (de < 0.0))
-    k, x, y, lo, hi, da, de = k[ok], x[ok], y[ok], lo[ok], hi[ok], da[ok], de[ok]
-    j = np.minimum(lo + ((hi - lo) * (da / (da - de))).astype(np.intp), hi - 1)
-    d0, e0 = f.local(x, y, j)
-    d1 = f.ahead(x, y, j + 1)
-    back = d0 < 0.0
-    step = np.clip(j - back + (~back & (d1 >= 0.0)), lo, hi - 1)
-    redo = np.flatnonzero(step != j)
-    if len(redo):  # the interpolation is off by one station near a bracket end
-        j[redo] = step[redo]
-        d0[redo], e0[redo] = f.local(x[redo], y[redo], j[redo])
-        d1[redo] = f.ahead(x[redo], y[redo], j[redo] + 1)
-    miss = np.flatnonzero((d0 < 0.0) | (d1 >= 0.0))
-    if len(miss):
-        xm, ym, jm = x[miss], y[miss], j[miss]
-        lo_m, hi_m = np.where(d0[miss] < 0.0, lo[miss], jm + 1), np.where(d0[miss] < 0.0, jm, hi[miss])
-        for _ in range(int(np.ceil(np.log2(BLOCK)))):
-            half = (lo_m + hi_m) // 2
-            fwd = f.ahead(xm, ym, half) >= 0.0
-            lo_m, hi_m = np.where(fwd, half, lo_m), np.where(fwd, hi_m, half)
-        j[miss] = lo_m
-        d0[miss], e0[miss] = f.local(xm, ym, lo_m)
-        d1[miss] = f.ahead(xm, ym, lo_m + 1)
+    return _pair_brackets(b.chunks, g, i, mono, a, e, b.x, b.y, f.cols, int(np.ceil(np.log2(BLOCK))))
 
-    # the others: every bracket of the block
-    k2, blk2 = _expand(b.chunks[g[~mono]], b.chunks[g[~mono] + 1], i[~mono])
-    j2, k2 = _expand(a[blk2], e[blk2], k2)
-    x2, y2 = b.x[k2], b.y[k2]
-    d0_2, e0_2 = f.local(x2, y2, j2)
-    d1_2 = f.ahead(x2, y2, j2 + 1)
-    found = np.flatnonzero((d0_2 >= 0.0) & (d1_2 < 0.0))
-    return (
-        np.r_[k, k2[found]],
-        np.r_[j, j2[found]],
-        np.r_[d0, d0_2[found]],
-        np.r_[d1, d1_2[found]],
-        np.r_[e0, e0_2[found]],
-        np.r_[np.ones(len(k), bool), np.zeros(len(found), bool)],
-    )
+
+@njit(cache=True, nogil=True)
+def _pair_brackets(
+    chunks: IntArray,
+    g: IntArray,
+    blk: IntArray,
+    mono: BoolArray,
+    a: IntArray,
+    e: IntArray,
+    x: FloatArray,
+    y: FloatArray,
+    cols: FloatArray,
+    bisect_steps: int,
+) -> tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray, BoolArray]:
+    """The feet of the vertices of chunk g[q] in block blk[q] (brackets a..e − 1) for each pair q:
+    (vertex, bracket j, d_j, d_{j+1}, e_j, monotone). Where d is monotone over the block (mono[q]),
+    a vertex with d_a ≥ 0 > d_e has its bracket at the linear interpolation of d between a and e,
+    moved by one station where it is off by one, else bisected; elsewhere every bracket of the
+    block is tested. d_j(v) = (v − p_j)·τ_j, e_j(v) = (v − p_j)·n_j (``cols``: p_x, p_y, τ_x, τ_y)."""
+    total = 0
+    for q in range(g.shape[0]):
+        size = chunks[g[q] + 1] - chunks[g[q]]
+        total += size if mono[q] else size * max(e[blk[q]] - a[blk[q]], 0)
+    k_out = np.empty(total, dtype=np.intp)
+    j_out = np.empty(total, dtype=np.intp)
+    d0_out, d1_out, e0_out = np.empty(total), np.empty(total), np.empty(total)
+    mono_out = np.empty(total, dtype=np.bool_)
+    m = 0
+    for q in range(g.shape[0]):
+        lo, hi = a[blk[q]], e[blk[q]]
+        for k in range(chunks[g[q]], chunks[g[q] + 1]):
+            vx, vy = x[k], y[k]
+            if mono[q]:
+                da = (vx - cols[0, lo]) * cols[2, lo] + (vy - cols[1, lo]) * cols[3, lo]
+                de = (vx - cols[0, hi]) * cols[2, hi] + (vy - cols[1, hi]) * cols[3, hi]
+                if not (da >= 0.0 and de < 0.0):
+                    continue
+                j = min(lo + int((hi - lo) * (da / (da - de))), hi - 1)
+                for attempt in range(2):
+                    dx, dy = vx - cols[0, j], vy - cols[1, j]
+                    d0 = dx * cols[2, j] + dy * cols[3, j]
+                    e0 = dy * cols[2, j] - dx * cols[3, j]
+                    d1 = (vx - cols[0, j + 1]) * cols[2, j + 1] + (vy - cols[1, j + 1]) * cols[3, j + 1]
+                    if attempt == 1:
+                        break
+                    back = d0 < 0.0
+                    step = j - int(back) + int((not back) and d1 >= 0.0)
+                    step = min(max(step, lo), hi - 1)
+                    if step == j:
+                        break
+                    j = step  # the interpolation is off by one station near a bracket end
+                if d0 < 0.0 or d1 >= 0.0:
+                    lo_m, hi_m = (lo, j) if d0 < 0.0 else (j + 1, hi)
+                    for _ in range(bisect_steps):
+                        half = (lo_m + hi_m) // 2
+                        fwd = (vx - cols[0, half]) * cols[2, half] + (vy - cols[1, half]) * cols[
+                            3, half
+                        ] >= 0.0
+                        lo_m, hi_m = (half, hi_m) if fwd else (lo_m, half)
+                    j = lo_m
+                    dx, dy = vx - cols[0, j], vy - cols[1, j]
+                    d0 = dx * cols[2, j] + dy * cols[3, j]
+                    e0 = dy * cols[2, j] - dx * cols[3, j]
+                    d1 = (vx - cols[0, j + 1]) * cols[2, j + 1] + (vy - cols[1, j + 1]) * cols[3, j + 1]
+                k_out[m], j_out[m], d0_out[m], d1_out[m], e0_out[m], mono_out[m] = k, j, d0, d1, e0, True
+                m += 1
+            else:
+                for j in range(lo, hi):
+                    dx, dy = vx - cols[0, j], vy - cols[1, j]
+                    d0 = dx * cols[2, j] + dy * cols[3, j]
+                    d1 = (vx - cols[0, j + 1]) * cols[2, j + 1] + (vy - cols[1, j + 1]) * cols[3, j + 1]
+                    if d0 >= 0.0 and d1 < 0.0:
+                        e0 = dy * cols[2, j] - dx * cols[3, j]
+                        k_out[m], j_out[m], d0_out[m], d1_out[m], e0_out[m] = k, j, d0, d1, e0
+                        mono_out[m] = False
+                        m += 1
+    return k_out[:m], j_out[:m], d0_out[:m], d1_out[:m], e0_out[:m], mono_out[:m]
 
 
 def _dot(u: FloatArray, w: FloatArray) -> FloatArray:
