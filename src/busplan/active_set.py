@@ -40,6 +40,7 @@ from busplan.dual_steps import (
     dual_steps,
     gather_columns,
     one_sided_rows,
+    row_l1,
     split_triangle,
     symmetric_product,
 )
@@ -395,6 +396,7 @@ class DualActiveSet:
         info = np.array([len(W), 0, -1], dtype=np.intp)
         hp = np.empty(K.shape[0])
         vv = np.empty(W.cap)
+        l1 = row_l1(Gs.indptr, Gs.data)
         for _round in range(3):
             while True:
                 if time.perf_counter() > deadline:
@@ -403,7 +405,7 @@ class DualActiveSet:
                 code = dual_steps(
                     f.Lp, f.Li, f.Lx, f.Ld, f.Up, f.Ui, f.Ux, f.Ud, f.perm_r, f.perm_c,
                     Gs.indptr, Gs.indices, Gs.data, gnorm, sn, active,
-                    W.Hw, W.S, W.L, W.lam, W.ids, info, n, tol, max_iter, STEPS_PER_CALL, hp, vv,
+                    W.Hw, W.S, W.L, W.lam, W.ids, info, n, tol, max_iter, STEPS_PER_CALL, hp, vv, l1,
                 )  # fmt: skip
                 W.w, it = int(info[0]), int(info[1])
                 if code == DONE:

@@ -281,6 +281,7 @@ def dual_steps(
     budget: int,
     hp: FloatArray,
     vv: FloatArray,
+    l1: FloatArray,
 ) -> int:
     """Goldfarb–Idnani steps until no one-sided row is violated by more than tol (violation/‖g‖).
 
@@ -297,15 +298,10 @@ def dual_steps(
     others are updated and searched at each step; the far ones are brought up to date when x has
     moved that far, and on return. The steps are those of the unscreened method (the most violated
     row is always among the near ones): on the 100 m benchmark's first QP (91 steps, the same
-    iterates to the bit) 80 % of the rows are far, and the loop takes ~27 % less time.
+    iterates to the bit) 80 % of the rows are far, and the loop takes ~27 % less time. l1: the rows'
+    ‖g_j‖₁ (:func:`row_l1`, once per solve).
     """
     rows = sn.shape[0]
-    l1 = np.empty(rows)
-    for j in range(rows):
-        acc = 0.0
-        for k in range(Gp[j], Gp[j + 1]):
-            acc += abs(Gx[k])
-        l1[j] = acc
     dx = np.zeros(n)
     near = np.empty(rows, dtype=np.intp)
     is_near = np.zeros(rows, dtype=np.bool_)
@@ -315,6 +311,18 @@ def dual_steps(
     )  # fmt: skip
     _refresh(Gp, Gi, Gx, sn, dx, is_near)
     return code
+
+
+@njit(cache=True, nogil=True)
+def row_l1(Gp: IntArray, Gx: FloatArray) -> FloatArray:
+    """‖g_j‖₁ of each row of the CSR matrix (Gp, ·, Gx)."""
+    out = np.empty(Gp.shape[0] - 1)
+    for j in range(out.shape[0]):
+        acc = 0.0
+        for k in range(Gp[j], Gp[j + 1]):
+            acc += abs(Gx[k])
+        out[j] = acc
+    return out
 
 
 @njit(cache=True, nogil=True)
