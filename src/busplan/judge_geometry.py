@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -72,7 +73,12 @@ class Segments:
         self.ab = (b - a)[keep]
         self.len2 = np.einsum("ij,ij->i", self.ab, self.ab)
         self.half = 0.5 * float(np.sqrt(self.len2.max())) if len(self.a) else 0.0
-        self.tree = cKDTree(self.a + 0.5 * self.ab) if len(self.a) else None
+
+    @cached_property
+    def tree(self) -> cKDTree | None:
+        """The k-d tree of the midpoints, built on the first distance query (a path whose bodies stay
+        inside the region never needs it)."""
+        return cKDTree(self.a + 0.5 * self.ab) if len(self.a) else None
 
     def _nearest(self, tree: cKDTree, p: FloatArray, k: int, bound: float) -> tuple[FloatArray, FloatArray]:
         """Distance to the nearest of the (at most) k segments whose midpoints are nearest and within
