@@ -251,12 +251,11 @@ class ReferencePath:
         return base + (raw - base + np.pi) % (2 * np.pi) - np.pi
 
     def curvature(self, s: ArrayLike) -> FloatArray:
-        """κ(s) = (x'y'' − y'x'')/|γ'|³ [1/m]; 0 on the extensions."""
+        """κ(s) = (x'y'' − y'x'')/|γ'|³ [1/m]; 0 on the extensions (compiled: :func:`_curvatures`)."""
         s = np.asarray(s, dtype=float)
-        r = self._eval(s.ravel(), 2)
-        dx, dy = r[:, 2], r[:, 3]
-        cross = dx * r[:, 5] - dy * r[:, 4]
-        return (cross / (dx * dx + dy * dy) ** 1.5).reshape(s.shape)
+        out = np.empty(s.size)
+        _curvatures(self._tab, self._t.h, self.length, self._ends, np.ascontiguousarray(s.ravel()), out)
+        return out.reshape(s.shape)
 
     def max_abs_curvature(self, s0: float, s1: float) -> tuple[float, float]:
         """(max |κ(s)| [1/m], the s where it is [m]) over s in [s0, s1] ∩ [0, length], from a table of
@@ -539,6 +538,16 @@ def _spline_rows(
         v = _spline_point(tab, h, length, ends, s[k])
         for c in range(cols):
             out[k, c] = v[c]
+
+
+@njit(cache=True, nogil=True)
+def _curvatures(
+    tab: FloatArray, h: float, length: float, ends: tuple[float, ...], s: FloatArray, out: FloatArray
+) -> None:
+    """κ = (x'y'' − y'x'')/|γ'|³ at stations s (tab, h, ends as in :func:`_foot`)."""
+    for k in range(s.shape[0]):
+        _, _, dx, dy, ddx, ddy, _, _ = _spline_point(tab, h, length, ends, s[k])
+        out[k] = (dx * ddy - dy * ddx) / (dx * dx + dy * dy) ** 1.5
 
 
 class _NearestLookup:
