@@ -547,7 +547,8 @@ def _curvatures(
     """κ = (x'y'' − y'x'')/|γ'|³ at stations s (tab, h, ends as in :func:`_foot`)."""
     for k in range(s.shape[0]):
         _, _, dx, dy, ddx, ddy, _, _ = _spline_point(tab, h, length, ends, s[k])
-        out[k] = (dx * ddy - dy * ddx) / (dx * dx + dy * dy) ** 1.5
+        q = dx * dx + dy * dy
+        out[k] = (dx * ddy - dy * ddx) / (q * math.sqrt(q))
 
 
 class _NearestLookup:
