@@ -233,3 +233,20 @@ def test_bound_kinds_and_one_sided_rows_equal_their_numpy_definitions() -> None:
     np.testing.assert_allclose(h_norm, h / norms, rtol=1e-15)
     G = sp.csr_matrix((g_data, R.indices[src], g_indptr), shape=(len(crow), n)).toarray()
     np.testing.assert_allclose(G, (R.toarray()[crow] * (csgn / norms)[:, None]), rtol=1e-15, atol=0)
+
+
+def test_kkt_residual_is_rhs_minus_the_symmetric_product() -> None:
+    """rhs − (M + diag(0, back)) v and its max-norm against dense NumPy, and NaN reported as NaN."""
+    rng = np.random.default_rng(4)
+    size, n = 30, 18
+    M = sp.random(size, size, density=0.2, random_state=rng, data_rvs=rng.standard_normal)
+    M = (M + M.T + sp.eye(size)).toarray()
+    up = sp.triu(sp.csc_matrix(M), format="csc")
+    v, rhs, back = rng.normal(size=size), rng.normal(size=size), rng.normal(size=size - n)
+    out = np.empty(size)
+    worst = ds.kkt_residual(up.indptr, up.indices, up.data, v, back, n, rhs, out)
+    want = rhs - (M + np.diag(np.r_[np.zeros(n), back])) @ v
+    np.testing.assert_allclose(out, want, rtol=1e-13, atol=1e-13)
+    assert worst == pytest.approx(np.abs(want).max(), rel=1e-13)
+    v[3] = np.nan
+    assert np.isnan(ds.kkt_residual(up.indptr, up.indices, up.data, v, back, n, rhs, out))

@@ -39,10 +39,10 @@ from busplan.dual_steps import (
     bound_kinds,
     dual_steps,
     gather_columns,
+    kkt_residual,
     one_sided_rows,
     row_l1,
     split_triangle,
-    symmetric_product,
 )
 
 FloatArray = NDArray[np.float64]
@@ -713,23 +713,17 @@ def _equality_optimum(
     ldl = shortcut.factor(up, same)
     if ldl is None:
         return None
-    product = np.empty(up.shape[0])
+    res = np.empty(up.shape[0])
     # the regularisation put back: the multipliers of E and of J (the other rows' −1 is exact)
     back = np.concatenate([np.full(nk - n, REGULARISATION), np.where(enabled, REGULARISATION, 0.0)])
-
-    def residual(v: FloatArray) -> FloatArray:  # rhs − (the unregularised augmented matrix) v
-        symmetric_product(up.indptr, up.indices, up.data, v, product)
-        product[n:] += back * v[n:]
-        return rhs - product
-
     h_rows = np.zeros(len(enabled))
     h_rows[enabled] = h[js]
     rhs = np.concatenate([-q, b_eq, h_rows])
     scale = 1.0 + float(np.max(np.abs(rhs), initial=0.0))
     sol = ldl.solve(rhs)
     for _ in range(REFINEMENTS + 1):
-        res = residual(sol)
-        worst = float(np.max(np.abs(res), initial=0.0))
+        # res = rhs − (the unregularised augmented matrix) sol
+        worst = kkt_residual(up.indptr, up.indices, up.data, sol, back, n, rhs, res)
         if not math.isfinite(worst):
             return None
         if worst <= 1e-11 * scale:

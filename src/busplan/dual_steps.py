@@ -169,6 +169,33 @@ def split_triangle(
 
 
 @njit(cache=True, nogil=True)
+def kkt_residual(
+    indptr: IntArray,
+    indices: IntArray,
+    data: FloatArray,
+    v: FloatArray,
+    back: FloatArray,
+    n: int,
+    rhs: FloatArray,
+    out: FloatArray,
+) -> float:
+    """out = rhs − (M + diag(0, back)) v for the symmetric M whose upper triangle is the CSC matrix
+    (indptr, indices, data), ``back`` on the diagonal after the first n entries (the regularisation
+    put back); returns max|out| (NaN if any entry is NaN)."""
+    symmetric_product(indptr, indices, data, v, out)
+    worst = 0.0
+    for i in range(out.shape[0]):
+        prod = out[i] + back[i - n] * v[i] if i >= n else out[i]
+        r = rhs[i] - prod
+        out[i] = r
+        if not abs(r) <= worst:  # larger, or NaN
+            if r != r:
+                return math.nan
+            worst = abs(r)
+    return worst
+
+
+@njit(cache=True, nogil=True)
 def symmetric_product(
     indptr: IntArray, indices: IntArray, data: FloatArray, v: FloatArray, out: FloatArray
 ) -> None:
