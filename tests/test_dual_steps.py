@@ -250,3 +250,11 @@ def test_kkt_residual_is_rhs_minus_the_symmetric_product() -> None:
     assert worst == pytest.approx(np.abs(want).max(), rel=1e-13)
     v[3] = np.nan
     assert np.isnan(ds.kkt_residual(up.indptr, up.indices, up.data, v, back, n, rhs, out))
+
+
+def test_row_slacks_equal_the_sparse_product() -> None:
+    """g_jᵀx − h_j against SciPy's CSR product, to the bit (the same order of summation)."""
+    rng = np.random.default_rng(8)
+    G = sp.random(50, 20, density=0.2, random_state=rng, data_rvs=rng.standard_normal, format="csr")
+    x, h = rng.normal(size=20), rng.normal(size=50)
+    np.testing.assert_array_equal(ds.row_slacks(G.indptr, G.indices, G.data, x, h), G @ x - h)

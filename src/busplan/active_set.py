@@ -42,6 +42,7 @@ from busplan.dual_steps import (
     kkt_residual,
     one_sided_rows,
     row_l1,
+    row_slacks,
     split_triangle,
 )
 
@@ -362,7 +363,7 @@ class DualActiveSet:
                     break
                 x, nu, lam = sol
                 negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
-                sn = Gs @ x - h_norm
+                sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)
                 sn[js] = 0.0
                 violated = np.flatnonzero(sn > tol)
                 if not negative.any() and not len(violated):
@@ -390,7 +391,7 @@ class DualActiveSet:
             active[W.idx] = True
         full = base - W.Hw[:, : len(W)] @ W.lam[: len(W)]
         x = full[:n].copy()
-        sn = Gs @ x - h_norm  # violation / ‖g‖ (> 0: violated)
+        sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)  # violation / ‖g‖ (> 0: violated)
         sn[active] = 0.0
         factors = _lu_parts(lu)
         info = np.array([len(W), 0, -1], dtype=np.intp)
@@ -435,7 +436,7 @@ class DualActiveSet:
                 W.lam[:w] = W.solve_s(csgn[wa] * (R @ base[:n])[crow[wa]] - h[wa])
             full = base - W.Hw[:, :w] @ W.lam[:w]
             x = full[:n].copy()
-            sn = Gs @ x - h_norm
+            sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)
             sn[active] = 0.0
             if np.max(sn, initial=-INF) <= 100 * tol:
                 break

@@ -196,6 +196,18 @@ def kkt_residual(
 
 
 @njit(cache=True, nogil=True)
+def row_slacks(Gp: IntArray, Gi: IntArray, Gx: FloatArray, x: FloatArray, h: FloatArray) -> FloatArray:
+    """g_jᵀx − h_j for each row j of the CSR matrix (Gp, Gi, Gx) (> 0: violated)."""
+    out = np.empty(Gp.shape[0] - 1)
+    for j in range(out.shape[0]):
+        acc = 0.0
+        for k in range(Gp[j], Gp[j + 1]):
+            acc += Gx[k] * x[Gi[k]]
+        out[j] = acc - h[j]
+    return out
+
+
+@njit(cache=True, nogil=True)
 def symmetric_product(
     indptr: IntArray, indices: IntArray, data: FloatArray, v: FloatArray, out: FloatArray
 ) -> None:
