@@ -1,7 +1,9 @@
 """Planning speed (issue 4): a 100 m road with a 90° turn and a stopped vehicle, Δs = 0.5 m, default
-K/M. Prints the median time of a cold plan (a fresh ``busplan.plan`` call, corridors included) and of
-a plan with corridors built beforehand, the split geometry / assembly / QP, and SQP iterations, for
-both QP solvers. Run: ``.venv/bin/python benchmarks/bench_plan.py [--repeat 20] [--body-model arc-circle]
+K/M. Prints the median time of a cold plan (a fresh ``busplan.plan`` call, corridors and the judge's
+safety verdict included) and of a plan with corridors built beforehand, the split geometry /
+assembly / QP, SQP iterations, and the time of reading the verdict's report figures afterwards
+(max body exit, swept area: measured on first read), for both QP solvers. Run:
+``.venv/bin/python benchmarks/bench_plan.py [--repeat 20] [--body-model arc-circle]
 [--solvers active-set]``."""
 
 from __future__ import annotations
@@ -54,11 +56,15 @@ def main() -> None:
             ("corridors prebuilt", {"corridors": corridors}),
         )
         for label, kw in runs:
-            times, splits, its, status = [], [], [], set()
+            times, splits, its, status, report = [], [], [], set(), []
             for _ in range(args.repeat if solver == "active-set" else max(3, args.repeat // 5)):
                 t0 = time.perf_counter()
                 p = busplan.plan(sc, cfg, **kw)  # type: ignore[arg-type]
                 times.append(time.perf_counter() - t0)
+                if p.verdict is not None:  # the report figures, measured when first read
+                    t0 = time.perf_counter()
+                    _ = p.verdict.swept_area_outside_drivable
+                    report.append(time.perf_counter() - t0)
                 t = p.timing
                 splits.append((t.geometry_s, t.assembly_s, t.solve_s))
                 its.append(len(p.iterations))
@@ -69,6 +75,11 @@ def main() -> None:
                 f"  {solver:10s} {label:26s}: median {1e3 * statistics.median(times):6.1f} ms "
                 f"(IQR {q[0]:.1f}–{q[1]:.1f}; geometry {g:.1f}, assembly {a:.1f}, QP {s:.1f}); "
                 f"SQP iterations {statistics.median(its):.0f}; {sorted(status)}"
+                + (
+                    f"; reading the report figures after: {1e3 * statistics.median(report):.1f} ms"
+                    if report
+                    else ""
+                )
             )
 
 
