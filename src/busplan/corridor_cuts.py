@@ -524,22 +524,12 @@ def station_intervals(
     pieces that touch are merged. Extra breakpoints only split pieces, so near-degenerate crossings
     (through a vertex, along an edge) are counted generously and cannot be missed."""
     n = f.n
-    j, e = _expand(np.maximum(edges.j_lo, 0), np.minimum(edges.j_hi, n) + 1, np.arange(len(edges.v)))
-    v = edges.v[e]
-    w = b.nxt[v]
-    dP, tP = f.local(b.x[v], b.y[v], j)
-    dQ, tQ = f.local(b.x[w], b.y[w], j)
-    cross = (dP * dQ <= 0.0) & (dP != dQ)
-    on = (np.abs(dP) <= TOL) & (np.abs(dQ) <= TOL)
-    # a transversal crossing inside the edge, not along the normal (angle > 1e-3 rad)
-    proper = (dP * dQ < 0.0) & (np.abs(dP - dQ) >= 1e-3 * np.hypot(b.x[w] - b.x[v], b.y[w] - b.y[v]))
-    frac = dP[cross] / (dP[cross] - dQ[cross])
-    key = b.part[v] * (n + 1) + j
+    ck, ct, cflip = _crossings(edges.j_lo, edges.j_hi, edges.v, b.nxt, b.part, b.x, b.y, f.cols, n)
     stations = np.arange(n + 1)
     ends = [(g * (n + 1) + stations, t) for g in range(len(geoms)) for t in (-f.reach_r, f.reach_l)]
-    key = np.concatenate([*(k for k, _ in ends), key[cross], key[on], key[on]])
-    t = np.concatenate([*(t for _, t in ends), tP[cross] + frac * (tQ[cross] - tP[cross]), tP[on], tQ[on]])
-    flip = np.r_[np.zeros(2 * len(geoms) * (n + 1), bool), proper[cross], np.zeros(2 * int(on.sum()), bool)]
+    key = np.concatenate([*(k for k, _ in ends), ck])
+    t = np.concatenate([*(t for _, t in ends), ct])
+    flip = np.r_[np.zeros(2 * len(geoms) * (n + 1), bool), cflip]
     st = key % (n + 1)
     inside = np.flatnonzero((t >= -f.reach_r[st]) & (t <= f.reach_l[st]))
     key, t, flip = key[inside], t[inside], flip[inside]
@@ -558,6 +548,61 @@ def station_intervals(
         key, lo, hi = key[first], lo[first], np.maximum.reduceat(hi, first)
     cut = np.searchsorted(key, np.arange(len(geoms) + 1) * (n + 1))
     return [(key[z0:z1] % (n + 1), lo[z0:z1], hi[z0:z1]) for z0, z1 in itertools.pairwise(cut)]
+
+
+@njit(cache=True, nogil=True)
+def _crossings(
+    j_lo: IntArray,
+    j_hi: IntArray,
+    v: IntArray,
+    nxt: IntArray,
+    part: IntArray,
+    x: FloatArray,
+    y: FloatArray,
+    cols: FloatArray,
+    n: int,
+) -> tuple[IntArray, FloatArray, BoolArray]:
+    """The breakpoints that the edges v → nxt[v] put on the normal segments of their stations
+    max(j_lo, 0)..min(j_hi, n): (key = part·(n + 1) + station, t [m], whether it flips inside and
+    outside). With the ends' offsets (d_P, t_P), (d_Q, t_Q) from station j (``cols``: p_x, p_y, τ_x,
+    τ_y), an edge with d_P d_Q ≤ 0 ≠ d_P − d_Q crosses the normal at t_P + d_P/(d_P − d_Q)·(t_Q − t_P),
+    a flip if d_P d_Q < 0 and |d_P − d_Q| ≥ 1e-3·|Q − P| (transversal, angle > 1e-3 rad); an edge
+    along the normal (|d_P|, |d_Q| ≤ TOL) adds both its ends. The crossings come first, then the
+    ends along the normal, t_P then t_Q."""
+    n_cross = n_on = 0
+    for pass_ in range(2):
+        if pass_ == 1:
+            key = np.empty(n_cross + 2 * n_on, dtype=np.intp)
+            t = np.empty(n_cross + 2 * n_on)
+            flip = np.zeros(n_cross + 2 * n_on, dtype=np.bool_)
+            q_cross, q_on = 0, n_cross
+        for e in range(v.shape[0]):
+            a, b = v[e], nxt[v[e]]
+            for j in range(max(j_lo[e], 0), min(j_hi[e], n) + 1):
+                px, py, tx, ty = cols[0, j], cols[1, j], cols[2, j], cols[3, j]
+                dx, dy = x[a] - px, y[a] - py
+                dP, tP = dx * tx + dy * ty, dy * tx - dx * ty
+                dx, dy = x[b] - px, y[b] - py
+                dQ, tQ = dx * tx + dy * ty, dy * tx - dx * ty
+                cross = dP * dQ <= 0.0 and dP != dQ
+                on = abs(dP) <= TOL and abs(dQ) <= TOL
+                if pass_ == 0:
+                    n_cross += cross
+                    n_on += on
+                    continue
+                k = part[a] * (n + 1) + j
+                if cross:
+                    key[q_cross] = k
+                    t[q_cross] = tP + dP / (dP - dQ) * (tQ - tP)
+                    flip[q_cross] = dP * dQ < 0.0 and abs(dP - dQ) >= 1e-3 * math.hypot(
+                        x[b] - x[a], y[b] - y[a]
+                    )
+                    q_cross += 1
+                if on:
+                    key[q_on], t[q_on] = k, tP
+                    key[q_on + n_on], t[q_on + n_on] = k, tQ
+                    q_on += 1
+    return key, t, flip
 
 
 def _classify(
