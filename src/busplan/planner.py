@@ -411,27 +411,32 @@ def initial_guess(prob: _Problem) -> FloatArray:
     reference: u = κ cos e_ψ/(1 − κ e_y) − k_1 e_y − k_2 e_ψ (critically damped over ~8 m), within
     the curvature and rate limits, starting from u_0."""
     grid, bus = prob.grid, prob.scenario.bus
-    k1, k2 = 1.0 / 64.0, 2.0 / 8.0
-    du = bus.max_curvature_rate * grid.step
-    umax = bus.max_curvature
-    ey, ep = float(prob.z0[0]), float(prob.z0[1])
     u = np.empty(grid.n)
-    prev = prob.u0
-    kap = grid.kappa_at_stations
-    h = grid.step
-    for i in range(grid.n):
-        k = float(kap[i])
+    _track(
+        grid.kappa_at_stations, float(prob.z0[0]), float(prob.z0[1]), float(prob.u0),
+        np.ascontiguousarray(prob.fixed, dtype=np.float64), grid.step, bus.max_curvature_rate * grid.step,
+        bus.max_curvature, u,
+    )  # fmt: skip
+    return u
+
+
+@njit(cache=True, nogil=True)
+def _track(
+    kap: FloatArray, ey: float, ep: float, prev: float, fixed: FloatArray, h: float, du: float, umax: float,
+    u: FloatArray,
+) -> None:  # fmt: skip
+    """:func:`initial_guess` station by station (gains k₁ = 1/64 1/m², k₂ = 1/4 1/m); the first
+    len(fixed) curvatures are the fixed ones."""
+    k1, k2 = 1.0 / 64.0, 2.0 / 8.0
+    for i in range(u.shape[0]):
+        k = kap[i]
         g = max(1.0 - k * ey, 0.05)
         want = k * math.cos(ep) / g - k1 * ey - k2 * ep
-        if i < len(prob.fixed):
-            ui = float(prob.fixed[i])
-        else:
-            ui = min(max(want, prev - du, -umax), prev + du, umax)
+        ui = fixed[i] if i < fixed.shape[0] else min(max(want, prev - du, -umax), prev + du, umax)
         u[i] = ui
         prev = ui
         ey += h * g * math.tan(ep)
         ep += h * (g * ui / math.cos(ep) - k)
-    return u
 
 
 # ---------------------------------------------------------------------- one QP's values
