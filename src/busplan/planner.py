@@ -441,32 +441,62 @@ def _track(
 
 # ---------------------------------------------------------------------- one QP's values
 def _row_values(prob: _Problem, A: FloatArray, B: FloatArray, off: PointOffsets) -> FloatArray:
+    """The QP matrix's values in its pattern's order (:func:`_fill_values`)."""
     lay, st = prob.layout, prob.structure
-    n = lay.n
-    one = np.ones(n)
-    parts = [
-        np.stack(
-            [one, -A[:, 0, 0], -A[:, 0, 1], -B[:, 0], one, -A[:, 1, 0], -A[:, 1, 1], -B[:, 1]], axis=1
-        ).ravel(),
-        np.ones(3),
-    ]
     nb = len(prob.body)
     nw = len(prob.wheels) if prob.wheels is not None else 0
-    parts.append(np.stack([off.a[:, :nb], off.b[:, :nb]], axis=-1).ravel())
-    if prob.wheels is not None:
-        parts.append(np.stack([off.a[:, nb : nb + nw], off.b[:, nb : nb + nw]], axis=-1).ravel())
-    if prob.corners is not None:
-        ac, bc = off.a[:, nb + nw :], off.b[:, nb + nw :]
-        m1 = -np.ones_like(ac)
-        parts.append(np.stack([ac, bc, m1, ac, bc, -m1], axis=-1).ravel())
-        parts.append(np.ones(4 * n))
-    parts.append(np.ones(n))
-    parts.append(np.tile([1.0, -1.0], n - 1))
-    parts.append(np.ones(2 * n))
-    vals = np.concatenate(parts)
-    if len(vals) != st.nnz:  # an internal invariant, not user input
-        raise RuntimeError(f"QP value count {len(vals)} does not match the pattern ({st.nnz})")
+    nc = 4 if prob.corners is not None else 0
+    size = 8 * lay.n + 3 + 2 * lay.n * (nb + nw) + 6 * lay.n * nc + 4 * lay.n * (nc > 0) + lay.n
+    size += 2 * (lay.n - 1) + 2 * lay.n
+    if size != st.nnz:  # an internal invariant, not user input
+        raise RuntimeError(f"QP value count {size} does not match the pattern ({st.nnz})")
+    vals = np.empty(size)
+    _fill_values(np.ascontiguousarray(A), np.ascontiguousarray(B), off.a, off.b, nb, nw, nc, vals)
     return vals
+
+
+@njit(cache=True, nogil=True)
+def _fill_values(
+    A: FloatArray, B: FloatArray, a: FloatArray, b: FloatArray, nb: int, nw: int, nc: int, vals: FloatArray
+) -> None:
+    """The QP rows' values in the pattern of :func:`busplan.qp.build_structure`: per station the
+    dynamics [1, −A₀₀, −A₀₁, −B₀, 1, −A₁₀, −A₁₁, −B₁]; the 3 start rows; (a, b) of each body point,
+    then of each wheelbase point; per corner (a, b, −1, a, b, 1) and the 4n slack bounds; the n
+    curvature bounds; the n − 1 rate rows (1, −1); the 2n trust rows (all 1)."""
+    n = A.shape[0]
+    q = 0
+    for i in range(n):
+        row = (1.0, -A[i, 0, 0], -A[i, 0, 1], -B[i, 0], 1.0, -A[i, 1, 0], -A[i, 1, 1], -B[i, 1])
+        for v in row:
+            vals[q] = v
+            q += 1
+    for _ in range(3):
+        vals[q] = 1.0
+        q += 1
+    for first, count in ((0, nb), (nb, nw)):
+        for i in range(n):
+            for k in range(first, first + count):
+                vals[q], vals[q + 1] = a[i, k], b[i, k]
+                q += 2
+    if nc:
+        for i in range(n):
+            for k in range(nb + nw, nb + nw + nc):
+                ac, bc = a[i, k], b[i, k]
+                vals[q], vals[q + 1], vals[q + 2] = ac, bc, -1.0
+                vals[q + 3], vals[q + 4], vals[q + 5] = ac, bc, 1.0
+                q += 6
+        for _ in range(4 * n):
+            vals[q] = 1.0
+            q += 1
+    for _ in range(n):
+        vals[q] = 1.0
+        q += 1
+    for _ in range(n - 1):
+        vals[q], vals[q + 1] = 1.0, -1.0
+        q += 2
+    for _ in range(2 * n):
+        vals[q] = 1.0
+        q += 1
 
 
 @njit(cache=True, nogil=True)
