@@ -126,6 +126,29 @@ def test_a_gap_narrower_than_the_bus_is_infeasible_never_solved() -> None:
     assert plan.diagnosis[0].s_to >= 25.0 and plan.diagnosis[0].s_from <= 35.0
 
 
+def test_an_infeasibility_without_a_holding_certificate_ends_not_converged_without_osqp(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A QP the active-set method finds infeasible on both attempts, with rays that do not prove it
+    (here: every ray rejected), ends the plan as not_converged with a message saying so, at once:
+    OSQP is not asked (its ADMM ran 7 s without deciding on such a QP)."""
+    from busplan import qp
+
+    start = StartState(lateral_offset=0.9)  # the body starts 0.17 m into obstacle space
+    sc = straight_scenario(start=start)
+    assert busplan.plan(sc).status is PlanStatus.INFEASIBLE  # proven, as it stands
+    monkeypatch.setattr(qp, "_proves_infeasible", lambda *args: False)
+
+    def no_osqp(*args: object) -> None:
+        raise AssertionError("OSQP was asked")
+
+    monkeypatch.setattr(qp.QPWorkspace, "_solve_osqp", no_osqp)
+    p = busplan.plan(sc)
+    assert p.status is PlanStatus.NOT_CONVERGED and p.verdict is None
+    assert "infeasible or feasible by a margin below rounding" in p.message
+    assert p.iterations[-1].qp_status == qp.UNPROVEN
+
+
 def test_a_gap_just_wider_than_the_bus_is_passed_with_the_judge_confirming() -> None:
     half = 1.27 + 0.03  # 3 cm each side
     gate = (

@@ -43,6 +43,7 @@ from busplan.model import (
 from busplan.plan import Diagnosis, IterationRecord, Plan, PlanStatus, Timing
 from busplan.qp import (
     INF,
+    UNPROVEN,
     ActiveRows,
     Block,
     CostWeights,
@@ -733,6 +734,13 @@ def _sqp(
                     res = prob.workspace.certificate(values, lower, upper)
                 diagnosis = _diagnose(prob, res, off)
                 status_msg = diagnosis[0].text if diagnosis else f"the QP is {res.status}"
+            elif res.status == UNPROVEN:
+                status = PlanStatus.NOT_CONVERGED
+                status_msg = (
+                    f"the QP of SQP iteration {len(history)} is infeasible or feasible by a margin below "
+                    "rounding (the active-set method found it infeasible twice, without a certificate "
+                    "that holds): no path, and no diagnosis"
+                )
             else:
                 status = PlanStatus.NOT_CONVERGED
                 status_msg = (

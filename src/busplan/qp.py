@@ -40,6 +40,11 @@ IntArray = NDArray[np.intp]
 INF = np.inf
 #: The active-set method's tolerance (violation / row norm) on its second attempt at a QP.
 LOOSE_TOLERANCE = 1e-6
+#: The status of a QP that the active-set method found infeasible on both attempts, each time with a
+#: Farkas ray too weak to prove it (a QP infeasible, or feasible, by a margin below rounding: the
+#: ray's bound gap −3e-7 of its size on fuzz case 9945). OSQP is not asked: its ADMM ran 50,000
+#: iterations (7 s) on that QP without deciding. The planner stops with not_converged.
+UNPROVEN = "infeasibility unproven"
 
 
 @dataclass(frozen=True)
@@ -367,9 +372,8 @@ class QPWorkspace:
             res = self._dual.solve(
                 data, lower, upper, prefer=self._active, max_iter=max_iter, deadline=t0 + limit
             )
-            if res.status == "primal infeasible" and not _proves_infeasible(
-                self.structure, data, lower, upper, res.y
-            ):
+            claimed = res.status == "primal infeasible"
+            if claimed and not _proves_infeasible(self.structure, data, lower, upper, res.y):
                 res = replace(res, status="numerical failure")
             if res.status == "numerical failure":
                 # a degenerate start set (rows nearly dependent after the QP changed), or a QP
@@ -377,12 +381,23 @@ class QPWorkspace:
                 # solution): once more from the empty set with the violations allowed at 1e-6 of a
                 # row's norm (OSQP's own tolerance is 1e-5), before OSQP, whose ADMM needs thousands
                 # of iterations here
+                steps = res.iterations
                 res = self._dual.solve(
                     data, lower, upper, max_iter=max_iter, deadline=t0 + limit, tolerance=LOOSE_TOLERANCE
                 )
                 if res.status == "primal infeasible" and not _proves_infeasible(
                     self.structure, data, lower, upper, res.y
                 ):
+                    if claimed:  # infeasible twice, by a margin that rounding hides: see UNPROVEN
+                        return QPResult(
+                            UNPROVEN,
+                            res.x,
+                            np.zeros(self.structure.n_rows),
+                            steps + res.iterations,
+                            time.perf_counter() - t0,
+                            np.zeros(self.structure.n_rows),
+                            "active-set",
+                        )
                     res = replace(res, status="numerical failure")
             spent = time.perf_counter() - t0
             if res.status in ("solved", "run time limit reached", "primal infeasible"):
