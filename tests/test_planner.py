@@ -126,24 +126,32 @@ def test_a_gap_narrower_than_the_bus_is_infeasible_never_solved() -> None:
     assert plan.diagnosis[0].s_to >= 25.0 and plan.diagnosis[0].s_from <= 35.0
 
 
-def test_an_infeasibility_without_a_holding_certificate_ends_not_converged_without_osqp(
+def test_an_infeasibility_without_a_holding_certificate_ends_not_converged_in_bounded_time(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """A QP the active-set method finds infeasible on both attempts, with rays that do not prove it
-    (here: every ray rejected), ends the plan as not_converged with a message saying so, at once:
-    OSQP is not asked (its ADMM ran 7 s without deciding on such a QP)."""
+    (here: every ray rejected), goes to OSQP with a budget of UNPROVEN_OSQP_ITERATIONS and without
+    the usual continuation (its ADMM ran 7 s without deciding on such a QP): its answer when it
+    decides, else the plan ends as not_converged with a message saying so."""
     from busplan import qp
 
-    start = StartState(lateral_offset=0.9)  # the body starts 0.17 m into obstacle space
-    sc = straight_scenario(start=start)
+    sc = straight_scenario(start=StartState(lateral_offset=0.9))  # the body starts 0.17 m in obstacle
     assert busplan.plan(sc).status is PlanStatus.INFEASIBLE  # proven, as it stands
     monkeypatch.setattr(qp, "_proves_infeasible", lambda *args: False)
+    decided = busplan.plan(sc)  # OSQP decides it within the budget: infeasible, with a diagnosis
+    assert decided.status is PlanStatus.INFEASIBLE and decided.diagnosis
+    budgets: list[int | None] = []
 
-    def no_osqp(*args: object) -> None:
-        raise AssertionError("OSQP was asked")
+    def undecided(self: qp.QPWorkspace, *args: object, budget: int | None = None) -> qp.QPResult:
+        budgets.append(budget)
+        zeros = np.zeros(self.structure.n_rows)
+        return qp.QPResult(
+            "maximum iterations reached", np.zeros(self.structure.n_var), zeros, 2000, 0.1, zeros
+        )
 
-    monkeypatch.setattr(qp.QPWorkspace, "_solve_osqp", no_osqp)
+    monkeypatch.setattr(qp.QPWorkspace, "_solve_osqp", undecided)
     p = busplan.plan(sc)
+    assert budgets == [qp.UNPROVEN_OSQP_ITERATIONS]
     assert p.status is PlanStatus.NOT_CONVERGED and p.verdict is None
     assert "infeasible or feasible by a margin below rounding" in p.message
     assert p.iterations[-1].qp_status == qp.UNPROVEN

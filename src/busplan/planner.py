@@ -739,7 +739,7 @@ def _sqp(
                 status_msg = (
                     f"the QP of SQP iteration {len(history)} is infeasible or feasible by a margin below "
                     "rounding (the active-set method found it infeasible twice, without a certificate "
-                    "that holds): no path, and no diagnosis"
+                    "that holds, and OSQP did not decide within its budget): no path, and no diagnosis"
                 )
             else:
                 status = PlanStatus.NOT_CONVERGED

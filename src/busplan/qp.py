@@ -42,9 +42,13 @@ INF = np.inf
 LOOSE_TOLERANCE = 1e-6
 #: The status of a QP that the active-set method found infeasible on both attempts, each time with a
 #: Farkas ray too weak to prove it (a QP infeasible, or feasible, by a margin below rounding: the
-#: ray's bound gap −3e-7 of its size on fuzz case 9945). OSQP is not asked: its ADMM ran 50,000
-#: iterations (7 s) on that QP without deciding. The planner stops with not_converged.
+#: ray's bound gap was −3e-7 of its size on fuzz case 9945), and that OSQP did not decide within
+#: :data:`UNPROVEN_OSQP_ITERATIONS`. The planner stops with not_converged.
 UNPROVEN = "infeasibility unproven"
+#: OSQP's budget on such a QP (~0.3 s at 100 m). Measured on fuzz seed 1: it decided one in 550
+#: iterations (case 4655), another in 14,675 (6753, 1.3 s), and ran 50,000 on 9945 (7 s) without
+#: deciding.
+UNPROVEN_OSQP_ITERATIONS = 2000
 
 
 @dataclass(frozen=True)
@@ -389,15 +393,7 @@ class QPWorkspace:
                     self.structure, data, lower, upper, res.y
                 ):
                     if claimed:  # infeasible twice, by a margin that rounding hides: see UNPROVEN
-                        return QPResult(
-                            UNPROVEN,
-                            res.x,
-                            np.zeros(self.structure.n_rows),
-                            steps + res.iterations,
-                            time.perf_counter() - t0,
-                            np.zeros(self.structure.n_rows),
-                            "active-set",
-                        )
+                        return self._decide_unproven(data, lower, upper, x_guess, t0, steps + res.iterations)
                     res = replace(res, status="numerical failure")
             spent = time.perf_counter() - t0
             if res.status in ("solved", "run time limit reached", "primal infeasible"):
@@ -425,14 +421,35 @@ class QPWorkspace:
             "osqp",
         )
 
+    def _decide_unproven(
+        self, data: FloatArray, lower: FloatArray, upper: FloatArray, x_guess: FloatArray | None, t0: float,
+        steps: int,
+    ) -> QPResult:  # fmt: skip
+        """OSQP on a QP the active-set method found infeasible twice without a certificate that holds,
+        within :data:`UNPROVEN_OSQP_ITERATIONS`: its answer if it decides (a certificate, or a
+        solution), else the status :data:`UNPROVEN`."""
+        out = self._solve_osqp(data, lower, upper, x_guess, budget=UNPROVEN_OSQP_ITERATIONS)
+        spent = time.perf_counter() - t0
+        if out.status in ("solved", "primal infeasible"):
+            return replace(out, time_s=spent, iterations=steps + out.iterations, solver="osqp")
+        zeros = np.zeros(self.structure.n_rows)
+        return QPResult(UNPROVEN, out.x, zeros, steps + out.iterations, spent, zeros, "active-set")
+
     def certificate(self, values: FloatArray, lower: FloatArray, upper: FloatArray) -> QPResult:
         """OSQP on these values and bounds, for its primal infeasibility certificate (the diagnosis of
         a QP the active-set method found infeasible; that method gives no certificate)."""
         return self._solve_osqp(values[self.structure.perm], lower, upper, None)
 
     def _solve_osqp(
-        self, data: FloatArray, lower: FloatArray, upper: FloatArray, x_guess: FloatArray | None
+        self,
+        data: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        x_guess: FloatArray | None,
+        budget: int | None = None,
     ) -> QPResult:
+        """OSQP on these values and bounds; ``budget``: at most this many ADMM iterations, without the
+        continuation below."""
         if self._solver is None:
             self._solver = osqp.OSQP()
             A = sp.csc_matrix(
@@ -448,13 +465,18 @@ class QPWorkspace:
             self._solver.update(Ax=data, l=lower, u=upper)
             if self._x is not None and self._y is not None:
                 self._solver.warm_start(x=self._x, y=self._y)
+        if budget is not None:
+            self._solver.update_settings(max_iter=budget)
         res = self._solver.solve(raise_error=False)
+        if budget is not None:
+            self._solver.update_settings(max_iter=int(self.settings.get("max_iter", 4000)))
         status = str(res.info.status)
         iterations = int(res.info.iter)
         run_time = float(res.info.run_time)
         if (
             status in ("solved inaccurate", "maximum iterations reached")
             and "time_limit" not in self.settings
+            and budget is None
         ):
             # OSQP stopped short of its tolerances: continue once from where it stopped, with four
             # times the iterations and polishing, before the status is reported as it is
