@@ -659,3 +659,44 @@ def test_to_dict_has_exactly_the_plan_file_keys_rounded() -> None:
     assert d["safe"] is False
     assert all(isinstance(d[k], float) and round(d[k], 6) == d[k] for k in d if k != "safe")
     assert d["penetration"] == pytest.approx(0.3, abs=1e-4)
+
+
+def test_compiled_pair_tests_equal_the_array_forms() -> None:
+    """The judge's compiled pair loops (segments meeting open rectangles and closed boxes, and
+    rectangle-segment distances) against the NumPy forms they replace, on random poses and segments
+    including touching and crossing ones, to the bit."""
+    from busplan import judge_geometry as jg
+
+    rng = np.random.default_rng(12)
+    n, m, k = 40, 300, 600
+    cx, cy, th = rng.uniform(-5, 5, n), rng.uniform(-5, 5, n), rng.uniform(-np.pi, np.pi, n)
+    a = rng.uniform(-12, 12, (m, 2))
+    ab = rng.normal(0, 1.5, (m, 2))
+    ab[:20, 1] = 0.0  # axis-aligned ones
+    segs = jg.Segments(a, a + ab)
+    rect, seg = rng.integers(0, n, k), rng.integers(0, len(segs.a), k)
+    c, s = np.cos(th), np.sin(th)
+    ha, hb = 1.5, 0.6
+    frame = jg._in_frame(cx[rect], cy[rect], c[rect], s[rect], segs, seg)
+
+    met = np.zeros(n, dtype=bool)
+    jg._mark_met(cx, cy, c, s, segs.a, segs.ab, rect, seg, ha, hb, met)
+    want = np.zeros(n, dtype=bool)
+    want[rect[jg._meets(*frame, ha, hb, open_=True)]] = True
+    np.testing.assert_array_equal(met, want)
+    assert 0 < want.sum() < n
+
+    hav, hbv = rng.uniform(0.5, 7, n), rng.uniform(0.5, 3, n)
+    keep = np.empty(k, dtype=bool)
+    jg._boxes_meet(cx, cy, c, s, segs.a, segs.ab, rect, seg, hav, hbv, keep)
+    np.testing.assert_array_equal(keep, jg._meets(*frame, hav[rect], hbv[rect], open_=False))
+
+    for cap in (np.inf, 0.5):
+        got = np.empty(k)
+        jg._pair_distances(cx, cy, c, s, segs.a, segs.ab, segs.len2, rect, seg, ha, hb, cap + 1e-9, got)
+        px, py, dx, dy = frame
+        exact = jg._rect_distance(px, py, dx, dy, ha, hb, segs.len2[seg])
+        apart = ~jg._meets(*frame, ha, hb, open_=True)
+        finite = np.isfinite(got)
+        assert np.all(exact[~finite] > cap)  # only pairs beyond the cap are left out
+        np.testing.assert_array_equal(got[finite & apart], exact[finite & apart])

@@ -35,6 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 import shapely
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
@@ -261,8 +262,9 @@ class Rects:
         ha, hb = ha + margin, hb + margin
         ex, ey = np.abs(c) * ha + np.abs(s) * hb, np.abs(s) * ha + np.abs(c) * hb
         chunk, seg = region.tree.query(shapely.box(cx - ex, cy - ey, cx + ex, cy + ey))
-        frame = _in_frame(cx[chunk], cy[chunk], c[chunk], s[chunk], region.segments, seg)
-        keep = _meets(*frame, ha[chunk], hb[chunk], open_=False)
+        keep = np.empty(len(chunk), dtype=bool)
+        segs = region.segments
+        _boxes_meet(cx, cy, c, s, segs.a, segs.ab, chunk, seg, ha, hb, keep)
         return chunk[keep], seg[keep]
 
     def _expand(self, chunk: IntArray, seg: IntArray, margin: float) -> Pairs:
@@ -284,25 +286,23 @@ class Rects:
     def inside(self, region: Region, pairs: Pairs) -> Mask:
         """Per rectangle: P ⊆ G (no boundary segment meets the open rectangle, and its centre is in G).
         ``pairs`` must hold every segment of ∂G that meets a rectangle (any margin ≥ 0)."""
-        hit = _meets(*self._frame(pairs, region.segments), self.half_a, self.half_b, open_=True)
         out = np.zeros(len(self), dtype=bool)
-        out[pairs.rect[hit]] = True
+        segs = region.segments
+        _mark_met(
+            self.cx, self.cy, self.cos, self.sin, segs.a, segs.ab, pairs.rect, pairs.seg, self.half_a,
+            self.half_b, out,
+        )  # fmt: skip
         return ~out & shapely.contains_xy(region.geom, self.cx, self.cy)
 
     def distance(self, pairs: Pairs, segs: Segments, cap: float = math.inf) -> FloatArray:
         """dist(rectangle, segment) [m] of each pair (see :func:`_rect_distance`), or inf where the
         separation along one of the three axes x, y and the segment normal (a lower bound of the
-        distance) exceeds ``cap``."""
-        px, py, dx, dy = self._frame(pairs, segs)
-        a, b = self.half_a, self.half_b
-        len2 = segs.len2[pairs.seg]
-        qx, qy = px + dx, py + dy
-        gap = np.maximum(np.minimum(px, qx) - a, -a - np.maximum(px, qx))
-        gap = np.maximum(gap, np.maximum(np.minimum(py, qy) - b, -b - np.maximum(py, qy)))
-        gap = np.maximum(gap, (np.abs(dx * py - dy * px) - a * np.abs(dy) - b * np.abs(dx)) / np.sqrt(len2))
-        near = np.flatnonzero(gap <= cap + _BOX_SLACK)  # (the slack: the bound may round above)
-        out = np.full(len(gap), np.inf)
-        out[near] = _rect_distance(px[near], py[near], dx[near], dy[near], a, b, len2[near])
+        distance) exceeds ``cap`` (compiled: :func:`_pair_distances`)."""
+        out = np.empty(len(pairs.rect))
+        _pair_distances(
+            self.cx, self.cy, self.cos, self.sin, segs.a, segs.ab, segs.len2, pairs.rect, pairs.seg,
+            self.half_a, self.half_b, float(cap) + _BOX_SLACK, out,
+        )  # fmt: skip
         return out
 
     def clearance(self, region: Region, first: Pairs) -> float:
@@ -461,6 +461,115 @@ def _to_segment(
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(len2 > 0.0, np.clip((rx * dx + ry * dy) / len2, 0.0, 1.0), 0.0)
     return np.asarray(np.hypot(rx - t * dx, ry - t * dy))
+
+
+@njit(cache=True, nogil=True)
+def _boxes_meet(
+    cx: FloatArray,
+    cy: FloatArray,
+    cos: FloatArray,
+    sin: FloatArray,
+    seg_a: FloatArray,
+    seg_ab: FloatArray,
+    box: IntArray,
+    seg: IntArray,
+    ha: FloatArray,
+    hb: FloatArray,
+    keep: Mask,
+) -> None:
+    """keep[k]: segment seg[k] meets the closed box box[k] (centre cx, cy, axes cos, sin, half sides
+    ha, hb): :func:`_in_frame`, then :func:`_meets` without ``open_``, pair by pair."""
+    for k in range(box.shape[0]):
+        r, j = box[k], seg[k]
+        c, s = cos[r], sin[r]
+        ax, ay = seg_a[j, 0] - cx[r], seg_a[j, 1] - cy[r]
+        px, py = ax * c + ay * s, -ax * s + ay * c
+        dx, dy = seg_ab[j, 0] * c + seg_ab[j, 1] * s, -seg_ab[j, 0] * s + seg_ab[j, 1] * c
+        qx, qy = px + dx, py + dy
+        a, b = ha[r], hb[r]
+        keep[k] = (
+            max(px, qx) >= -a
+            and min(px, qx) <= a
+            and max(py, qy) >= -b
+            and min(py, qy) <= b
+            and abs(dx * py - dy * px) <= a * abs(dy) + b * abs(dx)
+        )
+
+
+@njit(cache=True, nogil=True)
+def _mark_met(
+    cx: FloatArray,
+    cy: FloatArray,
+    cos: FloatArray,
+    sin: FloatArray,
+    seg_a: FloatArray,
+    seg_ab: FloatArray,
+    rect: IntArray,
+    seg: IntArray,
+    a: float,
+    b: float,
+    out: Mask,
+) -> None:
+    """out[r] = True for each pair (r, segment) whose segment meets the open rectangle r (half sides
+    a, b): :func:`_in_frame`, then :func:`_meets` with ``open_``, pair by pair."""
+    for k in range(rect.shape[0]):
+        r, j = rect[k], seg[k]
+        c, s = cos[r], sin[r]
+        ax, ay = seg_a[j, 0] - cx[r], seg_a[j, 1] - cy[r]
+        px, py = ax * c + ay * s, -ax * s + ay * c
+        dx, dy = seg_ab[j, 0] * c + seg_ab[j, 1] * s, -seg_ab[j, 0] * s + seg_ab[j, 1] * c
+        qx, qy = px + dx, py + dy
+        if (
+            max(px, qx) > -a
+            and min(px, qx) < a
+            and max(py, qy) > -b
+            and min(py, qy) < b
+            and abs(dx * py - dy * px) < a * abs(dy) + b * abs(dx)
+        ):
+            out[r] = True
+
+
+@njit(cache=True, nogil=True)
+def _pair_distances(
+    cx: FloatArray,
+    cy: FloatArray,
+    cos: FloatArray,
+    sin: FloatArray,
+    seg_a: FloatArray,
+    seg_ab: FloatArray,
+    len2: FloatArray,
+    rect: IntArray,
+    seg: IntArray,
+    a: float,
+    b: float,
+    cap: float,
+    out: FloatArray,
+) -> None:
+    """:meth:`Rects.distance` pair by pair: the separation along x, y and the segment's normal (a
+    lower bound of the distance); above ``cap`` (slack included) inf, else :func:`_rect_distance`."""
+    for k in range(rect.shape[0]):
+        r, j = rect[k], seg[k]
+        c, s = cos[r], sin[r]
+        ax, ay = seg_a[j, 0] - cx[r], seg_a[j, 1] - cy[r]
+        px, py = ax * c + ay * s, -ax * s + ay * c
+        dx, dy = seg_ab[j, 0] * c + seg_ab[j, 1] * s, -seg_ab[j, 0] * s + seg_ab[j, 1] * c
+        qx, qy = px + dx, py + dy
+        l2 = len2[j]
+        gap = max(min(px, qx) - a, -a - max(px, qx))
+        gap = max(gap, max(min(py, qy) - b, -b - max(py, qy)))
+        gap = max(gap, (abs(dx * py - dy * px) - a * abs(dy) - b * abs(dx)) / math.sqrt(l2))
+        if not gap <= cap:
+            out[k] = math.inf
+            continue
+        best = min(
+            math.hypot(max(abs(px) - a, 0.0), max(abs(py) - b, 0.0)),
+            math.hypot(max(abs(qx) - a, 0.0), max(abs(qy) - b, 0.0)),
+        )
+        for sa, sb in ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)):
+            rx, ry = sa * a - px, sb * b - py
+            t = min(max((rx * dx + ry * dy) / l2, 0.0), 1.0) if l2 > 0.0 else 0.0
+            best = min(best, math.hypot(rx - t * dx, ry - t * dy))
+        out[k] = best
 
 
 # ---------------------------------------------------------------------------------------- depth
