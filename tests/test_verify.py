@@ -700,3 +700,30 @@ def test_compiled_pair_tests_equal_the_array_forms() -> None:
         finite = np.isfinite(got)
         assert np.all(exact[~finite] > cap)  # only pairs beyond the cap are left out
         np.testing.assert_array_equal(got[finite & apart], exact[finite & apart])
+
+
+@pytest.mark.parametrize("spread", [0.5, 30.0, 3000.0])
+def test_midpoint_grid_finds_exactly_the_points_in_each_box(spread: float) -> None:
+    """The judge's grid query against brute force: every (box, point) with the point in the closed
+    box, sorted, for boxes inside, across and far outside the points' extent (and empty boxes)."""
+    from busplan import judge_geometry as jg
+
+    rng = np.random.default_rng(int(spread))
+    pts = rng.uniform(-spread, spread, (500, 2))
+    pts[:5] = pts[5]  # repeated points
+    grid = jg._MidpointGrid(pts)
+    lo = rng.uniform(-1.5 * spread, 1.5 * spread, (80, 2))
+    size = rng.uniform(0.0, spread, (80, 2))
+    x0, y0, x1, y1 = lo[:, 0], lo[:, 1], lo[:, 0] + size[:, 0], lo[:, 1] + size[:, 1]
+    x1[:3] = x0[:3] - 1.0  # empty boxes
+    box, pt = grid.query(x0, y0, x1, y1)
+    inside = (
+        (pts[None, :, 0] >= x0[:, None])
+        & (pts[None, :, 0] <= x1[:, None])
+        & (pts[None, :, 1] >= y0[:, None])
+        & (pts[None, :, 1] <= y1[:, None])
+    )
+    want_box, want_pt = np.nonzero(inside)
+    np.testing.assert_array_equal(box, want_box)
+    np.testing.assert_array_equal(pt, want_pt)
+    assert len(box) > 0

@@ -2,12 +2,13 @@
 
 **Regions.** A region G (allowed or drivable space) is prepared once per geometry object and cached by
 identity (:func:`region_of`): the prepared GEOS geometry, its boundary ∂G cut into segments ≤ ``_PIECE``
-with a k-d tree of their midpoints (point distances, :class:`Segments`) and an STR tree of the same
-segments (rectangle queries).
+with a k-d tree of their midpoints (point distances, :class:`Segments`) and a uniform grid of the
+same midpoints (box queries: a segment of half-length ≤ h meeting a box has its midpoint in the box
+grown by h).
 
 **Rectangles against a region (numpy, no GEOS polygon per pose).** A bus rectangle P at a pose is tested
 against the segments of ∂G near it: consecutive poses are taken in chunks of ``_CHUNK``, each chunk's
-rectangles lie in one oriented box, and the STR tree gives the segments within a margin of each box.
+rectangles lie in one oriented box, and the grid gives the segments within a margin of each box.
 For a segment [a, b] and a rectangle with centre o, axes e₁, e₂ and half sides A, B, write
 p = (a − o)·(e₁, e₂), d = (b − a)·(e₁, e₂) in the rectangle's frame:
 
@@ -116,7 +117,8 @@ class Segments:
 
 class Region:
     """A planar region G (prepared) with its boundary ∂G cut into segments ≤ ``_PIECE``: a k-d tree of
-    their midpoints (:class:`Segments`) and an STR tree of the segments themselves (``tree``)."""
+    their midpoints (:class:`Segments`) and a uniform grid of the same midpoints for box queries
+    (:class:`_MidpointGrid`)."""
 
     def __init__(self, geom: BaseGeometry) -> None:
         self.geom = geom
@@ -127,8 +129,16 @@ class Region:
         xy, ring = shapely.get_coordinates(rings, return_index=True)
         same = ring[1:] == ring[:-1]
         self.segments = Segments(xy[:-1][same], xy[1:][same])
-        s = self.segments
-        self.tree = shapely.STRtree(shapely.linestrings(np.stack([s.a, s.a + s.ab], axis=1)))
+        self.grid = _MidpointGrid(self.segments.a + 0.5 * self.segments.ab)
+
+    def near_boxes(
+        self, x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray
+    ) -> tuple[IntArray, IntArray]:
+        """(box, segment) pairs, sorted, holding every segment that meets one of the axis-aligned boxes
+        [x0, x1] × [y0, y1]: the segments whose midpoints lie in the box grown by their largest
+        half-length (a segment meeting the box has its midpoint within that of the box)."""
+        reach = self.segments.half + _BOX_SLACK
+        return self.grid.query(x0 - reach, y0 - reach, x1 + reach, y1 + reach)
 
     def distance(self, p: FloatArray) -> FloatArray:
         """dist(p, G) for points p (n×2) [m]: 0 inside, the distance to the boundary outside."""
@@ -136,6 +146,110 @@ class Region:
         out = ~shapely.contains_xy(self.geom, p[:, 0], p[:, 1])
         d[out] = self.segments.distance(p[out])
         return d
+
+
+class _MidpointGrid:
+    """Points (m×2) [m] bucketed in a uniform grid of square cells (side ≥ 2 m, and no more than ~4
+    cells per point), for the points in axis-aligned boxes (compiled: :func:`_grid_buckets`,
+    :func:`_grid_query`)."""
+
+    def __init__(self, points: FloatArray) -> None:
+        m = len(points)
+        lo = points.min(axis=0) if m else np.zeros(2)
+        hi = points.max(axis=0) if m else np.zeros(2)
+        width, height = float(hi[0] - lo[0]), float(hi[1] - lo[1])
+        self.cell = max(2.0, math.sqrt(width * height / (4.0 * max(m, 1))))
+        self.x0, self.y0 = float(lo[0]), float(lo[1])
+        self.nx = int(width // self.cell) + 1
+        self.ny = int(height // self.cell) + 1
+        self.start, self.order = _grid_buckets(
+            np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]),
+            self.x0, self.y0, self.cell, self.nx, self.ny,
+        )  # fmt: skip
+        self.x, self.y = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+
+    def query(
+        self, x0: FloatArray, y0: FloatArray, x1: FloatArray, y1: FloatArray
+    ) -> tuple[IntArray, IntArray]:
+        """(box, point) pairs, sorted, of the points inside each box [x0, x1] × [y0, y1] (closed)."""
+        return _grid_query(
+            self.start, self.order, self.x, self.y, self.x0, self.y0, self.cell, self.nx, self.ny,
+            *(np.ascontiguousarray(v, dtype=np.float64) for v in (x0, y0, x1, y1)),
+        )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _grid_buckets(
+    x: FloatArray, y: FloatArray, x0: float, y0: float, cell: float, nx: int, ny: int
+) -> tuple[IntArray, IntArray]:
+    """Counting sort of the points by cell (ix + nx·iy): cell c holds order[start[c]:start[c + 1]]."""
+    m = x.shape[0]
+    key = np.empty(m, dtype=np.intp)
+    start = np.zeros(nx * ny + 1, dtype=np.intp)
+    for k in range(m):
+        ix = min(max(int((x[k] - x0) // cell), 0), nx - 1)
+        iy = min(max(int((y[k] - y0) // cell), 0), ny - 1)
+        key[k] = ix + nx * iy
+        start[key[k] + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(m, dtype=np.intp)
+    for k in range(m):
+        order[fill[key[k]]] = k
+        fill[key[k]] += 1
+    return start, order
+
+
+@njit(cache=True, nogil=True)
+def _grid_query(
+    start: IntArray,
+    order: IntArray,
+    x: FloatArray,
+    y: FloatArray,
+    gx0: float,
+    gy0: float,
+    cell: float,
+    nx: int,
+    ny: int,
+    x0: FloatArray,
+    y0: FloatArray,
+    x1: FloatArray,
+    y1: FloatArray,
+) -> tuple[IntArray, IntArray]:
+    """For each box q, the points of the cells it overlaps that lie in [x0, x1] × [y0, y1], in
+    ascending index (two passes: count, then fill)."""
+    n_box = x0.shape[0]
+    count = 0
+    out_box = np.empty(0, dtype=np.intp)
+    out_pt = np.empty(0, dtype=np.intp)
+    for pass_ in range(2):
+        if pass_ == 1:
+            out_box = np.empty(count, dtype=np.intp)
+            out_pt = np.empty(count, dtype=np.intp)
+        q = 0
+        for b in range(n_box):
+            if not (x1[b] >= x0[b] and y1[b] >= y0[b]):
+                continue
+            # cell ranges, clamped as floats first (a box far off the grid stays in range)
+            i0 = int(min(max((x0[b] - gx0) // cell, 0.0), nx - 1.0))
+            i1 = int(min(max((x1[b] - gx0) // cell, 0.0), nx - 1.0))
+            j0 = int(min(max((y0[b] - gy0) // cell, 0.0), ny - 1.0))
+            j1 = int(min(max((y1[b] - gy0) // cell, 0.0), ny - 1.0))
+            first = q
+            for j in range(j0, j1 + 1):
+                for i in range(i0, i1 + 1):
+                    c = i + nx * j
+                    for t in range(start[c], start[c + 1]):
+                        k = order[t]
+                        if x0[b] <= x[k] <= x1[b] and y0[b] <= y[k] <= y1[b]:
+                            if pass_ == 1:
+                                out_box[q], out_pt[q] = b, k
+                            q += 1
+            if pass_ == 1:
+                out_pt[first:q].sort()
+        count = q
+    return out_box, out_pt
 
 
 _regions: OrderedDict[int, Region] = OrderedDict()
@@ -256,12 +370,12 @@ class Rects:
 
     def _chunk_pairs(self, region: Region, margin: float) -> tuple[IntArray, IntArray]:
         """The chunks and boundary segments of ``region`` that meet the chunk's box grown by ``margin``
-        [m] (≥ 0; so every segment within the margin of a rectangle of the chunk): the STR tree's
-        envelopes, then the three-axis test against the grown box."""
+        [m] (≥ 0; so every segment within the margin of a rectangle of the chunk): the box's envelope
+        (:meth:`Region.near_boxes`), then the three-axis test against the grown box."""
         cx, cy, c, s, ha, hb = self._box
         ha, hb = ha + margin, hb + margin
         ex, ey = np.abs(c) * ha + np.abs(s) * hb, np.abs(s) * ha + np.abs(c) * hb
-        chunk, seg = region.tree.query(shapely.box(cx - ex, cy - ey, cx + ex, cy + ey))
+        chunk, seg = region.near_boxes(cx - ex, cy - ey, cx + ex, cy + ey)
         keep = np.empty(len(chunk), dtype=bool)
         segs = region.segments
         _boxes_meet(cx, cy, c, s, segs.a, segs.ab, chunk, seg, ha, hb, keep)
