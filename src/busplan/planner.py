@@ -1020,7 +1020,7 @@ _warmed = False
 def warm_up() -> None:
     """Compile (the first run after an install) or load (later runs) the planner's numba kernels
     now, by planning a small built-in scene once per process, so that the first real plan does not
-    pay for it: seconds for a compilation, ~0.3 s for loading from the on-disk cache. Call it at
+    pay for it: ~18 s for a compilation, ~0.4 s for loading from the on-disk cache. Call it at
     start-up before time-limited planning (``busplan fuzz`` does, in every worker); plain ``plan()``
     calls work without it, their first one is just slower."""
     global _warmed
