@@ -578,6 +578,43 @@ def _to_segment(
 
 
 @njit(cache=True, nogil=True)
+def _frame_of(
+    cx: FloatArray, cy: FloatArray, cos: FloatArray, sin: FloatArray, seg_a: FloatArray, seg_ab: FloatArray,
+    r: int, j: int,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """:func:`_in_frame` of segment j in the frame of rectangle (or box) r: (p_x, p_y, d_x, d_y)."""
+    c, s = cos[r], sin[r]
+    ax, ay = seg_a[j, 0] - cx[r], seg_a[j, 1] - cy[r]
+    return (
+        ax * c + ay * s,
+        -ax * s + ay * c,
+        seg_ab[j, 0] * c + seg_ab[j, 1] * s,
+        -seg_ab[j, 0] * s + seg_ab[j, 1] * c,
+    )
+
+
+@njit(cache=True, nogil=True)
+def _meets_one(px: float, py: float, dx: float, dy: float, a: float, b: float, open_: bool) -> bool:
+    """:func:`_meets` for one segment p + t·d and the rectangle |x| ≤ a, |y| ≤ b (open: its interior)."""
+    qx, qy = px + dx, py + dy
+    if open_:
+        return (
+            max(px, qx) > -a
+            and min(px, qx) < a
+            and max(py, qy) > -b
+            and min(py, qy) < b
+            and abs(dx * py - dy * px) < a * abs(dy) + b * abs(dx)
+        )
+    return (
+        max(px, qx) >= -a
+        and min(px, qx) <= a
+        and max(py, qy) >= -b
+        and min(py, qy) <= b
+        and abs(dx * py - dy * px) <= a * abs(dy) + b * abs(dx)
+    )
+
+
+@njit(cache=True, nogil=True)
 def _boxes_meet(
     cx: FloatArray,
     cy: FloatArray,
@@ -595,19 +632,8 @@ def _boxes_meet(
     ha, hb): :func:`_in_frame`, then :func:`_meets` without ``open_``, pair by pair."""
     for k in range(box.shape[0]):
         r, j = box[k], seg[k]
-        c, s = cos[r], sin[r]
-        ax, ay = seg_a[j, 0] - cx[r], seg_a[j, 1] - cy[r]
-        px, py = ax * c + ay * s, -ax * s + ay * c
-        dx, dy = seg_ab[j, 0] * c + seg_ab[j, 1] * s, -seg_ab[j, 0] * s + seg_ab[j, 1] * c
-        qx, qy = px + dx, py + dy
-        a, b = ha[r], hb[r]
-        keep[k] = (
-            max(px, qx) >= -a
-            and min(px, qx) <= a
-            and max(py, qy) >= -b
-            and min(py, qy) <= b
-            and abs(dx * py - dy * px) <= a * abs(dy) + b * abs(dx)
-        )
+        px, py, dx, dy = _frame_of(cx, cy, cos, sin, seg_a, seg_ab, r, j)
+        keep[k] = _meets_one(px, py, dx, dy, ha[r], hb[r], False)
 
 
 @njit(cache=True, nogil=True)
@@ -628,18 +654,8 @@ def _mark_met(
     a, b): :func:`_in_frame`, then :func:`_meets` with ``open_``, pair by pair."""
     for k in range(rect.shape[0]):
         r, j = rect[k], seg[k]
-        c, s = cos[r], sin[r]
-        ax, ay = seg_a[j, 0] - cx[r], seg_a[j, 1] - cy[r]
-        px, py = ax * c + ay * s, -ax * s + ay * c
-        dx, dy = seg_ab[j, 0] * c + seg_ab[j, 1] * s, -seg_ab[j, 0] * s + seg_ab[j, 1] * c
-        qx, qy = px + dx, py + dy
-        if (
-            max(px, qx) > -a
-            and min(px, qx) < a
-            and max(py, qy) > -b
-            and min(py, qy) < b
-            and abs(dx * py - dy * px) < a * abs(dy) + b * abs(dx)
-        ):
+        px, py, dx, dy = _frame_of(cx, cy, cos, sin, seg_a, seg_ab, r, j)
+        if _meets_one(px, py, dx, dy, a, b, True):
             out[r] = True
 
 
@@ -663,10 +679,7 @@ def _pair_distances(
     lower bound of the distance); above ``cap`` (slack included) inf, else :func:`_rect_distance`."""
     for k in range(rect.shape[0]):
         r, j = rect[k], seg[k]
-        c, s = cos[r], sin[r]
-        ax, ay = seg_a[j, 0] - cx[r], seg_a[j, 1] - cy[r]
-        px, py = ax * c + ay * s, -ax * s + ay * c
-        dx, dy = seg_ab[j, 0] * c + seg_ab[j, 1] * s, -seg_ab[j, 0] * s + seg_ab[j, 1] * c
+        px, py, dx, dy = _frame_of(cx, cy, cos, sin, seg_a, seg_ab, r, j)
         qx, qy = px + dx, py + dy
         l2 = len2[j]
         gap = max(min(px, qx) - a, -a - max(px, qx))
