@@ -98,7 +98,7 @@ class ReportFigures:
     """The verdict's report figures (max_overhang_exit [m], swept_area_outside_drivable [m²]), measured
     on first use: they are not part of ``safe`` and cost about half the judge's time, which a caller
     that plans every cycle and reads only the safety figures need not pay. The measurement keeps the
-    judged samples alive until then; pickling or copying measures first."""
+    judged samples alive until then; pickling (and a deep copy) measures first."""
 
     __slots__ = ("_measure", "_values")
 
