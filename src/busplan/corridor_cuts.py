@@ -17,9 +17,11 @@ normals of the stations between its ends' brackets only; this gives the crossing
 segment (:func:`station_intervals`) and the boundary pieces inside each cell (:func:`clear_cells`).
 Side obstacles are cut with the normal segments directly (:func:`segment_cuts`).
 
-Everything is vectorised over stations, vertices and edges; the only loop is over groups of
-:data:`GROUP` (or :data:`TIMED_GROUP`) blocks of stations in the foot search, with a deadline check
-after each (:class:`Deadline`).
+The set-up is vectorised over stations, vertices and edges; the per-pair work (the brackets of a
+block's vertices, the edges' crossings with the normals, the edges' pieces in the cells) runs in
+compiled loops (numba). The only Python loop is over groups of :data:`GROUP` (or
+:data:`TIMED_GROUP`) blocks of stations in the foot search, with a deadline check after each
+(:class:`Deadline`).
 """
 
 from __future__ import annotations
@@ -391,10 +393,6 @@ def _pair_brackets(
                         mono_out[m] = False
                         m += 1
     return k_out[:m], j_out[:m], d0_out[:m], d1_out[:m], e0_out[:m], mono_out[:m]
-
-
-def _dot(u: FloatArray, w: FloatArray) -> FloatArray:
-    return u[:, 0] * w[:, 0] + u[:, 1] * w[:, 1]
 
 
 def _expand(start: IntArray, stop: IntArray, label: IntArray) -> tuple[IntArray, IntArray]:
