@@ -11,8 +11,8 @@ Timed, each over ``--repeat`` runs (median, quartiles, min, max):
 - ``ReferencePath.from_points`` on the 201 waypoints.
 The answers are checked against the stations and offsets the points were made from.
 
-Run: ``.venv/bin/python benchmarks/bench_geometry.py [--points N] [--repeat R]``. Target (DESIGN): a
-median ≤ 3 ms for 10,000 points without hints on a 2-core machine.
+Run: ``.venv/bin/python benchmarks/bench_geometry.py [--points N] [--repeat R]``. Target: a
+median ≤ 3 ms for 10,000 points without hints on a 2-core machine (the transform T: docs/design.md §1).
 """
 
 from __future__ import annotations
