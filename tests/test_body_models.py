@@ -302,7 +302,7 @@ def test_arc_circle_partials_are_exact_on_a_straight_road() -> None:
 
 @pytest.mark.parametrize("road", CURVES, ids=["left", "right"])
 def test_arc_circle_slope_is_within_25_percent_at_the_front_corners_on_kappa_01(road: Road) -> None:
-    """DESIGN.md §4: on κ = ±0.1 1/m roads the arc-circle b agrees with the finite differences of the
+    """docs/design.md §2: on κ = ±0.1 1/m roads the arc-circle b agrees with the finite differences of the
     exact T within ~20–25 % at the front corners (|e_y| ≤ 0.5 m, |e_ψ| ≤ 0.1 rad; seeded states; the
     largest of these 20 is 25.2 % in the left turn, 26.2 % in the right), while its constant term
     is the exact T."""

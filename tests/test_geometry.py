@@ -543,3 +543,32 @@ def test_nan_stations_evaluate_to_nan() -> None:
     p = path.position(s)
     assert np.isnan(p[0]).all() and np.isfinite(p[1]).all()
     assert np.isnan(path.curvature(s)[0]) and np.isnan(path.tangent(s)[0]).all()
+
+
+def test_array_evaluation_equals_the_compiled_evaluation_to_the_bit() -> None:
+    """ReferencePath's two evaluations, numpy (before a process plans) and compiled (once it does),
+    give the same positions, derivatives and curvatures to the bit: inside the path, on both
+    straight extensions, at the ends, and NaN everywhere at NaN stations."""
+    from busplan.geometry import _curvatures, _spline_point, _spline_rows
+
+    for path in _test_paths():
+        s = np.concatenate(
+            [
+                np.linspace(-7.0, path.length + 7.0, 501),
+                [0.0, path.length, np.nextafter(path.length, 0.0), np.nan],
+            ]
+        )
+        numpy_rows = path._eval_arrays(s, 3)
+        compiled_rows = np.empty((len(s), 8))
+        _spline_rows(path._tab, path._t.h, path.length, path._ends, s, compiled_rows)
+        np.testing.assert_array_equal(numpy_rows, compiled_rows)
+        for k in (0, 250, 500):
+            assert tuple(numpy_rows[k]) == _spline_point(path._tab, path._t.h, path.length, path._ends, s[k])
+        assert np.isnan(numpy_rows[-1]).all()
+        dx, dy, ddx, ddy = numpy_rows[:, 2], numpy_rows[:, 3], numpy_rows[:, 4], numpy_rows[:, 5]
+        q = dx * dx + dy * dy
+        numpy_kappa = (dx * ddy - dy * ddx) / (q * np.sqrt(q))
+        compiled_kappa = np.empty(len(s))
+        _curvatures(path._tab, path._t.h, path.length, path._ends, s, compiled_kappa)
+        np.testing.assert_array_equal(numpy_kappa, compiled_kappa)
+        np.testing.assert_array_equal(path.curvature(s), compiled_kappa)

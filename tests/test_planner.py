@@ -251,19 +251,19 @@ def test_the_garbage_collector_is_held_during_a_plan_and_given_back(
     assert seen == [False, False]
 
 
-def test_warm_up_plans_its_scene_once_per_process(monkeypatch: pytest.MonkeyPatch) -> None:
-    """warm_up() plans a small built-in scene (cold, then warm-started) the first time, then nothing."""
-    calls: list[str] = []
-    real = planner.plan
+def test_warm_up_compiles_every_recorded_kernel_signature_without_planning(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """warm_up() compiles (or loads) each kernel for each of its recorded signatures directly: no
+    plan is run, and afterwards every signature has a compiled version in its dispatcher."""
+    from busplan.kernels import all_kernels, argument_types
 
-    def counted(scene: Scenario, *args: object, **kw: object) -> busplan.Plan:
-        result = real(scene, *args, **kw)  # type: ignore[arg-type]
-        calls.append(result.status.value)
-        return result
-
-    monkeypatch.setattr(planner, "plan", counted)
-    monkeypatch.setattr(planner, "_warmed", False)
-    busplan.warm_up()
-    assert calls == ["solved", "solved"]
-    busplan.warm_up()
-    assert len(calls) == 2
+    calls: list[object] = []
+    monkeypatch.setattr(planner, "plan", lambda *a, **k: calls.append(a))
+    report = busplan.warm_up()
+    kernels = all_kernels()
+    assert calls == []
+    assert report.versions == sum(len(k.signatures) for k in kernels) > 20
+    for k in kernels:
+        for sig in k.signatures:
+            assert argument_types(sig) in k.dispatcher.overloads, (k, sig)

@@ -1,6 +1,6 @@
 """Bus: presets against their published sources, validation, and the body point sets.
 
-Truths: the paper's bus (DESIGN.md §8: wheelbase 6 m, overhangs 3.34 m front / 2.66 m rear, width
+Truths: the paper's bus (docs/design.md §1: wheelbase 6 m, overhangs 3.34 m front / 2.66 m rear, width
 2.54 m; u_max 0.18 1/m, u' 0.05 1/m²), the Mercedes-Benz Citaro technical information (length 11,950 mm,
 width 2,550 mm, wheelbase 5,845 mm, overhangs 2,705/3,400 mm) and the AASHTO CITY-BUS design vehicle
 (25 ft wheelbase, 7 ft / 8 ft overhangs, 8.5 ft width, 40 ft long; metric table 7.6 / 2.1 / 2.4 / 2.6 m).

@@ -2,13 +2,13 @@
 
 Why a second solver next to OSQP: the smoothness term Σ(Δu)² makes the QP's reduced Hessian very
 ill-conditioned (e_y relates to u through two integrations, so the penalty acts like a third
-difference of e_y), and OSQP's first-order ADMM then needs thousands of iterations (measured:
-~4000 iterations, ~300 ms for the first QP of a 100 m plan, whatever ρ, α, scaling or tolerance;
-benchmarks/bench_qp.py). A dual active-set method starts from the unconstrained (equality-only)
-optimum and adds the most violated row one at a time, so its work grows with the number of active
-rows, not with conditioning: the same QP in 17 steps, ~3 ms, exact to 1e-12. Later SQP iterations
-and replans start from the previous active set; where it is still the optimal one (most of them),
-one factorisation of the KKT system with those rows held proves it, without a dual step. An
+difference of e_y), and OSQP's first-order ADMM then needs thousands of iterations, whatever its
+step size, relaxation, scaling or tolerance (docs/benchmarks.md, "Measurements behind design
+choices"). A dual active-set method starts from the unconstrained (equality-only) optimum and adds
+the most violated row one at a time, so its work grows with the number of active rows, not with
+conditioning, and its answer is exact to rounding. Later SQP iterations and replans start from the
+previous active set; where it is still the optimal one, one factorisation of the KKT system with
+those rows held proves it, without a dual step (docs/design.md §6). An
 infeasible QP ends with the method's own Farkas certificate. The planner uses it by default
 (``qp_solver="active-set"``); OSQP remains the reference solver (``qp_solver="osqp"``) and takes
 over when this method fails numerically.
@@ -372,7 +372,7 @@ class DualActiveSet:
                     np.add.at(y, crow[js], csgn[js] * np.maximum(lam, 0.0))
                     return result("solved", y, js)
                 js = np.union1d(js[~negative], violated)
-            js = preferred  # the corrections may wander (measured on fuzz plans: a worse start)
+            js = preferred  # the corrections may wander; the preferred set itself is the better start
         try:
             lu = spla.splu(K, permc_spec="COLAMD")
         except RuntimeError:  # singular: dependent equality rows
@@ -501,8 +501,8 @@ class DualActiveSet:
 #: Preferred rows solved at a time in the dual method's warm start (the right-hand sides' size).
 WARM_CHUNK = 64
 
-#: Rows the compiled loop adds between two looks at the clock (a step takes ~0.1 ms on a 100 m plan,
-#: so the deadline is seen within ~2 ms).
+#: Rows the compiled loop adds between two looks at the clock (so a deadline is seen within a few
+#: steps).
 STEPS_PER_CALL = 16
 
 
@@ -525,9 +525,9 @@ def _independent(S: FloatArray) -> tuple[IntArray, FloatArray]:
     S: G_J H G_Jᵀ (k×k, symmetric positive semidefinite). Dependent rows occur where a preferred
     bound restates an equality (a held curvature at its limit) or another preferred row. Pivoted
     Cholesky (LAPACK dpstrf) of the unit-diagonal D^(-1/2) S D^(-1/2) stops at the first pivot
-    below :data:`DEPENDENCE`, which picks the subset in one O(k³) factorisation (adding the rows
-    one at a time with a rank test each cost ~5 ms for 130 rows). Returns (positions into S in pivot
-    order, lower-triangular L with L Lᵀ = S[keep][:, keep])."""
+    below :data:`DEPENDENCE`, which picks the subset in one O(k³) factorisation (instead of adding
+    the rows one at a time with a rank test each). Returns (positions into S in pivot order,
+    lower-triangular L with L Lᵀ = S[keep][:, keep])."""
     d = np.diag(S).copy()
     ok = np.flatnonzero(d > 0.0)
     if not len(ok):
@@ -599,8 +599,8 @@ class _Rows(NamedTuple):
     position: IntArray
 
 
-#: Room for active rows a solve starts with (doubled when full): a cold 100 m plan's first QP
-#: ends with ~85, and growing past 64 copied its columns once (0.3 ms).
+#: Room for active rows a solve starts with (doubled when full, which copies the columns): enough
+#: for the first QP of a cold 100 m plan.
 COLD_CAP = 128
 
 #: Bound patterns kept per :class:`DualActiveSet` (an SQP uses one or two; a replan's held prefix
@@ -610,8 +610,8 @@ PATTERNS = 8
 
 class _Shortcut:
     """The KKT matrix of :func:`_equality_optimum` in a pattern kept across tries and SQP iterations,
-    so that QDLDL's symbolic analysis (AMD ordering, elimination tree: ~0.28 ms of a 0.31 ms
-    factorisation at 100 m) is done once per pattern and each try only refactorises numerically.
+    so that QDLDL's symbolic analysis (AMD ordering, elimination tree: most of a factorisation's
+    work) is done once per pattern and each try only refactorises numerically.
 
     The pattern holds the rows U ⊇ J of every try so far: a row of U outside J gets zero couplings
     and −1 on its diagonal, so its multiplier is exactly 0 and the system is exactly that of J. U
@@ -706,8 +706,7 @@ def _equality_optimum(
     If λ ≥ 0 and x satisfies every other row, (x, ν, λ) meets all optimality conditions of the QP,
     and x is its unique minimiser (P is positive definite): this is how a replan whose active set
     did not change is solved by one factorisation, instead of the dual method's warm start, which
-    needs a solve per preferred row (measured on benchmarks/bench_online.py's turn: ~1 ms against
-    ~6 ms for 160 rows)."""
+    needs a solve per preferred row."""
     nk = K_up.shape[0]
     n = Gs.shape[1]
     up, enabled, same = shortcut.matrix(key, K_up, Gs, gnorm, js)

@@ -12,16 +12,18 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, NoReturn
 
-import numpy as np
-import shapely
 import typer
-from pydantic import ValidationError
 
 from busplan.errors import BusplanError, InputFileError, SettingsError
 from busplan.files import check_writable
-from busplan.scenario import Label, Scenario, load_scenario
+
+if TYPE_CHECKING:
+    from busplan.scenario import Scenario
+
+# The commands import numpy, the planner and the rest of the domain when they run, not here:
+# `busplan --help` and the argument parsing then start without loading them.
 
 #: Exit status of user errors (the same as typer's usage errors).
 EXIT_USER_ERROR = 2
@@ -54,10 +56,19 @@ def user_errors() -> Iterator[None]:
         yield
     except BusplanError as exc:
         fail(str(exc))
-    except ValidationError as exc:
-        fail(str(exc))
     except OSError as exc:
         fail(f"{exc.filename}: {exc.strerror}" if exc.filename and exc.strerror else str(exc))
+    except Exception as exc:
+        if not _is_validation_error(exc):
+            raise
+        fail(str(exc))
+
+
+def _is_validation_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is pydantic's ValidationError (pydantic is not imported to find out: an error
+    raised before it was loaded cannot be one)."""
+    pydantic = sys.modules.get("pydantic")
+    return pydantic is not None and isinstance(exc, pydantic.ValidationError)
 
 
 def check_output_path(output: Path, *inputs: Path) -> None:
@@ -86,6 +97,11 @@ def check_figure_path(output: Path, *inputs: Path) -> None:
 
 def describe_scenario(sc: Scenario) -> str:
     """A short, human-readable summary of a scenario (several lines)."""
+    import numpy as np
+    import shapely
+
+    from busplan.scenario import Label
+
     path, bus, st = sc.reference, sc.bus, sc.start
     s = np.linspace(0.0, path.length, max(int(np.ceil(path.length / 0.05)), 2) + 1)
     kappa = path.curvature(s)
@@ -126,6 +142,8 @@ ScenarioArg = Annotated[
 @app.command()
 def check(scenario: ScenarioArg) -> None:
     """Validate a scenario file and print a summary; exit 2 if it is invalid."""
+    from busplan.scenario import load_scenario
+
     with user_errors():
         sc = load_scenario(scenario)
     typer.echo(describe_scenario(sc))
@@ -144,6 +162,7 @@ def show(
 ) -> None:
     """Draw a scenario: Cartesian view and road-aligned view, with the bus at its start pose."""
     from busplan.plotting import figure_scenario, save_figure  # matplotlib only when drawing
+    from busplan.scenario import load_scenario
 
     with user_errors():
         check_figure_path(output, scenario)
@@ -170,6 +189,7 @@ def plan(
     from busplan.files import write_json
     from busplan.planner import plan as run_plan
     from busplan.planner import resolve_settings
+    from busplan.scenario import load_scenario
     from busplan.verify import report_text
 
     with user_errors():
@@ -224,6 +244,7 @@ def verify_command(
 ) -> None:
     """Judge a plan file in the Cartesian frame. Exit 0 safe, 1 unsafe, 2 invalid input."""
     from busplan.plan_file import read_plan_poses
+    from busplan.scenario import load_scenario
     from busplan.verify import verify
 
     with user_errors():
@@ -238,6 +259,20 @@ def verify_command(
         typer.echo(f"  problem: {problem}")
     if not verdict.safe:
         raise typer.Exit(1)
+
+
+@app.command("warm-up")
+def warm_up_command() -> None:
+    """Compile the planner's kernels once (after an install or a change of busplan), or load them
+    if they are compiled already, and say how long it took; set-up runs it so no plan pays for it."""
+    from busplan.planner import warm_up
+
+    report = warm_up()
+    what = "compiled" if report.compiled else "loaded (already compiled)"
+    where = f"; cached in {report.cache_dir}" if report.cache_dir else ""
+    typer.echo(
+        f"warm-up: {report.versions} kernel versions of the planner {what} in {report.seconds:.1f} s{where}"
+    )
 
 
 def _register_commands() -> None:
@@ -255,15 +290,36 @@ _register_commands()
 
 
 def main() -> None:
-    """Console entry point: run :data:`app`; any user error left → ``error: ...`` and exit 2."""
+    """Console entry point: run :data:`app`; any user error left → ``error: ...`` and exit 2.
+
+    The process then ends without the interpreter's teardown of every loaded module (after numba's
+    kernels have been loaded that teardown takes longer than a small command): output is flushed and
+    every file a command writes is closed when its function returns."""
+    code = _run()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _run() -> int:
+    """Run :data:`app` and return the exit status."""
     try:
         app(prog_name="busplan")
-    except BusplanError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(EXIT_USER_ERROR)
-    except (ValidationError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(EXIT_USER_ERROR)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else _report(exc.code))
+    except (BusplanError, OSError) as exc:
+        return _report(exc)
+    except Exception as exc:
+        if not _is_validation_error(exc):
+            raise
+        return _report(exc)
+    return 0
+
+
+def _report(problem: object) -> int:
+    """Print ``error: problem`` to stderr; the user-error exit status."""
+    print(f"error: {problem}", file=sys.stderr)
+    return EXIT_USER_ERROR
 
 
 if __name__ == "__main__":

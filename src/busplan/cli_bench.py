@@ -12,12 +12,12 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from busplan.bench import BenchConfig
-from busplan.bench import run as run_bench_suite
+if TYPE_CHECKING:
+    from busplan.bench import BenchConfig
 
 #: The figures, written next to the report in ``figures/``.
 FIGURES = {"gates": "bench_gates.png", "speed": "bench_speed.png", "split": "bench_split.png"}
@@ -34,6 +34,8 @@ def run_bench(
 
     out.mkdir(parents=True, exist_ok=True)
     docs.parent.mkdir(parents=True, exist_ok=True)
+    from busplan.bench import run as run_bench_suite
+
     results = run_bench_suite(config, progress)
     write_json(out / "bench.json", _finite(results))
     write_report(results, docs, json_path=out / "bench.json")
@@ -70,8 +72,15 @@ def _table(head: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
     return [*lines, ""]
 
 
+#: The line after which a report file holds hand-written sections (other benchmarks' figures, the
+#: measurements behind design choices); :func:`write_report` rewrites what is above it and keeps
+#: the rest.
+HAND_WRITTEN = "<!-- Everything below this line is written by hand; busplan bench keeps it. -->"
+
+
 def write_report(results: dict[str, Any], path: Path, *, json_path: Path | None = None) -> Path:
-    """Write the markdown report of ``results`` to ``path`` and its figures to ``path.parent/figures``."""
+    """Write the markdown report of ``results`` to ``path`` and its figures to ``path.parent/figures``,
+    keeping the hand-written part of an existing report (from the :data:`HAND_WRITTEN` line on)."""
     from busplan.files import atomic_write
 
     figures = path.parent / "figures"
@@ -80,6 +89,10 @@ def write_report(results: dict[str, Any], path: Path, *, json_path: Path | None 
     _figure_speed(results, figures / FIGURES["speed"])
     _figure_split(results, figures / FIGURES["split"])
     text = "\n".join(_report_lines(results, json_path)) + "\n"
+    if path.is_file():
+        old = path.read_text(encoding="utf-8")
+        if HAND_WRITTEN in old:
+            text += "\n" + old[old.index(HAND_WRITTEN) :]
     return atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
 
 
@@ -709,6 +722,7 @@ def bench(
 ) -> None:
     """Benchmark the body models: safety on examples and gates, speed over horizons, memory of a 1 km
     plan. Writes DIR/bench.json and the markdown report with its figures; progress on stderr."""
+    from busplan.bench import BenchConfig
     from busplan.cli import user_errors
 
     config = BenchConfig.quick_run() if quick else BenchConfig.full()

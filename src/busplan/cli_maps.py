@@ -11,10 +11,7 @@ import math
 from pathlib import Path
 from typing import IO, Annotated
 
-import numpy as np
 import typer
-
-from busplan.maps.reference import turn_angle
 
 MapArg = Annotated[
     Path, typer.Argument(metavar="MAP.osm", readable=False, help="Lanelet2 map (OSM XML, lat/lon nodes)")
@@ -139,6 +136,10 @@ def import_lanelet2(
         for label in ("drivable", "sweepable", "obstacle")
     }
     ref = scenario.reference
+    import numpy as np
+
+    from busplan.maps.reference import turn_angle
+
     turn = math.degrees(turn_angle(ref.position(np.linspace(0.0, ref.length, 400))))
     typer.echo(
         f"wrote {out}: route {r.label()}, reference {ref.length:.1f} m turning {turn:+.0f}°, regions "

@@ -31,16 +31,19 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from numba import njit
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
 from busplan.errors import TimeLimitError
 from busplan.geometry import FloatArray, ReferencePath
+from busplan.kernels import kernel
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 IntArray = NDArray[np.intp]
 BoolArray = NDArray[np.bool_]
@@ -50,8 +53,8 @@ BLOCK = 32  # stations per block of the bracket search
 CHUNK = 16  # consecutive ring vertices per chunk of the bracket search
 MONOTONE = 0.9  # largest bound on κ·e for which d_j(v) is taken as monotone over a block
 GROUP = 64  # blocks per step between two deadline checks (~200 m at h = 0.1 m)
-#: Blocks per step when a deadline is set: ~25 m at h = 0.1 m, a few milliseconds between two
-#: checks (a 140 m road in one step of :data:`GROUP` blocks took 31 ms, past a 24 ms limit).
+#: Blocks per step when a deadline is set: ~25 m of stations at h = 0.1 m between two checks, so
+#: that a time limit is seen within a short stretch of road rather than one :data:`GROUP`.
 TIMED_GROUP = 8
 
 
@@ -229,6 +232,8 @@ def find_feet(
     x0, x1 = np.minimum.reduceat(b.x, start), np.maximum.reduceat(b.x, start)
     y0, y1 = np.minimum.reduceat(b.y, start), np.maximum.reduceat(b.y, start)
     centre, rho = np.stack([0.5 * (x0 + x1), 0.5 * (y0 + y1)], axis=1), 0.5 * np.hypot(x1 - x0, y1 - y0)
+    from scipy.spatial import cKDTree  # imported when corridors are first cut, not at start-up
+
     tree = cKDTree(centre)
     out = []
     group = GROUP if clock.at == math.inf else TIMED_GROUP
@@ -293,6 +298,8 @@ def _brackets(
     side = np.where(k_min > 0.0, 1.0, -1.0)
     k_in = np.where(k_min > 0.0, k_min, np.where(k_max < 0.0, -k_max, 0.0))
     h = f.h
+    from scipy.spatial import cKDTree
+
     pairs = cKDTree(c).sparse_distance_matrix(
         tree, reach + float(r.max()) + float(rho.max()) + h, output_type="ndarray"
     )
@@ -317,7 +324,7 @@ def _brackets(
     return _pair_brackets(b.chunks, g, i, mono, a, e, b.x, b.y, f.cols, int(np.ceil(np.log2(BLOCK))))
 
 
-@njit(cache=True, nogil=True)
+@kernel("I1, I1, I1, B1, I1, I1, F1, F1, F2, i8")
 def _pair_brackets(
     chunks: IntArray,
     g: IntArray,
@@ -548,7 +555,7 @@ def station_intervals(
     return [(key[z0:z1] % (n + 1), lo[z0:z1], hi[z0:z1]) for z0, z1 in itertools.pairwise(cut)]
 
 
-@njit(cache=True, nogil=True)
+@kernel("I1, I1, I1, I1, I1, F1, F1, F2, i8")
 def _crossings(
     j_lo: IntArray,
     j_hi: IntArray,
@@ -659,7 +666,7 @@ def clear_cells(
     _clear(flat_l, flat_u, cg, c, v[k], edges.sv[k], lo, hi, b, f.stations)
 
 
-@njit(cache=True, nogil=True)
+@kernel("F1, F1, F1, F1, I1, F1, i8, f8, F1, f8, F1, F1")
 def _cell_pieces(
     sv: FloatArray,
     tv: FloatArray,

@@ -171,8 +171,8 @@ class ExactLine:
         a = ∂ê_y/∂e_y = cos ē_ψ / cos φ,    b = ∂ê_y/∂e_ψ = x_q / cos φ.
 
     On a straight road φ = ē_ψ, and these are the arc-circle's straight-road limits; on a curve the
-    arc-circle models the same line as a circle of curvature κ_r(s̄), which is 25–50 % off at the
-    front corners where the curvature changes between s̄ and ŝ. The finite-difference model computes
+    arc-circle models the same line as a circle of curvature κ_r(s̄), which is off at the front
+    corners where the curvature changes between s̄ and ŝ. The finite-difference model computes
     the same two numbers numerically (tests/test_body_models.py checks one against the other). A
     point facing across the road (cos φ ≤ 0.05) has its partials clipped at 1/0.05.
     """

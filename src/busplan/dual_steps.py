@@ -1,9 +1,8 @@
 """The inner loop of the dual active-set method (:mod:`busplan.active_set`), compiled with numba.
 
 One step of Goldfarb–Idnani costs a sparse solve with K₀, a product with the working set's columns
-and an update of every one-sided row's violation. In numpy each of these is a call with a fixed
-overhead of microseconds, and a cold 100 m plan takes ~90 steps; here the whole loop runs in compiled
-code, on the same data:
+and an update of every one-sided row's violation. In numpy each of these is a separate call with a
+fixed overhead, repeated at every step; here the whole loop runs in compiled code, on the same data:
 
 - K₀'s sparse LU factors (SuperLU's, split into strictly triangular CSC parts and diagonals:
   Pr K₀ Pc = L U), solved by :func:`lu_solve`;
@@ -21,8 +20,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+from busplan.kernels import kernel
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -52,7 +52,7 @@ SCREEN = 0.25
 DONE, BUDGET, MAX_ITER, INFEASIBLE, FAILURE, FULL = 0, 1, 2, 3, 4, 5
 
 
-@njit(cache=True, nogil=True)
+@kernel("I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, F1, F1, F1")
 def lu_solve(
     Lp: IntArray,
     Li: IntArray,
@@ -90,7 +90,7 @@ def lu_solve(
         out[i] = work[perm_c[i]]
 
 
-@njit(cache=True, nogil=True)
+@kernel("F1, F1, U1")
 def bound_kinds(lower: FloatArray, upper: FloatArray, code: NDArray[np.uint8]) -> None:
     """Each row's kind of bounds: code 1 for an equality (l and u finite, u − l ≤ 1e-12·(1 + |l|)),
     else 2·[u < ∞] + 4·[l > −∞] (0: a free row)."""
@@ -102,7 +102,7 @@ def bound_kinds(lower: FloatArray, upper: FloatArray, code: NDArray[np.uint8]) -
             code[i] = (2 if up < math.inf else 0) + (4 if lo > -math.inf else 0)
 
 
-@njit(cache=True, nogil=True)
+@kernel("F1, I1, J1, I1, F1, i8, F1, F1, I1, I1, F1, F1, F1, F1, F1")
 def one_sided_rows(
     data: FloatArray,
     perm: IntArray,
@@ -142,7 +142,7 @@ def one_sided_rows(
         g_data[k] = r_data[src[k]] * (csgn[j] / gnorm[j])
 
 
-@njit(cache=True, nogil=True)
+@kernel("J1, J1, F1, b1")
 def split_triangle(
     indptr: IntArray, indices: IntArray, data: FloatArray, lower: bool
 ) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
@@ -168,7 +168,7 @@ def split_triangle(
     return p, i_out[:k_out], x_out[:k_out], d
 
 
-@njit(cache=True, nogil=True)
+@kernel("J1, J1, F1, F1, F1, i8, F1, F1")
 def kkt_residual(
     indptr: IntArray,
     indices: IntArray,
@@ -195,7 +195,7 @@ def kkt_residual(
     return worst
 
 
-@njit(cache=True, nogil=True)
+@kernel("J1, J1, F1, F1, F1")
 def row_slacks(Gp: IntArray, Gi: IntArray, Gx: FloatArray, x: FloatArray, h: FloatArray) -> FloatArray:
     """g_jᵀx − h_j for each row j of the CSR matrix (Gp, Gi, Gx) (> 0: violated)."""
     out = np.empty(Gp.shape[0] - 1)
@@ -207,7 +207,7 @@ def row_slacks(Gp: IntArray, Gi: IntArray, Gx: FloatArray, x: FloatArray, h: Flo
     return out
 
 
-@njit(cache=True, nogil=True)
+@kernel("J1, J1, F1, F1, F1")
 def symmetric_product(
     indptr: IntArray, indices: IntArray, data: FloatArray, v: FloatArray, out: FloatArray
 ) -> None:
@@ -226,7 +226,7 @@ def symmetric_product(
         out[j] += acc
 
 
-@njit(cache=True, nogil=True)
+@kernel()
 def _forward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
     """out[:w] = L[:w, :w]⁻¹ b[:w] (L lower-triangular)."""
     for i in range(w):
@@ -236,7 +236,7 @@ def _forward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
         out[i] = acc / L[i, i]
 
 
-@njit(cache=True, nogil=True)
+@kernel()
 def _backward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
     """out[:w] = L[:w, :w]⁻ᵀ b[:w]."""
     for i in range(w - 1, -1, -1):
@@ -246,7 +246,7 @@ def _backward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
         out[i] = acc / L[i, i]
 
 
-@njit(cache=True, nogil=True)
+@kernel("F2F, F2, F2, F1, I1, i8, i8")
 def _remove(
     Hw: FloatArray, S: FloatArray, Lw: FloatArray, lam: FloatArray, ids: IntArray, w: int, jd: int
 ) -> bool:
@@ -290,7 +290,10 @@ def _remove(
     return True
 
 
-@njit(cache=True, nogil=True)
+@kernel(
+    "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2F, F2, F2, F1, I1, I1, i8, f8, i8, "
+    "i8, F1, F1, F1",
+)
 def dual_steps(
     Lp: IntArray,
     Li: IntArray,
@@ -336,9 +339,8 @@ def dual_steps(
     violated before x has moved by SCREEN in max-norm (|g_jᵀΔx| ≤ ‖g_j‖₁ max|Δx|), so only the
     others are updated and searched at each step; the far ones are brought up to date when x has
     moved that far, and on return. The steps are those of the unscreened method (the most violated
-    row is always among the near ones): on the 100 m benchmark's first QP (91 steps, the same
-    iterates to the bit) 80 % of the rows are far, and the loop takes ~27 % less time. l1: the rows'
-    ‖g_j‖₁ (:func:`row_l1`, once per solve).
+    row is always among the near ones), with the same iterates. l1: the rows' ‖g_j‖₁
+    (:func:`row_l1`, once per solve).
     """
     rows = sn.shape[0]
     dx = np.zeros(n)
@@ -352,7 +354,7 @@ def dual_steps(
     return code
 
 
-@njit(cache=True, nogil=True)
+@kernel("J1, F1")
 def row_l1(Gp: IntArray, Gx: FloatArray) -> FloatArray:
     """‖g_j‖₁ of each row of the CSR matrix (Gp, ·, Gx)."""
     out = np.empty(Gp.shape[0] - 1)
@@ -364,7 +366,7 @@ def row_l1(Gp: IntArray, Gx: FloatArray) -> FloatArray:
     return out
 
 
-@njit(cache=True, nogil=True)
+@kernel()
 def _screen(sn: FloatArray, l1: FloatArray, screen: float, near: IntArray, is_near: NDArray[np.bool_]) -> int:
     """near[:m] = the rows with sn_j > −screen·‖g_j‖₁ (is_near marks them); returns m."""
     m = 0
@@ -377,7 +379,7 @@ def _screen(sn: FloatArray, l1: FloatArray, screen: float, near: IntArray, is_ne
     return m
 
 
-@njit(cache=True, nogil=True)
+@kernel("J1, J1, F1, F1, F1, B1")
 def _refresh(
     Gp: IntArray, Gi: IntArray, Gx: FloatArray, sn: FloatArray, dx: FloatArray, is_near: NDArray[np.bool_]
 ) -> None:
@@ -391,7 +393,10 @@ def _refresh(
     dx[:] = 0.0
 
 
-@njit(cache=True, nogil=True)
+@kernel(
+    "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2F, F2, F2, F1, I1, I1, i8, f8, i8, "
+    "i8, F1, F1, F1, F1, I1, B1, f8",
+)
 def _steps(
     Lp: IntArray,
     Li: IntArray,
@@ -543,7 +548,10 @@ def _steps(
             info[0] = w - 1
 
 
-@njit(cache=True, nogil=True)
+@kernel(
+    "F2F, I1",
+    "F2, I1",
+)
 def gather_columns(A: FloatArray, keep: IntArray) -> None:
     """A[:, :m] = A[:, keep] in place (m = len(keep); keep distinct column indices), with one spare
     column: the working set's columns after a warm start picks its rows, without a second copy of

@@ -64,7 +64,7 @@ JUDGE_SPACING = 0.05
 RETURN_SLACK = 0.02
 #: Allowance on the curvature [1/m] and curvature-rate [1/m²] limits in the kinematic check.
 LIMIT_SLACK = 1e-6
-#: A plan still running after this wall time [s] is a ``hang`` (the slowest seen take ~5 s).
+#: A plan still running after this wall time [s] is a ``hang`` (far beyond any plan's normal time).
 HANG_LIMIT = 120.0
 #: Attempts per case before the generator gives up (never reached in practice).
 MAX_ATTEMPTS = 200

@@ -14,7 +14,7 @@ sharp corners give curvature peaks between them; such paths are rejected above
 ``max_curvature`` (default 1 1/m, far beyond what a bus can steer) with the station of the peak.
 Supply waypoints every few metres along a lane centre, or smooth them first.
 
-Conventions (DESIGN.md §2): heading ψ(s) counter-clockwise from +x, unwrapped (continuous);
+Conventions (docs/design.md §1): heading ψ(s) counter-clockwise from +x, unwrapped (continuous);
 curvature κ(s) > 0 turning left; left normal n(s) = (−sin ψ, cos ψ); a point p has road-aligned
 coordinates (s, e_y) with p = γ(s) + e_y·n(s).
 """
@@ -26,12 +26,12 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import CubicSpline
-from scipy.spatial import cKDTree
 
+from busplan.cubic_spline import CubicSpline
 from busplan.errors import GeometryError
+from busplan.kernels import active as kernels_active
+from busplan.kernels import kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -80,9 +80,13 @@ class ReferencePath:
         d1 = cl[1] + tl * (2 * cl[2] + 3 * tl * cl[3])
         self._d1 = d1 / np.linalg.norm(d1)
         # the straight extensions as plain numbers for the compiled kernels (an array argument of a
-        # compiled function called per point costs a reference count, ~10 ns each)
+        # compiled function called per point costs a reference count each call)
         self._ends = tuple(float(v) for v in np.concatenate([self._p0, self._d0, self._p1, self._d1]))
-        self._lookup = _NearestLookup(self, extension)
+
+    @cached_property
+    def _lookup(self) -> _NearestLookup:
+        """The start-station lookup of :meth:`to_road`, built on its first use."""
+        return _NearestLookup(self, self.extension)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -131,8 +135,11 @@ class ReferencePath:
 
         t = np.concatenate([[0.0], np.cumsum(chord)])
         bc = "not-a-knot" if len(pts) >= 4 else "natural"
-        spline = CubicSpline(t, pts, bc_type=bc)
-        d1 = spline.derivative(1)
+        spline = CubicSpline.interpolate(t, pts, bc)
+
+        def d1(u: FloatArray) -> FloatArray:
+            return spline(u, 1)
+
         # true arc length at each chord knot (Gauss-Legendre per interval, sub-divided)
         sub = 8
         tt = np.linspace(0.0, 1.0, sub + 1)
@@ -176,8 +183,8 @@ class ReferencePath:
         tangent /= speed[:, None]
         # Hermite-clamped cubic in s through the resampled points with exact unit tangents at the
         # ends, so the straight extensions join with continuous heading.
-        spl_s = CubicSpline(s_grid, xy_grid, bc_type=((1, tangent[0]), (1, tangent[-1])))
-        coef = np.transpose(spl_s.c[::-1], (1, 0, 2)).copy()  # (n, 4, 2), low order first
+        spl_s = CubicSpline.interpolate(s_grid, xy_grid, "clamped", (tangent[0], tangent[-1]))
+        coef = spl_s.coef  # (n, 4, 2), low order first
         raw = np.arctan2(tangent[:, 1], tangent[:, 0])
         heading = np.unwrap(raw)
         table = _Table(h=h, knots=s_grid, coef=coef, heading=heading)
@@ -208,18 +215,53 @@ class ReferencePath:
 
     # ------------------------------------------------------------------ evaluation
     def _eval(self, s: FloatArray, order: int) -> FloatArray:
-        """x, y and their derivatives (x', y', then x'', y'', ...) up to ``order`` at flat stations
-        s, as the columns of one (N, 2·order + 2) array.
+        """x, y and their derivatives (x', y', then x'', y'', ...) up to ``order`` (≤ 3) at flat
+        stations s, as the columns of one (N, 2·order + 2) array.
 
-        Inside [0, length]: Horner on the uniform-grid cubic; outside: the straight extensions
-        (compiled: :func:`_spline_rows`).
+        Inside [0, length]: Horner on the uniform-grid cubic of s's cell; outside: the straight
+        extensions; NaN rows at NaN stations. Two implementations give the same numbers to the bit
+        (the same expressions in the same order): numpy (:meth:`_eval_arrays`) in a process that has
+        not started planning, so that reading a scenario needs no compiled kernel, and the compiled
+        :func:`_spline_rows` once it has (:func:`busplan.kernels.active`), which is faster on the
+        planner's many small calls.
         """
+        s = np.ascontiguousarray(s, dtype=np.float64)
+        if not kernels_active():
+            return self._eval_arrays(s, order)
         out = np.empty((len(s), 2 * order + 2))
-        _spline_rows(
-            self._tab, self._t.h, self.length, self._ends,
-            np.ascontiguousarray(s, dtype=np.float64), out,
-        )  # fmt: skip
+        _spline_rows(self._tab, self._t.h, self.length, self._ends, s, out)
         return out
+
+    def _eval_arrays(self, s: FloatArray, order: int) -> FloatArray:
+        """:meth:`_eval` with numpy."""
+        tab, e = self._tab, self._ends
+        cols = 2 * order + 2
+        out = np.empty((cols, len(s)))
+        inside = s.size == 0 or (s.min() >= 0.0 and s.max() <= self.length)  # False with a NaN
+        j = (np.nan_to_num(np.clip(s, 0.0, self.length)) / self._t.h).astype(np.intp)
+        np.minimum(j, tab.shape[1] - 1, out=j)
+        t = s - tab[8, j]
+        c = tab[:8, j]
+        for col in range(2):
+            c0, c1, c2, c3 = c[4 * col : 4 * col + 4]
+            out[col] = c0 + t * (c1 + t * (c2 + t * c3))
+            if order >= 1:
+                out[2 + col] = c1 + t * (2.0 * c2 + 3.0 * t * c3)
+            if order >= 2:
+                out[4 + col] = 2.0 * c2 + 6.0 * t * c3
+            if order >= 3:
+                out[6 + col] = 6.0 * c3
+        if not inside:
+            for mask, base, ds in ((s < 0.0, 0, s), (s > self.length, 4, s - self.length)):
+                if mask.any():
+                    ext = np.zeros((cols, int(mask.sum())))
+                    ext[0] = e[base] + ds[mask] * e[base + 2]
+                    ext[1] = e[base + 1] + ds[mask] * e[base + 3]
+                    if order >= 1:
+                        ext[2], ext[3] = e[base + 2], e[base + 3]
+                    out[:, mask] = ext
+            out[:, np.isnan(s)] = np.nan
+        return out.T
 
     def _derivs(self, s: ArrayLike, order: int) -> tuple[FloatArray, ...]:
         """γ and its derivatives 1..order at any s, each of shape s.shape + (2,) (views)."""
@@ -251,11 +293,17 @@ class ReferencePath:
         return base + (raw - base + np.pi) % (2 * np.pi) - np.pi
 
     def curvature(self, s: ArrayLike) -> FloatArray:
-        """κ(s) = (x'y'' − y'x'')/|γ'|³ [1/m]; 0 on the extensions (compiled: :func:`_curvatures`)."""
+        """κ(s) = (x'y'' − y'x'')/|γ'|³ [1/m], with |γ'|³ as q·√q, q = |γ'|²; 0 on the extensions
+        (numpy or compiled, the same numbers to the bit, as :meth:`_eval`)."""
         s = np.asarray(s, dtype=float)
-        out = np.empty(s.size)
-        _curvatures(self._tab, self._t.h, self.length, self._ends, np.ascontiguousarray(s.ravel()), out)
-        return out.reshape(s.shape)
+        if kernels_active():
+            out = np.empty(s.size)
+            _curvatures(self._tab, self._t.h, self.length, self._ends, np.ascontiguousarray(s.ravel()), out)
+            return out.reshape(s.shape)
+        r = self._eval_arrays(np.ascontiguousarray(s.ravel()), 2)
+        dx, dy, ddx, ddy = r[:, 2], r[:, 3], r[:, 4], r[:, 5]
+        q = dx * dx + dy * dy
+        return ((dx * ddy - dy * ddx) / (q * np.sqrt(q))).reshape(s.shape)
 
     def max_abs_curvature(self, s0: float, s1: float) -> tuple[float, float]:
         """(max |κ(s)| [1/m], the s where it is [m]) over s in [s0, s1] ∩ [0, length], from a table of
@@ -395,7 +443,7 @@ class ReferencePath:
         return s, e_y, tangent
 
 
-@njit(cache=True, nogil=True)
+@kernel()
 def _foot(
     tab: FloatArray,
     h: float,
@@ -435,7 +483,7 @@ def _foot(
     return sk, e, tx, ty
 
 
-@njit(cache=True, nogil=True)
+@kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, F2, i8")
 def _newton_feet(
     tab: FloatArray,
     h: float,
@@ -456,7 +504,7 @@ def _newton_feet(
         )
 
 
-@njit(cache=True, nogil=True)
+@kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, F1, i8, F2, F2, F2")
 def _body_feet(
     tab: FloatArray,
     h: float,
@@ -491,7 +539,7 @@ def _body_feet(
             s_hat[i, k], e_hat[i, k], cos_phi[i, k] = sh, eh, c * tx + sn * ty
 
 
-@njit(cache=True, nogil=True)
+@kernel("F2, f8, f8, ENDS, f8")
 def _spline_point(
     tab: FloatArray, h: float, length: float, ends: tuple[float, ...], sk: float
 ) -> tuple[float, float, float, float, float, float, float, float]:
@@ -521,7 +569,7 @@ def _spline_point(
     )
 
 
-@njit(cache=True, nogil=True)
+@kernel("F2, f8, f8, ENDS, F1, F2")
 def _spline_rows(
     tab: FloatArray,
     h: float,
@@ -531,8 +579,7 @@ def _spline_rows(
     out: FloatArray,
 ) -> None:
     """γ and its derivatives at stations s into the columns of ``out`` (one row per station): x, y,
-    then x', y', x'', y'', x⁽³⁾, y⁽³⁾ as far as its columns go. Horner on the cubic of s's grid
-    cell (tab, h, ends as in :func:`_foot`); the straight extensions outside [0, length]."""
+    then x', y', x'', y'', x⁽³⁾, y⁽³⁾ as far as its columns go (:func:`_spline_point` per station)."""
     cols = out.shape[1]
     for k in range(s.shape[0]):
         v = _spline_point(tab, h, length, ends, s[k])
@@ -540,11 +587,11 @@ def _spline_rows(
             out[k, c] = v[c]
 
 
-@njit(cache=True, nogil=True)
+@kernel("F2, f8, f8, ENDS, F1, F1")
 def _curvatures(
     tab: FloatArray, h: float, length: float, ends: tuple[float, ...], s: FloatArray, out: FloatArray
 ) -> None:
-    """κ = (x'y'' − y'x'')/|γ'|³ at stations s (tab, h, ends as in :func:`_foot`)."""
+    """κ = (x'y'' − y'x'')/(q·√q), q = x'² + y'², at stations s (:func:`_spline_point` per station)."""
     for k in range(s.shape[0]):
         _, _, dx, dy, ddx, ddy, _, _ = _spline_point(tab, h, length, ends, s[k])
         q = dx * dx + dy * dy
@@ -569,6 +616,8 @@ class _NearestLookup:
         s = np.arange(-extension, path.length + extension + step, step)
         xy = path.position(s)
         self._s = s
+        from scipy.spatial import cKDTree  # not at import: reading a scenario does not need it
+
         self._tree = cKDTree(xy)
         band = 15.0
         lo = xy.min(axis=0) - band

@@ -1,4 +1,4 @@
-"""Exact planar geometry of the Cartesian judge (:mod:`busplan.verify`, DESIGN.md §7).
+"""Exact planar geometry of the Cartesian judge (:mod:`busplan.verify`, docs/design.md §7).
 
 **Regions.** A region G (allowed or drivable space) is prepared once per geometry object and cached by
 identity (:func:`region_of`): the prepared GEOS geometry, its boundary ∂G cut into segments ≤ ``_PIECE``
@@ -32,14 +32,17 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from functools import cached_property
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import shapely
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
+
+from busplan.kernels import kernel
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -80,6 +83,8 @@ class Segments:
     def tree(self) -> cKDTree | None:
         """The k-d tree of the midpoints, built on the first distance query (a path whose bodies stay
         inside the region never needs it)."""
+        from scipy.spatial import cKDTree
+
         return cKDTree(self.a + 0.5 * self.ab) if len(self.a) else None
 
     def _nearest(self, tree: cKDTree, p: FloatArray, k: int, bound: float) -> tuple[FloatArray, FloatArray]:
@@ -178,7 +183,7 @@ class _MidpointGrid:
         )  # fmt: skip
 
 
-@njit(cache=True, nogil=True)
+@kernel("F1, F1, f8, f8, f8, i8, i8")
 def _grid_buckets(
     x: FloatArray, y: FloatArray, x0: float, y0: float, cell: float, nx: int, ny: int
 ) -> tuple[IntArray, IntArray]:
@@ -201,7 +206,7 @@ def _grid_buckets(
     return start, order
 
 
-@njit(cache=True, nogil=True)
+@kernel("I1, I1, F1, F1, f8, f8, f8, i8, i8, F1, F1, F1, F1")
 def _grid_query(
     start: IntArray,
     order: IntArray,
@@ -577,7 +582,7 @@ def _to_segment(
     return np.asarray(np.hypot(rx - t * dx, ry - t * dy))
 
 
-@njit(cache=True, nogil=True)
+@kernel()
 def _frame_of(
     cx: FloatArray, cy: FloatArray, cos: FloatArray, sin: FloatArray, seg_a: FloatArray, seg_ab: FloatArray,
     r: int, j: int,
@@ -593,7 +598,7 @@ def _frame_of(
     )
 
 
-@njit(cache=True, nogil=True)
+@kernel()
 def _meets_one(px: float, py: float, dx: float, dy: float, a: float, b: float, open_: bool) -> bool:
     """:func:`_meets` for one segment p + t·d and the rectangle |x| ≤ a, |y| ≤ b (open: its interior)."""
     qx, qy = px + dx, py + dy
@@ -614,7 +619,7 @@ def _meets_one(px: float, py: float, dx: float, dy: float, a: float, b: float, o
     )
 
 
-@njit(cache=True, nogil=True)
+@kernel("F1, F1, F1, F1, F2, F2, I1, I1, F1, F1, B1")
 def _boxes_meet(
     cx: FloatArray,
     cy: FloatArray,
@@ -636,7 +641,7 @@ def _boxes_meet(
         keep[k] = _meets_one(px, py, dx, dy, ha[r], hb[r], False)
 
 
-@njit(cache=True, nogil=True)
+@kernel("F1, F1, F1, F1, F2, F2, I1, I1, f8, f8, B1")
 def _mark_met(
     cx: FloatArray,
     cy: FloatArray,
@@ -659,7 +664,7 @@ def _mark_met(
             out[r] = True
 
 
-@njit(cache=True, nogil=True)
+@kernel("F1, F1, F1, F1, F2, F2, F1, I1, I1, f8, f8, f8, F1")
 def _pair_distances(
     cx: FloatArray,
     cy: FloatArray,

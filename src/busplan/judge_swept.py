@@ -3,8 +3,7 @@
 The region S swept by the body moving continuously along the interpolated samples is built as a union
 of polygons, one per group of consecutive samples whose corner traces all advance along the group's
 mean heading (:func:`swept_area`); a union of bodies sampled every 0.1 m misses the "teeth" a corner
-cuts between samples (on the planner benchmark's path 0.83 m² against 1.50 m² for the continuous
-sweep; tests/test_verify.py compares with dense unions extrapolated to zero spacing).
+cuts between samples (tests/test_verify.py compares with dense unions extrapolated to zero spacing).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The space-based road-aligned kinematic bicycle model (Lima et al. 2017; DESIGN.md §3).
+"""The space-based road-aligned kinematic bicycle model (Lima et al. 2017; docs/design.md §1).
 
 State z = [e_y, e_ψ] of the rear-axle centre relative to the reference path at station s, input u =
 curvature of the rear axle's path (u = tan φ / L). With κ = κ_r(s):
@@ -7,7 +7,7 @@ curvature of the rear axle's path (u = tan φ / L). With κ = κ_r(s):
     de_ψ/ds = (1 − κ e_y) u / cos e_ψ − κ
 
 Discretisation. :func:`linearize` gives the textbook Euler step A = I + Δs·A_c, B = Δs·B_c,
-G = Δs·g_c (DESIGN.md §3). The planner uses :func:`discretize` instead: the *exact* step map F_i of
+G = Δs·g_c (docs/design.md §1). The planner uses :func:`discretize` instead: the *exact* step map F_i of
 the model over [s_i, s_{i+1}] with u held constant — the rear axle drives a circular arc until it
 crosses the next station's normal line (see :func:`rollout_states`) — and its Jacobians. Linearised
 at the rollout of ū, z_{i+1} = A_i z_i + B_i u_i + G_i is exact at ū, so a converged SQP iterate *is*
@@ -20,11 +20,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from busplan.errors import BusplanError
 from busplan.geometry import ReferencePath
+from busplan.kernels import kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -156,7 +156,7 @@ def rollout_states(grid: StationGrid, z0: ArrayLike, u: ArrayLike) -> tuple[Floa
     return out[:, :2], out[:, 2]
 
 
-@njit(cache=True, nogil=True)
+@kernel("F2, F2, F1, F1, f8, f8, F1, f8, F2")
 def _rollout_rows(
     g: FloatArray,
     t: FloatArray,
@@ -209,7 +209,7 @@ def _rollout_rows(
     return -1, 0.0
 
 
-@njit(cache=True, nogil=True)
+@kernel()
 def _step(
     px: float, py: float, th: float, gx: float, gy: float, tx: float, ty: float, psi1: float, u: float
 ) -> tuple[float, float]:
@@ -233,7 +233,7 @@ def _step(
     return (qy - gy) * tx - (qx - gx) * ty, th + u * sig - psi1
 
 
-@njit(cache=True, nogil=True)
+@kernel("F2, F2, F1, F2, F1, f8, F3, F2, F2")
 def _linearised_steps(
     g: FloatArray,
     t: FloatArray,

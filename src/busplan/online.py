@@ -73,8 +73,8 @@ class OnlineSettings:
     min_window: no replan when less route than this is left ahead of the rear axle and the current
         plan already reaches the end of the route [m] (default 2; the planner needs ≥ 2 stations).
     judge_report: the replans' judge also measures the report figures max_overhang_exit and
-        swept_area_outside_drivable (default False: they are None in the replans' verdicts; about half
-        the judge's time; the safety verdict is the same). It sets the planner's judge_report. The
+        swept_area_outside_drivable (default False: they are None in the replans' verdicts and not
+        computed; the safety verdict is the same). It sets the planner's judge_report. The
         driven path is always judged in full.
     """
 

@@ -37,7 +37,8 @@ class PlanStatus(StrEnum):
 @dataclass(frozen=True)
 class IterationRecord:
     """One SQP iteration: max change of e_y [m] and e_ψ [rad] against the linearisation reference,
-    QP cost, OSQP status and iterations, and the wall time of the whole iteration [s]."""
+    QP cost, the QP solver's status and iterations (active-set method or OSQP, whichever answered),
+    and the wall time of the whole iteration [s]."""
 
     max_change_lateral: float
     max_change_heading: float
@@ -60,7 +61,7 @@ class IterationRecord:
 @dataclass(frozen=True)
 class Timing:
     """Wall time [s]: total, and the split into geometry (rollouts, projections, corridors),
-    assembly (QP values and bounds) and solve (OSQP)."""
+    assembly (QP values and bounds) and solve (the QP solver: active-set method, and OSQP where used)."""
 
     total_s: float = 0.0
     geometry_s: float = 0.0

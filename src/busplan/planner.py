@@ -2,8 +2,11 @@
 
 prepare:   stations, corridors, point sets, QP pattern and cost (once per plan)
 iterate:   rollout of ū → exact step maps (A_i, B_i, G_i) → body-point offsets (exact ê_y at ŝ,
-           partials from the body model) → bounds at ŝ → update OSQP in place → solve
-stop:      max|e_y − ē_y| ≤ ε_y and max|e_ψ − ē_ψ| ≤ ε_ψ, the iteration limit, or the time limit
+           partials from the body model) → bounds (at anchor stations that follow ŝ) → solve the
+           QP (dual active-set method by default, warm-started with the last active set; or OSQP)
+stop:      the estimated distance still to go to the fixed point (_remaining: the last change, or
+           d·ρ/(1 − ρ) where the changes contract slowly) ≤ ε_y in e_y and ≤ ε_ψ in e_ψ, with an
+           undamped step and the trust region not binding; or the iteration limit, or the time limit
 judge:     the rolled-out path is measured in the Cartesian frame (busplan.verify); only a path
            the judge finds clear is ``solved``.
 """
@@ -22,16 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
 from numpy.typing import NDArray
-from shapely.geometry import box
 from threadpoolctl import ThreadpoolController
 
 from busplan.active_set import DualActiveSet
 from busplan.distortion import BodyModel, PointOffsets, body_spec
-from busplan.dual_steps import gather_columns
 from busplan.errors import TimeLimitError
-from busplan.geometry import ReferencePath
+from busplan.kernels import CompileReport, compile_all, ensure_compiled, kernel, notify_stderr
 from busplan.model import (
     ModelError,
     Rollout,
@@ -60,14 +60,14 @@ from busplan.qp import (
     start_block,
 )
 from busplan.regions import CorridorKind, Corridors, CorridorSettings, label_space
-from busplan.scenario import Label, Region, Scenario, StartState
+from busplan.scenario import Scenario, StartState
 from busplan.settings import PlannerSettings
-from busplan.vehicle import Bus, PointSet
+from busplan.vehicle import PointSet
 from busplan.verify import verify
 
 FloatArray = NDArray[np.float64]
 
-#: Bounds are clipped to ±BIG [m] before they reach OSQP (a closed corridor is detected before).
+#: Bounds are clipped to ±BIG [m] before they reach the QP solver (a closed corridor is detected before).
 BIG = 1e3
 #: The road-aligned frame must be regular within half the bus width plus SINGULAR_REACH [m] of the
 #: reference (1 − κ e_y > 0 there); a reference path turning tighter is rejected.
@@ -115,8 +115,8 @@ def resolve_settings(scenario: Scenario, settings: PlannerSettings | None) -> Pl
 
 @functools.cache
 def _blas_controller() -> ThreadpoolController:
-    """The process's BLAS libraries, found once (scanning the loaded libraries takes ~1 ms, as long
-    as a warm replan's QP)."""
+    """The process's BLAS libraries, found once per process (scanning the loaded libraries on every
+    plan would cost as much as a warm replan's QP)."""
     return ThreadpoolController()
 
 
@@ -128,10 +128,10 @@ _held = {"count": 0, "was_enabled": False}
 def _collector_held() -> Iterator[None]:
     """Python's cyclic garbage collector held off while a plan runs, and given back as it was.
 
-    Why: numba's compiled kernels keep ~50,000 Python objects alive, and a full collection of the
-    process's objects then takes 40-80 ms (20 ms without them), far longer than a warm replan; one
-    falling inside a plan broke its time limit (5 of 1,952 time-limited fuzz plans). A plan
-    allocates little that only the collector can free, so collections simply run after it. Nested
+    Why: numba's compiled kernels keep tens of thousands of Python objects alive, so a full
+    collection of the process's objects takes far longer than a warm replan, and one falling inside
+    a plan can break its time limit (docs/benchmarks.md). A plan allocates little that only the
+    collector can free, so collections simply run after it. Nested
     and concurrent plans share the hold (the last one out gives it back). An application with a
     control loop can also move its long-lived objects out of the collector's way once, after the
     first plan: ``gc.freeze()`` (docs/online.md)."""
@@ -190,10 +190,10 @@ def plan(
         (the corridor bounds are piecewise constant in s): the plan the bus already follows.
     """
     cfg = resolve_settings(scenario, settings)
+    ensure_compiled(notify_stderr)  # once per process: compiles (saying so) only what is not cached
     t_start = time.perf_counter()
     timing = {"geometry": 0.0, "assembly": 0.0, "solve": 0.0}
-    # The QPs' dense factorisations are small: BLAS threads only contend for the cores (measured: a
-    # 200×200 Cholesky 0.5 ms on one thread, 28 ms with OpenBLAS's threads on a busy 2-core machine).
+    # The QPs' dense factorisations are small: BLAS threads only contend for the cores.
     deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
     with _blas_controller().limit(limits=1, user_api="blas"), _collector_held():
         try:
@@ -392,8 +392,8 @@ def _remaining(change: float, previous: float | None) -> float:
     """The distance still to go to the SQP's fixed point, estimated from the last two changes.
 
     An SQP that converges linearly with ratio ρ = d_k/d_(k−1) < 1 is still Σ_(j≥1) ρʲ d_k =
-    d_k ρ/(1 − ρ) from its fixed point after a change d_k: 2.3 d_k at ρ = 0.7 (measured on fuzz case
-    9198, which stopped 2 cm of corner travel short and touched a stopped vehicle by 2 mm). The
+    d_k ρ/(1 − ρ) from its fixed point after a change d_k: 2.3 d_k at ρ = 0.7, so a slowly
+    contracting SQP stopped by the plain test d_k ≤ ε can be several ε from its fixed point. The
     convergence test is applied to max(d_k, d_k ρ/(1 − ρ)), which is d_k itself for ρ ≤ 0.5 (the
     usual, fast contraction) and when there is no rate to speak of (first iteration, ρ ≥ RATE_CAP:
     the plain test, as an SQP that is not contracting should not be stopped by an extrapolation).
@@ -421,7 +421,7 @@ def initial_guess(prob: _Problem) -> FloatArray:
     return u
 
 
-@njit(cache=True, nogil=True)
+@kernel("F1, f8, f8, f8, F1, f8, f8, f8, F1")
 def _track(
     kap: FloatArray, ey: float, ep: float, prev: float, fixed: FloatArray, h: float, du: float, umax: float,
     u: FloatArray,
@@ -456,7 +456,7 @@ def _row_values(prob: _Problem, A: FloatArray, B: FloatArray, off: PointOffsets)
     return vals
 
 
-@njit(cache=True, nogil=True)
+@kernel("F3, F2, F2, F2, i8, i8, i8, F1")
 def _fill_values(
     A: FloatArray, B: FloatArray, a: FloatArray, b: FloatArray, nb: int, nw: int, nc: int, vals: FloatArray
 ) -> None:
@@ -500,7 +500,10 @@ def _fill_values(
         q += 1
 
 
-@njit(cache=True, nogil=True)
+@kernel(
+    "F2, F2, F1, A2, A2, RA2, A2, f8, B2",
+    "F2, F2, F1, F2, F2, RA2, F2, f8, B2",
+)
 def _shrink(
     lo: FloatArray,
     hi: FloatArray,
@@ -921,7 +924,8 @@ def _next_trust(history: list[IterationRecord], trust: float) -> float:
 
 
 def _diagnose(prob: _Problem, res: QPResult, off: PointOffsets) -> tuple[Diagnosis, ...]:
-    """Read OSQP's primal infeasibility certificate: the rows with a non-zero multiplier are the
+    """Read the QP's primal infeasibility certificate (the active-set method's checked Farkas
+    certificate, or OSQP's where that method gave none): the rows with a non-zero multiplier are the
     constraints that cannot hold together. Group them by kind and station range."""
     y = res.infeasibility_certificate
     st = prob.structure
@@ -1014,29 +1018,16 @@ def _failed(
 
 
 # ---------------------------------------------------------------------- start-up
-_warmed = False
 
 
-def warm_up() -> None:
-    """Compile (the first run after an install) or load (later runs) the planner's numba kernels
-    now, by planning a small built-in scene once per process, so that the first real plan does not
-    pay for it: ~18 s for a compilation, ~0.4 s for loading from the on-disk cache. Call it at
-    start-up before time-limited planning (``busplan fuzz`` does, in every worker); plain ``plan()``
-    calls work without it, their first one is just slower."""
-    global _warmed
-    if _warmed:
-        return
-    ref = ReferencePath.from_points([(x, 0.0) for x in np.arange(0.0, 41.0, 2.0)])
-    regions = (
-        Region(Label.DRIVABLE, box(-20.0, -2.0, 70.0, 2.0), "lane"),
-        Region(Label.DRIVABLE, box(-20.0, 2.0, 70.0, 5.0), "opposite lane"),
-        Region(Label.SWEEPABLE, box(-20.0, -3.5, 70.0, -2.0), "curb"),
-        Region(Label.OBSTACLE, box(22.0, -3.0, 28.0, -0.8), "stopped vehicle"),
-    )
-    scene = Scenario("warm-up", Bus(), ref, regions)
-    first = plan(scene)
-    if first.active_set is not None:
-        # a warm-started replan: the KKT shortcut and the dual method's warm start
-        plan(scene, warm_start=first.active_set, s_start=1.0, horizon=20.0)
-    gather_columns(np.zeros((1, 2), order="F"), np.array([1, 0], dtype=np.intp))
-    _warmed = True
+def warm_up() -> CompileReport:
+    """Compile (the first run after an install) or load (later runs) all of the planner's compiled
+    kernels now, and import the modules a plan imports on first use, so that the first real plan of
+    the process pays for neither. Call it at start-up before time-limited planning (``busplan fuzz``
+    does, in every worker); plain ``plan()`` calls work without it (a process whose kernels are not
+    compiled yet says so on stderr before compiling them). Returns what was done (see
+    :class:`busplan.kernels.CompileReport`)."""
+    import osqp  # noqa: F401  (the fallback QP solver, imported when first used)
+    import scipy.spatial  # noqa: F401  (corridors and the judge's distances, imported when first used)
+
+    return compile_all(notify_stderr)

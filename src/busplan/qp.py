@@ -10,26 +10,30 @@ pattern never changes between SQP iterations (only values and bounds do):
     corners      a e_y,i + b e_ψ,i − σ ≤ hi ;  a e_y,i + b e_ψ,i + σ ≥ lo   (drivable, soft)
     slacks       σ ≥ 0
     curvature    −u_max ≤ u_i ≤ u_max
-    rate         −u'_max Δs ≤ u_i − u_{i−1} ≤ u'_max Δs
-    trust        |z_i − z̄_i| ≤ trust radius (±∞ unless the SQP tightens it)
+    rate         −d_i ≤ u_i − u_{i−1} ≤ d_i   (bounds set by the planner: d_i = u'_max Δσ_i (1 − 1e-3),
+                 Δσ_i the bus's own mean travel over intervals i−1 and i; ±∞ between two held
+                 curvatures)
+    trust        |e_y,i − ē_y,i| ≤ r, |e_ψ,i − ē_ψ,i| ≤ r/10   (r = ∞ unless the SQP tightens it)
 
 Cost (½xᵀPx, P constant): w_center Δs Σ e_y² + w_smooth Σ (u_i − u_{i−1})²/Δs + w_overhang Δs Σ σ²,
-plus a tiny regularisation on u. Each block is a small function returning its rows as COO triplets;
+plus a tiny regularisation on e_ψ and u. Each block is a small function returning its rows as COO triplets;
 :class:`QPStructure` stacks them once and keeps the permutation to OSQP's CSC order, so an update is
 one gather. :class:`QPWorkspace` solves it: with OSQP (``method="osqp"``: one workspace per plan,
 set up once, matrix values and bounds updated in place, warm-started from the last solution), or by
 default with the exact dual active-set method of :mod:`busplan.active_set` (warm-started with the
-previous SQP iteration's active set), falling back to OSQP when a QP is infeasible so that OSQP's
-certificate feeds the planner's diagnosis. busplan.active_set explains why (measured figures).
+previous SQP iteration's active set), which ends an infeasible QP with its own Farkas certificate,
+checked by :func:`_proves_infeasible`, for the planner's diagnosis; OSQP is used only where the
+method's second attempt (at a looser tolerance) neither solves the QP, proves it infeasible nor
+reaches the time limit. busplan.active_set explains why.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
-import osqp
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
@@ -42,12 +46,12 @@ INF = np.inf
 LOOSE_TOLERANCE = 1e-6
 #: The status of a QP that the active-set method found infeasible on both attempts, each time with a
 #: Farkas ray too weak to prove it (a QP infeasible, or feasible, by a margin below rounding: the
-#: ray's bound gap was −3e-7 of its size on fuzz case 9945), and that OSQP did not decide within
-#: :data:`UNPROVEN_OSQP_ITERATIONS`. The planner stops with not_converged.
+#: ray's bound gap is short of the −1e-6 of its scale that :func:`_proves_infeasible` requires), and
+#: that OSQP did not decide within :data:`UNPROVEN_OSQP_ITERATIONS`. The planner stops with
+#: not_converged.
 UNPROVEN = "infeasibility unproven"
-#: OSQP's budget on such a QP (~0.3 s at 100 m). Measured on fuzz seed 1: it decided one in 550
-#: iterations (case 4655), another in 14,675 (6753, 1.3 s), and ran 50,000 on 9945 (7 s) without
-#: deciding.
+#: OSQP's budget of ADMM iterations on such a QP: enough to decide the QPs it decides quickly, a
+#: bound on the time spent on those it does not decide at all (docs/benchmarks.md).
 UNPROVEN_OSQP_ITERATIONS = 2000
 
 
@@ -277,7 +281,8 @@ def _proves_infeasible(
     """Whether y is a Farkas certificate that l ≤ Ax ≤ u has no solution: Aᵀy = 0 (to 1e-7 of the
     scale max|y|·max|A|) and uᵀy⁺ + lᵀy⁻ < 0 (below −1e-6 of that scale), with y⁺ only on finite
     upper bounds and y⁻ only on finite lower ones. A false "infeasible" of the active-set method
-    (rounding) fails this test, and OSQP then decides."""
+    (rounding) fails this test; :meth:`QPWorkspace.solve` then tries once more at a looser tolerance,
+    and OSQP decides only if that attempt does not."""
     if not np.all(np.isfinite(y)) or not np.any(y):
         return False
     A = sp.csc_matrix((data, structure.indices, structure.indptr), shape=(structure.n_rows, structure.n_var))
@@ -323,9 +328,11 @@ class QPResult:
 
 class QPWorkspace:
     """The QP solver of one plan. ``method="active-set"`` (default): :class:`DualActiveSet`, warm-started
-    with the previous active set; OSQP only when that reports infeasibility or fails (OSQP's
-    certificate then feeds the diagnosis). ``method="osqp"``: OSQP alone (set up on the first solve,
-    then updated in place and warm-started), as before."""
+    with the previous active set; an infeasible QP comes back with its Farkas certificate, checked by
+    :func:`_proves_infeasible`, for the diagnosis. OSQP only when the method's second attempt (at a
+    looser tolerance) neither solves the QP, proves it infeasible nor reaches the time limit.
+    ``method="osqp"``: OSQP alone
+    (set up on the first solve, then updated in place and warm-started)."""
 
     def __init__(
         self,
@@ -343,7 +350,7 @@ class QPWorkspace:
         self.P = P
         self.settings = settings
         self.method = method
-        self._solver: osqp.OSQP | None = None
+        self._solver: Any = None  # osqp.OSQP, imported when first used
         self._dual: DualActiveSet | None = dual
         self._active: tuple[IntArray, IntArray] | None = None
         self._x: FloatArray | None = None
@@ -436,8 +443,9 @@ class QPWorkspace:
         return QPResult(UNPROVEN, out.x, zeros, steps + out.iterations, spent, zeros, "active-set")
 
     def certificate(self, values: FloatArray, lower: FloatArray, upper: FloatArray) -> QPResult:
-        """OSQP on these values and bounds, for its primal infeasibility certificate (the diagnosis of
-        a QP the active-set method found infeasible; that method gives no certificate)."""
+        """OSQP on these values and bounds, for its primal infeasibility certificate: the planner's
+        fallback for an infeasible result that carries no certificate (the active-set method's
+        infeasible results carry their own checked Farkas certificate)."""
         return self._solve_osqp(values[self.structure.perm], lower, upper, None)
 
     def _solve_osqp(
@@ -451,6 +459,8 @@ class QPWorkspace:
         """OSQP on these values and bounds; ``budget``: at most this many ADMM iterations, without the
         continuation below."""
         if self._solver is None:
+            import osqp
+
             self._solver = osqp.OSQP()
             A = sp.csc_matrix(
                 (data, self.structure.indices, self.structure.indptr),

@@ -1,10 +1,10 @@
 """Labelled regions → the space the body may occupy and the space the wheels may occupy.
 
-Semantics (DESIGN.md §1, docs/scenario-format.md): space covered by no region is obstacle; where an
+Semantics (docs/design.md §3, docs/scenario-format.md): space covered by no region is obstacle; where an
 obstacle overlaps drivable or sweepable, obstacle wins; drivable wins over sweepable.
 
 :class:`Corridors` turns a :class:`LabelledSpace` into lateral bounds along the reference path
-(DESIGN.md §5): per station, the interval of the normal the body (resp. the wheelbase) may occupy.
+(docs/design.md §3): per station, the interval of the normal the body (resp. the wheelbase) may occupy.
 """
 
 from __future__ import annotations
@@ -18,9 +18,7 @@ from functools import cached_property
 
 import numpy as np
 import shapely
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from shapely.geometry.base import BaseGeometry
 
 from busplan.corridor_cuts import (
@@ -36,6 +34,7 @@ from busplan.corridor_cuts import (
 )
 from busplan.errors import GeometryError, ScenarioError, SettingsError, TimeLimitError
 from busplan.geometry import FloatArray, ReferencePath
+from busplan.kernels import kernel
 from busplan.scenario import Label, Region
 
 
@@ -81,9 +80,8 @@ def _closed_union(polygons: Sequence[BaseGeometry]) -> BaseGeometry:
     the union of its parts' buffers, so U is never formed on its own. (A mitred dilation would not
     distribute: a part's corner near another part's edge grows a mitre spike that fills a notch of
     U by up to 0.1 mm.) GEOS inscribes the disc's arcs by chords, 8 per quarter, so convex corners
-    come back cut by ≤ SEAM·(1 − cos(π/32)) ≈ 5 µm. For a lane and a curb band sharing a 100 m edge
-    sampled at different stations this takes 0.7 ms against 2.6 ms for a cascaded union then the
-    closing (tests/test_corridors.py compares the two routes)."""
+    come back cut by ≤ SEAM·(1 − cos(π/32)) ≈ 5 µm. The result is the same as that of a union formed
+    first and closed afterwards (tests/test_corridors.py compares the two routes)."""
     if not polygons:
         return shapely.Polygon()
     grown = shapely.GeometryCollection(list(polygons)).buffer(SEAM)
@@ -119,7 +117,7 @@ def label_space(
 
 # ====================================================================== lateral corridors
 class CorridorKind(StrEnum):
-    """Which part of the bus a corridor bounds (DESIGN.md §4): the body vs the obstacle-free space
+    """Which part of the bus a corridor bounds (docs/design.md §3): the body vs the obstacle-free space
     (``LabelledSpace.allowed``), the wheelbase vs the drivable space (``LabelledSpace.drivable``)."""
 
     BODY = "body"
@@ -252,7 +250,8 @@ class Corridors:
            δ = 2|κ| (q_max² Δs² + 2 Δt²) / (8 q_min) for a piece of extents Δs, Δt (0 on straight
            roads; 2e-5 m for Δs = 0.05 m at κ = 0.05 1/m).
         4. Window: :meth:`bounds` takes the tightest cell bound over [s − w, s + w], precomputed by
-           a sliding max/min over cells (scipy.ndimage), so a query is O(1).
+           a sliding max/min over cells (numpy's sliding_window_view, :func:`_sliding`), so a
+           query is O(1).
 
         Conservativeness: every (s, t) with lower < t < upper returned by :meth:`bounds` is in the
         region, exactly on straight roads and to leading order in κh² on curves (the tests check
@@ -327,8 +326,8 @@ class Corridors:
                 upper=_frozen(st_hi[i]),
                 cell_lower=_frozen(cl[i]),
                 cell_upper=_frozen(cu[i]),
-                win_lower=_sliding(cl[i], m, pad, -np.inf, maximum_filter1d),
-                win_upper=_sliding(cu[i], m, pad, np.inf, minimum_filter1d),
+                win_lower=_sliding(cl[i], m, pad, -np.inf, np.max),
+                win_upper=_sliding(cu[i], m, pad, np.inf, np.min),
             )
             for i, kind in enumerate((CorridorKind.BODY, CorridorKind.WHEELS))
         }
@@ -383,7 +382,7 @@ class Corridors:
         return lower.reshape(s.shape), upper.reshape(s.shape)
 
 
-@njit(cache=True, nogil=True)
+@kernel("R1, R1, f8, f8, f8, f8, i8, i8, F1, f8, F1, F1")
 def _window_bounds(
     win_lower: FloatArray,
     win_upper: FloatArray,
@@ -464,8 +463,9 @@ def _choose(
 
 
 def _sliding(
-    cell: FloatArray, m: int, pad: int, neutral: float, filt: Callable[..., FloatArray]
+    cell: FloatArray, m: int, pad: int, neutral: float, reduce: Callable[..., FloatArray]
 ) -> FloatArray:
-    """Padded array W with W[i] = the max/min (``filt``) of cells i − pad .. i − pad + m − 1."""
-    padded = np.concatenate([np.full(pad, neutral), cell, np.full(pad, neutral)])
-    return _frozen(filt(padded, size=m, mode="constant", cval=neutral, origin=-(m // 2)))
+    """Padded array W with W[i] = the max/min (``reduce``) of cells i − pad .. i − pad + m − 1
+    (``neutral`` beyond both ends)."""
+    padded = np.concatenate([np.full(pad, neutral), cell, np.full(pad + m - 1, neutral)])
+    return _frozen(reduce(np.lib.stride_tricks.sliding_window_view(padded, m), axis=1))

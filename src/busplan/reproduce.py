@@ -1,4 +1,4 @@
-"""Reproduce the paper's four results on bundled scenarios (issue 5, DESIGN.md §8).
+"""Reproduce the paper's four results on bundled scenarios (issue 5, docs/design.md §10).
 
 Every distance and area here is measured in the Cartesian frame on the rolled-out paths (by
 :func:`busplan.verify` or by exact shapely geometry on the body's corner track), never taken from a QP.
@@ -39,7 +39,7 @@ from busplan.verify import interpolate_poses, verify
 FloatArray = NDArray[np.float64]
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
-#: The published figures (DESIGN.md §8).
+#: The published figures (docs/design.md §10).
 PAPER: dict[str, Any] = {
     "u_road": {"lima2017": 0.51, "arc_circle": 0.06},
     "turn": {"none": [1.29, 18.7], "wheelbase": [0.90, 15.0], "wheelbase_overhang": [0.85, 10.5]},
@@ -89,7 +89,7 @@ def _curve_span(scenario: Scenario) -> tuple[float, float]:
 
 
 def steady_turn_estimate(bus: Bus, radius: float, lane_width: float) -> dict[str, float]:
-    """Lima 2017's closed forms for a steady turn (DESIGN.md §8), rear axle on radius ρ, half-width w,
+    """Lima 2017's closed forms for a steady turn (docs/design.md §10), rear axle on radius ρ, half-width w,
     wheelbase l, front overhang b: the lane width that keeps the wheels in,
     W = (l² + 4w² + 4ρw)/(4(ρ + w)), and the overhang exit E = sqrt(R2² + (l + b)²) − (ρ + W) with
     R2 = ρ − W + 2w, evaluated with W = the lane's half width when the lane is wider."""

@@ -45,7 +45,7 @@ START_TOLERANCE = 1e-6
 
 
 class Label(StrEnum):
-    """What a region of space allows (DESIGN.md §1)."""
+    """What a region of space allows (docs/design.md §3)."""
 
     DRIVABLE = "drivable"  # wheels allowed; the body is not penalised here
     SWEEPABLE = "sweepable"  # overhangs may sweep over it; wheels may not touch it

@@ -24,15 +24,16 @@ class PlannerSettings:
     w_overhang: weight of J_overhang = Σ σ² Δs [1/m³] (default 20).
     tol_lateral: SQP stops when max |e_y − ē_y| ≤ tol_lateral [m] (default 0.01) ...
     tol_heading: ... and max |e_ψ − ē_ψ| ≤ tol_heading [rad] (default 0.001); where the changes
-        shrink slowly (ratio ρ > 0.5 per iteration) the estimated distance still to go, d·ρ/(1 − ρ),
-        must be within these instead of the last change d.
+        shrink slowly (ratio 0.5 < ρ < 0.95 per iteration) the estimated distance still to go,
+        d·ρ/(1 − ρ), must be within these instead of the last change d. The SQP also requires an
+        undamped step and a trust region that does not bind (max |e_y − ē_y| < half its radius).
     max_iterations: SQP iteration limit (default 20).
     time_limit: wall-clock limit of one plan [s], or None (default None). When it is reached the
         plan returns ``not_converged`` with its last iterate, unverified (also when the SQP converged
         but the Cartesian judge could not finish in time: a plan is never solved without the judge).
-        It is checked during corridor construction (between stages and every ~200 m of stations),
+        It is checked during corridor construction (between stages and every ~25 m of stations),
         before every QP, inside the active-set QP solver, and between the judge's stages; the
-        labelled-space union before the corridors (a few ms) is not interruptible. For real-time use
+        labelled-space unions before the corridors are not interruptible. For real-time use
         build the corridors once (``build_corridors``) and pass them to every plan.
     wheelbase_constraint: keep the wheelbase points inside the drivable corridor (default True).
     overhang_cost: penalise the corners outside the drivable corridor (default True).
@@ -42,21 +43,26 @@ class PlannerSettings:
         "arc-circle" (the paper's approximation of the same partials; its reproduction uses it),
         "finite-difference" (the same partials numerically), "lima2017", "rigid-frenet", "circles",
         "half-width"; the last four use the body corridor only (no wheelbase or overhang rows).
-        All use the exact constant term, so they converge to the same path; "exact" needs fewer SQP
-        iterations where the curvature changes along the bus (5 instead of 8 on
-        benchmarks/bench_plan.py).
-    qp_solver: "active-set" (default: an exact dual active-set method, busplan.active_set, with OSQP
-        for infeasibility certificates) or "osqp" (OSQP alone: one workspace per plan updated in place).
+        "exact", "arc-circle" and "finite-difference" use the exact constant term, so they converge
+        to the same path; "exact" has the exact partials, so it needs fewer SQP iterations where the
+        curvature changes along the bus. "lima2017" uses straight part edges through the exact
+        corners, and "rigid-frenet", "circles" and "half-width" rigid offsets that ignore the
+        distortion of the road-aligned frame, so their converged paths can differ on curves.
+    qp_solver: "active-set" (default: an exact dual active-set method, busplan.active_set, which
+        gives its own checked Farkas certificate for an infeasible QP; OSQP only where that method
+        neither solves a QP, proves it infeasible nor reaches the time limit) or "osqp" (OSQP alone:
+        one workspace per plan updated in place).
     clearance_margin: distance kept from obstacle space by every body point [m] (default 0.01).
     wheel_margin: distance kept inside the drivable corridor by the wheelbase points [m] (default 0.005).
     corridor_spacing: station spacing of the corridor grid [m] (default 0.1).
     lateral_range: how far the corridors look to each side of the reference [m] (default 12).
     osqp_eps: OSQP absolute and relative tolerance (default 1e-5).
-    osqp_max_iter: OSQP iteration limit per QP (default 10000).
+    osqp_max_iter: OSQP iteration limit per QP (default 10000); the active-set method takes at most
+        min(osqp_max_iter, 4000) steps per attempt.
     judge_spacing: pose spacing of the Cartesian judge [m] (default 0.1).
     judge_report: the judge also measures the verdict's report figures, max_overhang_exit and
-        swept_area_outside_drivable (default True); off, they are None (null in plan files) and a
-        plan is judged in about half the time, with the same safety verdict (busplan.OnlinePlanner's
+        swept_area_outside_drivable (default True); off, they are None (null in plan files) and the
+        judge skips their construction, with the same safety verdict (busplan.OnlinePlanner's
         replans: OnlineSettings.judge_report).
     """
 

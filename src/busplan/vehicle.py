@@ -1,6 +1,6 @@
 """The bus: dimensions, steering limits, presets, and the body points the planner constrains.
 
-Vehicle frame (DESIGN.md §2): origin at the rear-axle centre, x forward, y left. The body spans
+Vehicle frame (docs/design.md §1): origin at the rear-axle centre, x forward, y left. The body spans
 x ∈ [−rear_overhang, wheelbase + front_overhang], y ∈ [−width/2, width/2]; the wheelbase part is
 x ∈ [0, wheelbase]. Mirrors are not modelled (add them to ``width`` if they matter).
 """
@@ -64,7 +64,8 @@ class Bus:
     width: body width w [m] (> 0).
     max_curvature: u_max, the largest |u| = |tan φ|/L of the rear axle's path [1/m] (> 0).
     max_curvature_rate: the largest |du/ds| [1/m per m travelled] (> 0); the planner enforces
-        |u_i − u_{i−1}| ≤ max_curvature_rate·Δs.
+        |u_i − u_{i−1}| ≤ max_curvature_rate·Δσ_i·(1 − 1e-3), Δσ_i the bus's own mean travel over
+        intervals i−1 and i (no such row between two held curvatures).
     name: a label for reports.
     """
 

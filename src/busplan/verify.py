@@ -1,4 +1,4 @@
-"""The Cartesian judge: is a path of rear-axle poses safe for the bus? (DESIGN.md §7)
+"""The Cartesian judge: is a path of rear-axle poses safe for the bus? (docs/design.md §7)
 
 The judge shares nothing with the planner's approximations (no road-aligned frame, no body points, no
 arc-circle distortion). It rebuilds the body at densely interpolated poses in the Cartesian frame and
@@ -43,10 +43,10 @@ body's edges and leaves a tooth of area ≈ ½·Δs²·|κ|·|u| (u: the corner'
 axle) outside both bodies.
 
 **Between samples.** The measures are exact at the sampled poses. Between two samples a body point moves
-at most Δs·(1 + |κ|·r_max) (r_max: the distance from the rear axle to the farthest body corner, ≈ 9.7 m
-for a 12 m bus), so the depth along the continuous motion exceeds the sampled maximum by at most half of
-that (0.05 m·(1 + 0.97) at Δs = 0.1 m, κ = 0.1 1/m); in practice far less. Decrease ``spacing`` to
-tighten it.
+at most Δs·(1 + |κ|·r_max) (r_max: the distance from the rear axle to the farthest body corner,
+for the default Bus() the front corners, hypot(6 + 3.34, 2.54/2) ≈ 9.43 m), so the depth along the
+continuous motion exceeds the sampled maximum by at most half of that (0.05 m·(1 + 0.94) at Δs = 0.1 m,
+κ = 0.1 1/m); in practice far less. Decrease ``spacing`` to tighten it.
 
 **Repeated calls.** What depends only on a region (prepared geometry, boundary segments and their trees)
 is cached per geometry object (:func:`busplan.judge_geometry.region_of`), so judging many paths against
@@ -96,8 +96,9 @@ class VerificationError(BusplanError, ValueError):
 
 class ReportFigures:
     """The verdict's report figures (max_overhang_exit [m], swept_area_outside_drivable [m²]), measured
-    on first use: they are not part of ``safe`` and cost about half the judge's time, which a caller
-    that plans every cycle and reads only the safety figures need not pay. The measurement keeps the
+    on first use: they are not part of ``safe`` and their construction (the depth outside drivable
+    space, the swept region) is work that a caller that plans every cycle and reads only the safety
+    figures need not pay for. The measurement keeps the
     judged samples alive until then; pickling (and a deep copy) measures first."""
 
     __slots__ = ("_measure", "_values")
@@ -407,7 +408,7 @@ def verify(
         :class:`busplan.errors.TimeLimitError` (a judgement is complete or not given). The report
         figures are measured after, when first read, whatever the deadline.
     report: give the report figures max_overhang_exit and swept_area_outside_drivable, measured when
-        first read (about half the judge's time on a 60 m plan, :class:`ReportFigures`); without
+        first read (:class:`ReportFigures`); without
         them they are None, and ``safe`` and every other figure are the same.
 
     Raises :class:`VerificationError` for invalid poses or options, or a scenario without allowed or

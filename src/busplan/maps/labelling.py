@@ -1,4 +1,4 @@
-"""Map tags → labelled regions (DESIGN.md §1): what lies beyond each curb, border and wall.
+"""Map tags → labelled regions (docs/design.md §3): what lies beyond each curb, border and wall.
 
 This module knows Lanelet2's tagging but not the lanelet2 library: it works on plain data
 (:class:`MapLine`, :class:`MapArea`, :class:`MapLanelet`, coordinates in metres), so it can be tested
