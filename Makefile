@@ -44,6 +44,7 @@ lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy
+	$(BIN)/lint-imports
 
 ## test: lint, type-check, then the whole test suite (fails if no test ran)
 test: lint

@@ -10,9 +10,10 @@ import time
 import numpy as np
 import shapely
 
-from busplan.geometry import ReferencePath
-from busplan.regions import CorridorKind, Corridors, CorridorSettings, label_space
-from busplan.scenario import Label, Region
+from busplan.core.geometry import ReferencePath
+from busplan.planning.corridors import CorridorKind, Corridors, CorridorSettings
+from busplan.planning.space import label_space
+from busplan.world.scenario import Label, Region
 
 
 def street() -> tuple[ReferencePath, list[Region]]:

@@ -23,7 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from busplan.geometry import ReferencePath
+from busplan.core.geometry import ReferencePath
 
 KAPPA_MAX = 0.2  # [1/m]
 

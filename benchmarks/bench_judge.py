@@ -7,6 +7,7 @@ medians and IQRs. Run: ``.venv/bin/python benchmarks/bench_judge.py [--repeat 30
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import time
 
@@ -14,7 +15,6 @@ import numpy as np
 
 import busplan
 from bench_plan import scenario
-from busplan.regions import label_space
 
 
 def main() -> None:
@@ -28,14 +28,13 @@ def main() -> None:
     x, y, h = (np.asarray(v) for v in (p.path.x, p.path.y, p.path.heading))
     s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
     k = int(np.searchsorted(s, 60.0)) + 1
-    space = label_space(sc.regions)
     for label, sl in ((f"full path ({s[-1]:.0f} m)", slice(None)), (f"first {s[k - 1]:.0f} m", slice(0, k))):
         for mode in ("cached", "cold"):
             times = []
             for _ in range(args.repeat):
-                sp = space if mode == "cached" else label_space(sc.regions)
+                scene = sc if mode == "cached" else dataclasses.replace(sc)  # a copy: its own space
                 t0 = time.perf_counter()
-                v = busplan.verify(sc, x[sl], y[sl], h[sl], space=sp)
+                v = busplan.verify(scene, x[sl], y[sl], h[sl])
                 times.append(time.perf_counter() - t0)
             q = np.percentile(np.array(times) * 1e3, [25, 75])
             print(

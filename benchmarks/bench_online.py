@@ -2,7 +2,7 @@
 windows, and where the time of a replan goes.
 
 For every scenario (default: all bundled examples) the bus is driven to the end of the route with
-``busplan.simulate.drive`` (60 m horizon, Δs = 0.5 m, a replan every ``--spacing`` m, default 0.5).
+``busplan.tools.simulate.drive`` (60 m horizon, Δs = 0.5 m, a replan every ``--spacing`` m, default 0.5).
 Every planner call of the drive is recorded; then each window that was planned warm is planned again
 cold, from the same start state and station, without the previous plan's curvature, held prefix,
 active set, trust radius or bound anchors.
@@ -33,12 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from busplan.plan import Plan
-from busplan.planner import plan
-from busplan.regions import LabelledSpace
-from busplan.scenario import Scenario, load_scenario
-from busplan.simulate import SimSettings, drive
-from busplan.verify import verify
+from busplan.judge.verify import verify
+from busplan.planning.plan import Plan
+from busplan.planning.planner import plan
+from busplan.tools.simulate import SimSettings, drive
+from busplan.world.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -69,8 +68,8 @@ def ms(values: list[float], q: float) -> float:
     return 1e3 * float(np.percentile(values, q)) if values else float("nan")
 
 
-def judge_time(scenario: Scenario, p: Plan, settings: Any, space: LabelledSpace) -> float:
-    """The judge as the planner calls it (with the labelled space the corridors were cut from)."""
+def judge_time(scenario: Scenario, p: Plan, settings: Any) -> float:
+    """The judge as the planner calls it (its own space of the scenario, kept per scenario object)."""
     if p.path is None:
         return 0.0
     t0 = time.perf_counter()
@@ -82,7 +81,6 @@ def judge_time(scenario: Scenario, p: Plan, settings: Any, space: LabelledSpace)
         sweepable_is_obstacle=settings.sweepable_is_obstacle,
         require_wheels_in_drivable=settings.wheelbase_constraint,
         spacing=settings.judge_spacing,
-        space=space,
         report=settings.judge_report,
     )
     return time.perf_counter() - t0
@@ -107,7 +105,7 @@ def bench(path: Path, spacing: float) -> Stats:
         st.warm.append(p.timing.total_s)
         st.warm_cpu.append(cpu)
         st.iterations.append(len(p.iterations))
-        j = judge_time(args[0], p, args[1], kwargs["corridors"].space)
+        j = judge_time(args[0], p, args[1])
         st.judge.append(j)
         st.geometry.append(max(p.timing.geometry_s - j, 0.0))
         st.assembly.append(p.timing.assembly_s)

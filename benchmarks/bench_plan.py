@@ -18,8 +18,8 @@ import numpy as np
 from shapely.geometry import Polygon
 
 import busplan
-from busplan.planner import build_corridors
-from busplan.scenario import Label, Region, Scenario, band_polygon
+from busplan.planning.planner import build_corridors
+from busplan.world.scenario import Label, Region, Scenario, band_polygon
 
 
 def scenario() -> Scenario:

@@ -8,7 +8,7 @@ with a stopped vehicle; N = 141 stations, 989 variables, 7334 rows) and capturin
 Reported, each over ``--repeat`` runs (median and min of the wall time; OSQP also its own run_time):
 - ``osqp``: OSQP 1.x cold (setup + solve + polish) with the planner's settings (eps 1e-5, polishing,
   adaptive ρ, max_iter 10000); ``--variants`` adds a few other OSQP settings for comparison;
-- ``active-set cold``: :class:`busplan.qp.DualActiveSet` from scratch (K₀ factorisation included);
+- ``active-set cold``: :class:`busplan.qp.problem.DualActiveSet` from scratch (K₀ factorisation included);
 - ``active-set warm``: the same, started from the optimal active set (what later SQP iterations get).
 Every answer is compared with a high-accuracy reference (OSQP eps 1e-9 + polishing, up to 10⁶
 iterations): max |Δe_y| [m] and max constraint violation. ``--plan`` also plans the scenario with
@@ -32,11 +32,11 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-import busplan.planner as planner_module
-from busplan.plan import Plan
-from busplan.planner import plan
-from busplan.qp import DualActiveSet, QPWorkspace
-from busplan.scenario import load_scenario
+import busplan.planning.planner as planner_module
+from busplan.planning.plan import Plan
+from busplan.planning.planner import plan
+from busplan.qp.problem import DualActiveSet, QPWorkspace
+from busplan.world.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_SCENARIO = ROOT / "examples" / "straight_stopped_vehicle.toml"

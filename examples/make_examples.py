@@ -1,7 +1,7 @@
 """Write the bundled example scenarios (examples/*.toml), sorted simple to complex.
 
 Run from the repository root (``.venv/bin/python examples/make_examples.py``); each scenario is written,
-loaded back with :func:`busplan.scenario.load_scenario` and summarised. Every scenario is a function
+loaded back with :func:`busplan.world.scenario.load_scenario` and summarised. Every scenario is a function
 with its numbers as keyword parameters, so they are easy to tune; the defaults are the bundled files.
 
 All use the default bus ``citybus-12m`` (length 12 m, width 2.54 m, rear axle 2.66 m ahead of the rear
@@ -16,7 +16,7 @@ import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from busplan.scenario import load_scenario
+from busplan.world.scenario import load_scenario
 
 HERE = Path(__file__).resolve().parent
 BEFORE = 5.0  # regions start at s = −BEFORE [m]
@@ -264,7 +264,10 @@ def turn(radius: float = 25.0, half_width: float = 1.75, curb: float = 6.0, angl
 
 
 def sqp_convergence(
-    radius: float = 15.0, half_width: float = 3.5, van: tuple[float, float] = (-4.5, -1.0), van_length: float = 8.0
+    radius: float = 15.0,
+    half_width: float = 3.5,
+    van: tuple[float, float] = (-4.5, -1.0),
+    van_length: float = 8.0,
 ) -> str:
     """The paper's Fig. 10 set-up: a van parked on the outside of a tight left turn, so the first
     linearisation (around the lane centre) is far from the solution and early SQP iterates clip it."""

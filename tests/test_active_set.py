@@ -8,7 +8,7 @@ import osqp
 import pytest
 import scipy.sparse as sp
 
-from busplan.active_set import DualActiveSet
+from busplan.qp.active_set import DualActiveSet
 
 
 def random_qp(
@@ -172,7 +172,7 @@ def test_certificates_of_random_infeasible_qps_are_valid(seed: int) -> None:
 def test_the_warm_start_keeps_a_maximal_independent_subset_of_the_preferred_rows() -> None:
     """S = G Gᵀ for 6 rows of which two restate others (one copy, one sum): the pivoted Cholesky
     keeps 4 rows, whose S it factorises exactly, and every dropped row is in their span."""
-    from busplan.active_set import _independent
+    from busplan.qp.active_set import _independent
 
     rng = np.random.default_rng(0)
     G = rng.normal(size=(4, 9))
@@ -192,7 +192,7 @@ def test_one_solver_across_bound_patterns_and_values_equals_fresh_solvers() -> N
     each solve replaces, the last PATTERNS of them: solving a sequence that cycles through more
     patterns than that, with new values each time and a warm start from the last active set,
     gives each time what a fresh instance gives, and the KKT conditions hold."""
-    from busplan import active_set
+    from busplan.qp import active_set
 
     P, q, A, lo0, up0 = random_qp(11, n=24, m=50)
     solver = DualActiveSet(P, A)

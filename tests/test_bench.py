@@ -1,4 +1,4 @@
-"""The benchmark suite (busplan.bench, busplan.cli_bench): scenario families, statistics, and a smoke
+"""The benchmark suite (busplan.tools.bench, busplan.cli.bench): scenario families, statistics, and a smoke
 run whose bench.json must hold every strategy and every field, with a report that quotes it."""
 
 from __future__ import annotations
@@ -14,7 +14,10 @@ import shapely
 import typer
 from typer.testing import CliRunner
 
-from busplan.bench import (
+from busplan.cli.bench import FIGURES, register, run_bench
+from busplan.core.vehicle import Bus
+from busplan.planning.distortion import BODY_MODELS
+from busplan.tools.bench import (
     BenchConfig,
     GateRoad,
     gate_roads,
@@ -23,10 +26,7 @@ from busplan.bench import (
     speed_scenario,
     spread,
 )
-from busplan.cli_bench import FIGURES, register, run_bench
-from busplan.distortion import BODY_MODELS
-from busplan.scenario import Label
-from busplan.vehicle import Bus
+from busplan.world.scenario import Label
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

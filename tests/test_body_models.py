@@ -1,4 +1,4 @@
-"""Each body-approximation strategy of busplan.distortion against an independent truth.
+"""Each body-approximation strategy of busplan.planning.distortion against an independent truth.
 
 The truth is closed-form geometry: on a straight road along +x and on circular roads (left and right
 turns) the road-aligned transform T is written out analytically here (station = radius × angle, offset =
@@ -17,7 +17,9 @@ import pytest
 from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
-from busplan.distortion import (
+from busplan.core.geometry import ReferencePath
+from busplan.core.vehicle import PRESETS, Bus, Part
+from busplan.planning.distortion import (
     BODY_MODELS,
     ArcCircle,
     BodyModel,
@@ -29,8 +31,6 @@ from busplan.distortion import (
     body_spec,
     circle_centres,
 )
-from busplan.geometry import ReferencePath
-from busplan.vehicle import PRESETS, Bus, Part
 
 BUS = Bus()
 STEP = 0.5

@@ -12,12 +12,15 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from busplan import corridor_cuts
-from busplan import regions as regions_module
-from busplan.errors import GeometryError, ScenarioError, SettingsError, TimeLimitError
-from busplan.geometry import ReferencePath
-from busplan.regions import CorridorKind, Corridors, CorridorSettings, LabelledSpace, label_space
-from busplan.scenario import Label, Region
+from busplan.core.errors import GeometryError, ScenarioError, SettingsError, TimeLimitError
+from busplan.core.geometry import ReferencePath
+from busplan.planning import corridor_cuts
+from busplan.planning import space as planner_space
+from busplan.world import space as world_space
+from busplan.planning.corridors import CorridorKind, Corridors, CorridorSettings
+from busplan.planning.space import label_space
+from busplan.world.scenario import Label, Region
+from busplan.world.space import LabelledSpace
 
 BODY, WHEELS = CorridorKind.BODY, CorridorKind.WHEELS
 H = 0.1  # default grid spacing [m]
@@ -56,7 +59,7 @@ def build(regions: list[Region], s_min: float = 0.0, s_max: float = 100.0, **kw:
 def _closed_by_union(polys: list[shapely.Geometry]) -> shapely.Geometry:
     """The definition: the cascaded union, then the closing by SEAM (a disc, then mitred)."""
     u = shapely.union_all(polys)
-    return u.buffer(regions_module.SEAM).buffer(-regions_module.SEAM, join_style="mitre")
+    return u.buffer(world_space.SEAM).buffer(-world_space.SEAM, join_style="mitre")
 
 
 @st.composite
@@ -80,10 +83,13 @@ def overlapping_polygons(draw: st.DrawFn) -> list[shapely.Geometry]:
 @settings(max_examples=60, deadline=None)
 @given(polys=overlapping_polygons())
 def test_closed_union_of_a_collection_is_the_closing_of_the_union(polys: list[shapely.Geometry]) -> None:
-    """The dilated collection is the dilated union: the two routes agree to the chords of the disc
-    (≤ 5 µm), and the result covers the union but for those chords."""
-    fast, ref = regions_module._closed_union(polys), _closed_by_union(polys)
-    assert fast.is_valid
+    """The planner's dilated collection is the dilated union, and so is the judge's labelling (the
+    world's closed union): the routes agree to the chords of the disc (≤ 5 µm), and the result covers
+    the union but for those chords."""
+    fast, ref = planner_space._closed_union(polys), _closed_by_union(polys)
+    judges = world_space.closed_union(polys)
+    assert fast.is_valid and judges.is_valid
+    assert shapely.hausdorff_distance(judges.boundary, ref.boundary) <= 1e-9
     assert shapely.hausdorff_distance(fast.boundary, ref.boundary) <= 1e-5
     assert shapely.union_all(polys).buffer(-1e-5).difference(fast).area <= 1e-12
 

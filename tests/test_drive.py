@@ -19,13 +19,12 @@ from shapely.geometry import box
 from typer.testing import CliRunner
 
 import busplan
-from busplan.cli_drive import register
-from busplan.model import Rollout
-from busplan.online import ReplanAction
-from busplan.plan import Diagnosis, Plan, PlanStatus, Timing
-from busplan.planner import plan as real_plan
-from busplan.scenario import Label, Region, Scenario
-from busplan.simulate import (
+from busplan.cli.drive import register
+from busplan.core.model import Rollout
+from busplan.planning.online import ReplanAction
+from busplan.planning.plan import Diagnosis, Plan, PlanStatus, Timing
+from busplan.planning.planner import plan as real_plan
+from busplan.tools.simulate import (
     BusState,
     DriveResult,
     DriveStatus,
@@ -35,6 +34,7 @@ from busplan.simulate import (
     drive,
     step_bus,
 )
+from busplan.world.scenario import Label, Region, Scenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXAMPLE_FILES = sorted(EXAMPLES.glob("*.toml"))

@@ -8,9 +8,9 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-import busplan.dual_steps as ds
-from busplan.active_set import COLD_CAP, DualActiveSet, _equality_optimum, _lu_parts, _Shortcut
-from busplan.dual_steps import _remove, lu_solve, symmetric_product
+import busplan.qp.dual_steps as ds
+from busplan.qp.active_set import COLD_CAP, DualActiveSet, _equality_optimum, _lu_parts, _Shortcut
+from busplan.qp.dual_steps import _remove, lu_solve, symmetric_product
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -115,7 +115,7 @@ def test_screening_does_not_change_the_steps(seed: int, monkeypatch: pytest.Monk
     lo, up = ax - rng.uniform(0.0, 3.0, m), ax + rng.uniform(0.0, 3.0, m)
     screened = DualActiveSet(P, A).solve(A.data.copy(), lo, up, q)
     monkeypatch.setattr(ds, "SCREEN", 0.0)  # read by the Python form only: every row refreshed each step
-    monkeypatch.setattr("busplan.active_set.dual_steps", ds.dual_steps.py_func)
+    monkeypatch.setattr("busplan.qp.active_set.dual_steps", ds.dual_steps.py_func)
     plain = DualActiveSet(P, A).solve(A.data.copy(), lo, up, q)
     assert screened.status == plain.status == "solved"
     assert screened.iterations == plain.iterations > 5

@@ -31,8 +31,8 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 from scipy.special import fresnel
 
-from busplan.errors import BusplanError, GeometryError
-from busplan.geometry import ReferencePath
+from busplan.core.errors import BusplanError, GeometryError
+from busplan.core.geometry import ReferencePath
 
 Array = NDArray[np.float64]
 
@@ -549,7 +549,7 @@ def test_array_evaluation_equals_the_compiled_evaluation_to_the_bit() -> None:
     """ReferencePath's two evaluations, numpy (before a process plans) and compiled (once it does),
     give the same positions, derivatives and curvatures to the bit: inside the path, on both
     straight extensions, at the ends, and NaN everywhere at NaN stations."""
-    from busplan.geometry import _curvatures, _spline_point, _spline_rows
+    from busplan.core.geometry import _curvatures, _spline_point, _spline_rows
 
     for path in _test_paths():
         s = np.concatenate(

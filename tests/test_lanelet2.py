@@ -21,11 +21,12 @@ from busplan.maps.reference import discrete_curvature, reference_points, turn_an
 from busplan.maps.settings import ImportSettings
 from busplan.maps.span import REACH
 from busplan.maps.toml_writer import dumps, toml_string
-from busplan.scenario import Label, Scenario, load_scenario, scenario_from_dict
+from busplan.world.scenario import Label, Scenario, load_scenario, scenario_from_dict
 
 lanelet2_module = pytest.importorskip("lanelet2")
 
 from busplan.maps.lanelet2 import Lanelet2Map, parse_ids, parse_origin  # noqa: E402
+from busplan.maps.routes import RouteSearch, candidate_routes  # noqa: E402
 
 MAPS = Path(__file__).resolve().parent / "data" / "maps"
 KARLSRUHE = MAPS / "lanelet2_mapping_example.osm"
@@ -316,7 +317,7 @@ def karlsruhe() -> Lanelet2Map:
 
 @pytest.fixture(scope="module")
 def cli() -> typer.Typer:
-    from busplan.cli_maps import register
+    from busplan.cli.maps import register
 
     app = typer.Typer(pretty_exceptions_enable=False)
 
@@ -461,7 +462,7 @@ def karlsruhe_scenario(lmap: Lanelet2Map, name: str, **extra: Any) -> Scenario:
 
 
 def test_the_tested_routes_are_candidates_of_the_routes_search(karlsruhe: Lanelet2Map) -> None:
-    labels = {c.route.label() for c in karlsruhe.candidate_routes(min_turn=60.0, limit=None)}
+    labels = {c.route.label() for c in candidate_routes(karlsruhe, RouteSearch(min_turn=60.0, limit=None))}
     for name, (ids, _, _) in KARLSRUHE_ROUTES.items():
         assert ids in labels, name
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from busplan import model
-from busplan.geometry import ReferencePath
+from busplan.core import model
+from busplan.core.geometry import ReferencePath
 
 
 def circle_path(radius: float, angle: float, left: bool = True, n: int = 400) -> ReferencePath:

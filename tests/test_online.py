@@ -11,14 +11,14 @@ import pytest
 from shapely.geometry import box
 
 import busplan
-from busplan.geometry import ReferencePath
-from busplan.model import Rollout
-from busplan.online import OnlinePlanner, OnlineSettings, ReplanAction
-from busplan.plan import Diagnosis, Plan, PlanStatus, Timing
-from busplan.planner import plan as real_plan
-from busplan.scenario import Label, Region, Scenario, StartState
-from busplan.settings import PlannerSettings
-from busplan.vehicle import Bus
+from busplan.core.geometry import ReferencePath
+from busplan.core.model import Rollout
+from busplan.core.vehicle import Bus
+from busplan.planning.online import OnlinePlanner, OnlineSettings, ReplanAction
+from busplan.planning.plan import Diagnosis, Plan, PlanStatus, Timing
+from busplan.planning.planner import plan as real_plan
+from busplan.planning.settings import PlannerSettings
+from busplan.world.scenario import Label, Region, Scenario, StartState
 
 
 def straight(obstacles: tuple[Region, ...] = (), length: float = 60.0) -> Scenario:
@@ -194,7 +194,7 @@ def test_a_warm_replan_converges_in_one_or_two_iterations(name: str) -> None:
     anchors carried over) converges in ≤ 2 SQP iterations, is solved, keeps the held prefix, and is
     confirmed by the judge. (Both examples made warm plans replay the SQP's oscillation before: 5
     iterations each; cold plans of the same windows take 3–7.)"""
-    from busplan.simulate import SimSettings, drive
+    from busplan.tools.simulate import SimSettings, drive
 
     sc = busplan.load_scenario(f"examples/{name}.toml")
     calls: list[tuple[dict[str, Any], Plan]] = []

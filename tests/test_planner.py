@@ -14,10 +14,11 @@ import pytest
 from shapely.geometry import box
 
 import busplan
-from busplan import PlannerSettings, PlanStatus, planner
-from busplan.geometry import ReferencePath
-from busplan.scenario import Label, Region, Scenario, StartState
-from busplan.vehicle import Bus
+from busplan import PlannerSettings, PlanStatus
+from busplan.core.geometry import ReferencePath
+from busplan.core.vehicle import Bus
+from busplan.planning import planner
+from busplan.world.scenario import Label, Region, Scenario, StartState
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 EXAMPLE_FILES = sorted(EXAMPLES.glob("*.toml"))
@@ -133,7 +134,7 @@ def test_an_infeasibility_without_a_holding_certificate_ends_not_converged_in_bo
     (here: every ray rejected), goes to OSQP with a budget of UNPROVEN_OSQP_ITERATIONS and without
     the usual continuation (its ADMM ran 7 s without deciding on such a QP): its answer when it
     decides, else the plan ends as not_converged with a message saying so."""
-    from busplan import qp
+    from busplan.qp import problem as qp
 
     sc = straight_scenario(start=StartState(lateral_offset=0.9))  # the body starts 0.17 m in obstacle
     assert busplan.plan(sc).status is PlanStatus.INFEASIBLE  # proven, as it stands
@@ -209,7 +210,7 @@ def test_the_stopping_test_allows_for_a_slow_contraction(rho: float) -> None:
     """For steps d_k = d₀ρᵏ in one direction the fixed point is Σ_(j>k) d_j away after step k (summed
     here term by term); the estimate the convergence test uses is that sum for ρ > 0.5, and the step
     itself for ρ ≤ 0.5 (at most one step of error) and without a rate (first step, ρ ≥ 0.95)."""
-    from busplan.planner import _remaining
+    from busplan.planning.planner import _remaining
 
     steps = 0.1 * rho ** np.arange(400)
     k = 5
@@ -256,7 +257,7 @@ def test_warm_up_compiles_every_recorded_kernel_signature_without_planning(
 ) -> None:
     """warm_up() compiles (or loads) each kernel for each of its recorded signatures directly: no
     plan is run, and afterwards every signature has a compiled version in its dispatcher."""
-    from busplan.kernels import all_kernels, argument_types
+    from busplan.core.kernels import all_kernels, argument_types
 
     calls: list[object] = []
     monkeypatch.setattr(planner, "plan", lambda *a, **k: calls.append(a))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from busplan.qp import (
+from busplan.qp.problem import (
     CostWeights,
     Layout,
     QPStructure,
@@ -105,7 +105,7 @@ def test_only_a_valid_farkas_certificate_proves_infeasibility() -> None:
     an infinite bound, or bounds that make the system feasible do not."""
     import scipy.sparse as sp
 
-    from busplan.qp import Block, _proves_infeasible
+    from busplan.qp.problem import Block, _proves_infeasible
 
     blocks = [Block("rows", 3, np.array([0, 0, 1, 2]), np.array([0, 1, 0, 1]), np.zeros(3, np.intp))]
     st = QPStructure(blocks, 2)

@@ -2,7 +2,7 @@
 valid scenario, honours its time limit, writes only finite numbers, explains infeasibility in words
 a user can act on, and handles its files safely.
 
-The invariants are checked by :func:`busplan.fuzz.check_plan`, which judges every solved path again
+The invariants are checked by :func:`busplan.tools.fuzz.check_plan`, which judges every solved path again
 in the Cartesian frame and recomputes curvature and curvature rate from the poses alone. Known
 planner problems are strict xfails whose reason names the regression file and the expected
 behaviour; removing the xfail is the test that the fix works.
@@ -30,13 +30,13 @@ from hypothesis import strategies as st
 
 import busplan
 from busplan import PlannerSettings, PlanStatus
-from busplan import fuzz as fz
-from busplan.distortion import body_spec, exact_offsets
-from busplan.errors import TimeLimitError
-from busplan.files import atomic_write
-from busplan.qp import QPResult, QPWorkspace
-from busplan.scenario import load_scenario, scenario_from_dict
-from busplan.vehicle import PointSet
+from busplan.core.errors import TimeLimitError
+from busplan.core.vehicle import PointSet
+from busplan.io.files import atomic_write
+from busplan.planning.distortion import body_spec, exact_offsets
+from busplan.qp.problem import QPResult, QPWorkspace
+from busplan.tools import fuzz as fz
+from busplan.world.scenario import load_scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -50,8 +50,8 @@ BUDGET = {"deadline": None, "derandomize": True, "suppress_health_check": [Healt
 #: The CLI with the fuzz command registered (whether or not busplan.cli registers it itself).
 _ENTRY = (
     "import sys\n"
-    "from busplan.cli import app, main\n"
-    "from busplan.cli_fuzz import register\n"
+    "from busplan.cli.app import app, main\n"
+    "from busplan.cli.fuzz import register\n"
     "register(app)\n"
     "if __name__ == '__main__':\n"
     "    main()\n"
@@ -237,7 +237,7 @@ def test_the_judge_stops_at_the_planners_deadline(monkeypatch: pytest.MonkeyPatc
     """The planner passes its deadline to the Cartesian judge, which checks it between its stages: a
     judge stage that runs past the limit ends the plan as not_converged and unverified (never solved,
     never a verdict), and the message says why. Without a time limit the same plan is solved."""
-    judge = sys.modules["busplan.verify"]  # the module (busplan.verify is also the function)
+    judge = sys.modules["busplan.judge.verify"]  # the module (busplan.verify is also the function)
     real = judge.max_depth
 
     def slow_max_depth(*args: Any, **kwargs: Any) -> Any:

@@ -10,9 +10,9 @@ from typing import Any
 
 from typer.testing import CliRunner
 
-from busplan import reproduce
-from busplan.cli import app
-from busplan.cli_reproduce import table
+from busplan.cli.app import app
+from busplan.cli.reproduce import table
+from busplan.tools import reproduce
 
 
 @cache
@@ -42,7 +42,7 @@ def test_closed_form_lane_width_approximates_the_exact_wheelbase_sweep() -> None
     """Lima 2017's W = (l² + 4w² + 4ρw)/(4(ρ + w)) is the first-order form of the exact half-width a
     lane needs so the wheelbase of a bus on radius ρ fits: with the inner edge at ρ − w, the outer front
     wheel reaches sqrt((ρ + w)² + l²), so 2W = sqrt((ρ + w)² + l²) − (ρ − w)."""
-    from busplan.vehicle import Bus
+    from busplan.core.vehicle import Bus
 
     bus = Bus()
     w, ell = bus.half_width, bus.wheelbase

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import shapely
 
-from busplan.errors import BusplanError, InputFileError, ScenarioError
-from busplan.geometry import ReferencePath
-from busplan.scenario import (
+from busplan.core.errors import BusplanError, InputFileError, ScenarioError
+from busplan.core.geometry import ReferencePath
+from busplan.world.scenario import (
     BAND_MARGIN,
     Label,
     Scenario,

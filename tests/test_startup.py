@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import busplan
-from busplan.cubic_spline import CubicSpline
-from busplan.kernels import ARGUMENT_TYPES, COMPILE_NOTICE, all_kernels, argument_types, kernels_cached
+from busplan.core.cubic_spline import CubicSpline
+from busplan.core.kernels import ARGUMENT_TYPES, COMPILE_NOTICE, all_kernels, argument_types, kernels_cached
 
 ROOT = Path(__file__).resolve().parent.parent
 BUSPLAN = str(Path(sys.executable).parent / "busplan")
@@ -32,7 +32,7 @@ def _loaded_after(code: str) -> set[str]:
 def _cli_code(*argv: str) -> str:
     """Python code that runs the busplan command line with ``argv`` in this interpreter."""
     return (
-        f"import sys; sys.argv = ['busplan', *{list(argv)!r}]\nfrom busplan.cli import app\n"
+        f"import sys; sys.argv = ['busplan', *{list(argv)!r}]\nfrom busplan.cli.app import app\n"
         "try:\n    app()\nexcept SystemExit:\n    pass"
     )
 
@@ -47,8 +47,8 @@ def test_public_names_import_on_first_use_and_are_the_real_objects() -> None:
     functions named like submodules (plan, verify) stay functions after those modules load."""
     import importlib
 
-    planner = importlib.import_module("busplan.planner")
-    verify = importlib.import_module("busplan.verify")
+    planner = importlib.import_module("busplan.planning.planner")
+    verify = importlib.import_module("busplan.judge.verify")
     for name in busplan.__all__:
         assert getattr(busplan, name) is not None, name
     assert busplan.plan is planner.plan
@@ -101,7 +101,7 @@ def test_a_process_without_cached_kernels_says_so_once_then_plans(tmp_path: Path
     """With an empty numba cache, `busplan plan` prints the one-line notice on stderr before
     compiling, then plans as usual; a second process finds the kernels cached and says nothing."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    probe = [sys.executable, "-c", "from busplan.kernels import kernels_cached; print(kernels_cached())"]
+    probe = [sys.executable, "-c", "from busplan.core.kernels import kernels_cached; print(kernels_cached())"]
     assert (
         subprocess.run(probe, env=env, capture_output=True, text=True, check=True).stdout.strip() == "False"
     )

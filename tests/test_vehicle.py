@@ -15,8 +15,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from busplan.errors import BusplanError, VehicleError
-from busplan.vehicle import PRESETS, Bus, Part, PointSet
+from busplan.core.errors import BusplanError, VehicleError
+from busplan.core.vehicle import PRESETS, Bus, Part, PointSet
 
 FT = 0.3048  # [m]
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -16,19 +17,19 @@ from numpy.typing import ArrayLike, NDArray
 from shapely import affinity
 from shapely.geometry import Point, Polygon, box
 
-from busplan import judge_geometry
-from busplan.errors import BusplanError
-from busplan.geometry import ReferencePath
-from busplan.regions import label_space
-from busplan.scenario import Label, Region, Scenario
-from busplan.vehicle import Bus
-from busplan.verify import (
+from busplan.core.errors import BusplanError
+from busplan.core.geometry import ReferencePath
+from busplan.core.vehicle import Bus
+from busplan.judge import geometry as judge_geometry
+from busplan.judge.verify import (
     VerificationError,
     body_polygons,
     interpolate_poses,
     verify,
     wheelbase_polygons,
 )
+from busplan.world.scenario import Label, Region, Scenario
+from busplan.world.space import labelled_space
 
 BUS = Bus()
 W2 = BUS.half_width
@@ -217,7 +218,7 @@ def test_report_figures_are_measured_when_first_read(monkeypatch: pytest.MonkeyP
     import importlib
     import pickle
 
-    judge = importlib.import_module("busplan.verify")
+    judge = importlib.import_module("busplan.judge.verify")
     calls: list[int] = []
     real = judge.swept_area
 
@@ -274,10 +275,18 @@ def test_sweepable_as_obstacle_turns_an_overhang_over_a_sweepable_strip_into_pen
     assert not hard.safe
 
 
-def test_a_precomputed_space_gives_the_same_verdict() -> None:
+def test_a_copy_of_the_scenario_gives_the_same_verdict_with_its_own_space() -> None:
+    """The judge's space is kept per scenario object: a copy (dataclasses.replace, a pickle round
+    trip) makes its own, and judges alike."""
+    import dataclasses
+    import pickle
+
     x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
     sc = scenario(*lane_edge_regions())
-    assert verify(sc, x, 0 * x, 0 * x, space=label_space(sc.regions)) == verify(sc, x, 0 * x, 0 * x)
+    first = verify(sc, x, 0 * x, 0 * x)
+    for copy in (dataclasses.replace(sc), pickle.loads(pickle.dumps(sc))):
+        assert not copy.memo
+        assert verify(copy, x, 0 * x, 0 * x) == first
 
 
 def test_the_swept_area_of_a_steady_turn_is_the_closed_form_of_the_continuous_sweep() -> None:
@@ -302,7 +311,7 @@ def dense_swept_area(
     """area((∪ bodies sampled every ``step``) ∖ drivable) [m²] by shapely directly."""
     sx, sy, sh, _, _ = interpolate_poses(x, y, h, spacing=step)
     bodies = body_polygons(BUS, sx, sy, sh)
-    road = label_space(regions).drivable
+    road = labelled_space(regions).drivable
     return float(
         shapely.area(shapely.difference(shapely.union_all(bodies[~shapely.within(bodies, road)]), road))
     )
@@ -328,15 +337,16 @@ def test_the_swept_area_agrees_with_dense_unions_of_bodies_extrapolated_to_conti
     assert v.swept_area_outside_drivable > 1.05 * dense_swept_area(regions, x, y, h, 0.1)  # the teeth
 
 
-def test_a_repeated_call_with_the_same_space_reuses_the_prepared_regions_and_agrees() -> None:
+def test_a_repeated_call_on_the_same_scenario_reuses_the_prepared_regions_and_agrees() -> None:
+    from busplan.judge.space import judged_space
+
     x = np.arange(0.0, TRAVEL + 1e-9, 0.5)
     sc = scenario(*lane_edge_regions())
-    space = label_space(sc.regions)
-    first = verify(sc, x, 0 * x, 0 * x, space=space)
-    region = judge_geometry.region_of(space.drivable)
-    assert verify(sc, x, 0 * x, 0 * x, space=space) == first
-    assert judge_geometry.region_of(space.drivable) is region
-    assert judge_geometry.region_of(label_space(sc.regions).drivable) is not region  # keyed on identity
+    first = verify(sc, x, 0 * x, 0 * x)
+    judged = judged_space(sc)
+    region = judged.drivable
+    assert verify(sc, x, 0 * x, 0 * x) == first
+    assert judged_space(sc) is judged and judged.drivable is region
 
 
 @pytest.mark.parametrize("where", ["side", "corner", "vertex"])
@@ -518,7 +528,7 @@ def test_depths_and_clearance_agree_with_brute_force(
     )
     regions, x, y, h = rotated(heading, upright, [0.0], [0.0], [0.0])
     v = verify(scenario(*regions), x, y, h)
-    space = label_space(regions)
+    space = labelled_space(regions)
     body = body_polygons(BUS, x, y, h)[0]
     step = 0.02
     # the grid's maximum is a lower bound of the truth and max + step/√2 an upper bound; the judge's
@@ -557,7 +567,7 @@ def test_clearance_and_containment_along_a_path_agree_with_shapely(
     v = verify(scenario(*regions), x, y, h, check_kinematics=False)
     sx, sy, sh, _, _ = interpolate_poses(x, y, h)
     bodies = body_polygons(BUS, sx, sy, sh)
-    allowed = label_space(regions).allowed
+    allowed = labelled_space(regions).allowed
     inside = shapely.contains(allowed, bodies)
     if inside.all():
         obstacle_space = box(-100, -100, 100, 100).difference(allowed)
@@ -665,7 +675,7 @@ def test_compiled_pair_tests_equal_the_array_forms() -> None:
     """The judge's compiled pair loops (segments meeting open rectangles and closed boxes, and
     rectangle-segment distances) against the NumPy forms they replace, on random poses and segments
     including touching and crossing ones, to the bit."""
-    from busplan import judge_geometry as jg
+    from busplan.judge import geometry as jg
 
     rng = np.random.default_rng(12)
     n, m, k = 40, 300, 600
@@ -706,7 +716,7 @@ def test_compiled_pair_tests_equal_the_array_forms() -> None:
 def test_midpoint_grid_finds_exactly_the_points_in_each_box(spread: float) -> None:
     """The judge's grid query against brute force: every (box, point) with the point in the closed
     box, sorted, for boxes inside, across and far outside the points' extent (and empty boxes)."""
-    from busplan import judge_geometry as jg
+    from busplan.judge import geometry as jg
 
     rng = np.random.default_rng(int(spread))
     pts = rng.uniform(-spread, spread, (500, 2))
@@ -727,3 +737,30 @@ def test_midpoint_grid_finds_exactly_the_points_in_each_box(spread: float) -> No
     np.testing.assert_array_equal(box, want_box)
     np.testing.assert_array_equal(pt, want_pt)
     assert len(box) > 0
+
+
+def test_the_judge_rejects_a_plan_made_on_a_corrupted_planner_labelling(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The planner's labelling is corrupted (monkeypatched to forget every obstacle), so the planner
+    drives through the stopped vehicle; the judge labels the scenario's polygons itself and refuses
+    the path (unsafe, never solved), and measures the body inside the vehicle."""
+    import busplan
+    from busplan.planning import planner
+    from busplan.planning.space import label_space
+    from busplan.world.labels import Label
+
+    examples = Path(__file__).resolve().parent.parent / "examples"
+    sc = busplan.load_scenario(examples / "straight_stopped_vehicle.toml")
+    assert busplan.plan(sc).status is busplan.PlanStatus.SOLVED
+
+    def forgetful(regions: object, **kw: object) -> object:
+        kept = [r for r in regions if r.label is not Label.OBSTACLE]  # type: ignore[attr-defined]
+        return label_space(kept, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(planner, "label_space", forgetful)
+    fooled = busplan.plan(dataclasses.replace(sc))
+    assert fooled.path is not None and fooled.status is busplan.PlanStatus.UNSAFE
+    assert fooled.verdict is not None and not fooled.verdict.safe
+    assert fooled.verdict.penetration > 0.5  # the body passes through the stopped vehicle
+    assert max(abs(e) for e in fooled.path.e_y) < 1e-6  # it kept to the lane centre

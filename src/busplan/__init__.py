@@ -11,12 +11,10 @@ with every returned path checked again in the Cartesian frame.
     >>> plan.status, plan.verdict.min_clearance
 """
 
-import sys
-import types
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the names below, for type checkers; at run time each is imported on first use
-    from busplan.errors import (
+    from busplan.core.errors import (
         BusplanError,
         GeometryError,
         InputFileError,
@@ -24,14 +22,14 @@ if TYPE_CHECKING:  # the names below, for type checkers; at run time each is imp
         SettingsError,
         VehicleError,
     )
-    from busplan.geometry import ReferencePath
-    from busplan.online import OnlinePlanner, OnlineSettings
-    from busplan.plan import Plan, PlanStatus
-    from busplan.planner import plan, warm_up
-    from busplan.scenario import Label, Region, Scenario, StartState, load_scenario
-    from busplan.settings import PlannerSettings
-    from busplan.vehicle import PRESETS, Bus
-    from busplan.verify import Verdict, verify
+    from busplan.core.geometry import ReferencePath
+    from busplan.core.vehicle import PRESETS, Bus
+    from busplan.judge.verify import Verdict, verify
+    from busplan.planning.online import OnlinePlanner, OnlineSettings
+    from busplan.planning.plan import Plan, PlanStatus
+    from busplan.planning.planner import plan, warm_up
+    from busplan.planning.settings import PlannerSettings
+    from busplan.world.scenario import Label, Region, Scenario, StartState, load_scenario
 
 #: Where each public name lives. ``import busplan`` loads none of these modules (numpy, scipy and
 #: the compiled kernels cost ~1 s to import); ``busplan.plan`` and the others import theirs when
@@ -39,21 +37,21 @@ if TYPE_CHECKING:  # the names below, for type checkers; at run time each is imp
 _PUBLIC = {
     **dict.fromkeys(
         ("BusplanError", "GeometryError", "InputFileError", "ScenarioError", "SettingsError", "VehicleError"),
-        "busplan.errors",
+        "busplan.core.errors",
     ),
-    "ReferencePath": "busplan.geometry",
-    "OnlinePlanner": "busplan.online",
-    "OnlineSettings": "busplan.online",
-    "Plan": "busplan.plan",
-    "PlanStatus": "busplan.plan",
-    "plan": "busplan.planner",
-    "warm_up": "busplan.planner",
-    **dict.fromkeys(("Label", "Region", "Scenario", "StartState", "load_scenario"), "busplan.scenario"),
-    "PlannerSettings": "busplan.settings",
-    "PRESETS": "busplan.vehicle",
-    "Bus": "busplan.vehicle",
-    "Verdict": "busplan.verify",
-    "verify": "busplan.verify",
+    "ReferencePath": "busplan.core.geometry",
+    "OnlinePlanner": "busplan.planning.online",
+    "OnlineSettings": "busplan.planning.online",
+    "Plan": "busplan.planning.plan",
+    "PlanStatus": "busplan.planning.plan",
+    "plan": "busplan.planning.planner",
+    "warm_up": "busplan.planning.planner",
+    **dict.fromkeys(("Label", "Region", "Scenario", "StartState", "load_scenario"), "busplan.world.scenario"),
+    "PlannerSettings": "busplan.planning.settings",
+    "PRESETS": "busplan.core.vehicle",
+    "Bus": "busplan.core.vehicle",
+    "Verdict": "busplan.judge.verify",
+    "verify": "busplan.judge.verify",
 }
 
 
@@ -71,21 +69,6 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted([*globals(), *_PUBLIC])
-
-
-class _Package(types.ModuleType):
-    """The ``busplan`` package object. Two public functions share their names with submodules
-    (``busplan.plan``: the function, not ``plan.py``; ``busplan.verify``: the function, not
-    ``verify.py``); importing such a submodule must not rebind the package attribute to the module,
-    which the import system would otherwise do."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name in _PUBLIC and isinstance(value, types.ModuleType):
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from busplan.errors import BusplanError
+from busplan.core.errors import BusplanError
 
 #: How to get the optional map dependencies.
 INSTALL_HINT = "install it with: pip install 'busplan[maps]'  (or: pip install 'lanelet2>=1.2.3')"

@@ -1,4 +1,4 @@
-"""Figures of imported routes: the plan (:func:`busplan.plan_figure.figure_plan`) over the map.
+"""Figures of imported routes: the plan (:func:`busplan.viz.plan_figure.figure_plan`) over the map.
 
 The map background shows the window's vehicle lanelets (grey outlines) and its lines coloured by
 what they mean for the bus: low curbs in the sweepable colour, high curbs, road borders, walls,
@@ -14,9 +14,9 @@ from matplotlib.lines import Line2D
 
 from busplan.maps.labelling import LineEffect, MapWindow, line_effect, polygons_of
 from busplan.maps.settings import ImportSettings
-from busplan.plan import Plan
-from busplan.plan_figure import figure_plan
-from busplan.scenario import Scenario
+from busplan.planning.plan import Plan
+from busplan.viz.plan_figure import figure_plan
+from busplan.world.scenario import Scenario
 
 #: Line colours by effect: darker than the region fills, so that the curbs stand out.
 LINE_COLOURS = {
@@ -51,7 +51,7 @@ def figure_route(
     *,
     sweepable_is_obstacle: bool = False,
 ) -> Figure:
-    """:func:`~busplan.plan_figure.figure_plan` with the map window drawn under the footprints."""
+    """:func:`~busplan.viz.plan_figure.figure_plan` with the map window drawn under the footprints."""
     fig = figure_plan(scenario, plan, sweepable_is_obstacle=sweepable_is_obstacle)
     ax = fig.axes[0]
     draw_map(ax, window, settings)

@@ -37,7 +37,7 @@ from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
 from busplan.maps.settings import ImportSettings
-from busplan.scenario import Label
+from busplan.world.scenario import Label
 
 FloatArray = NDArray[np.float64]
 

@@ -4,7 +4,7 @@
     >>> m = Lanelet2Map.load("tests/data/maps/lanelet2_mapping_example.osm")   # origin (49.0, 8.4)
     >>> route = m.route_between(43694, 45358)          # or m.route_along([43694, 43685, ...])
     >>> doc = m.scenario_document(route)                # the TOML structure, checked by busplan
-    >>> scenario = busplan.scenario.scenario_from_dict(doc)
+    >>> scenario = busplan.world.scenario.scenario_from_dict(doc)
 
 Steps (docs/maps.md):
 
@@ -18,7 +18,7 @@ Steps (docs/maps.md):
    (plus, optionally, the lanelets beside them) as drivable;
 4. label it (:func:`busplan.maps.labelling.label_map`) and join the centrelines into the reference
    (:func:`busplan.maps.reference.reference_points`);
-5. assemble the scenario document and validate it with :func:`busplan.scenario.scenario_from_dict`.
+5. assemble the scenario document and validate it with :func:`busplan.world.scenario.scenario_from_dict`.
 
 The lanelet2 library is imported only when a map is loaded; without it, :class:`MissingDependencyError`
 says how to install it.
@@ -31,15 +31,16 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from busplan.errors import GeometryError, InputFileError, ScenarioError
-from busplan.geometry import ReferencePath
+from busplan.core.errors import GeometryError, InputFileError, ScenarioError
+from busplan.core.geometry import ReferencePath
+from busplan.core.vehicle import Bus
 from busplan.maps.errors import INSTALL_HINT, MapError, MissingDependencyError
 from busplan.maps.labelling import (
     ROAD_SUBTYPES,
@@ -53,11 +54,7 @@ from busplan.maps.labelling import (
 from busplan.maps.reference import FloatArray, arc_length, reference_points
 from busplan.maps.settings import DEFAULT_ORIGIN, ImportSettings
 from busplan.maps.span import usable_span
-from busplan.scenario import Label, Scenario, scenario_from_dict
-from busplan.vehicle import Bus
-
-if TYPE_CHECKING:
-    from busplan.maps.routes import RouteCandidate, RouteSearch
+from busplan.world.scenario import Label, Scenario, scenario_from_dict
 
 #: The vehicle preset written into imported scenarios.
 PRESET = "citybus-12m"
@@ -370,15 +367,6 @@ class Lanelet2Map:
         except ScenarioError as exc:
             raise MapError(f"the imported scenario is not valid: {exc}") from None
         return doc, scenario, window
-
-    # ------------------------------------------------------------------ candidate routes
-    def candidate_routes(self, search: RouteSearch | None = None, **fields: Any) -> list[RouteCandidate]:
-        """Candidate bus routes that turn through intersections: :func:`busplan.maps.routes.candidate_routes`
-        with a :class:`~busplan.maps.routes.RouteSearch` (or its fields as keywords)."""
-        from busplan.maps.routes import RouteSearch, candidate_routes
-
-        cfg = search or RouteSearch(**fields)
-        return candidate_routes(self, cfg, ImportSettings(origin=self.origin))
 
 
 # ---------------------------------------------------------------------- helpers

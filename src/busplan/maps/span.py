@@ -22,10 +22,10 @@ import numpy as np
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from busplan.geometry import ReferencePath
+from busplan.core.geometry import ReferencePath
+from busplan.core.vehicle import Bus
 from busplan.maps.errors import MapError
-from busplan.scenario import place
-from busplan.vehicle import Bus
+from busplan.world.scenario import place
 
 #: Longitudinal room beyond the bumpers [m] and lateral room beside the body [m] of the fit check.
 REACH = 1.0

@@ -1,0 +1,139 @@
+"""The ``busplan drive`` command: closed-loop driving with online replanning (docs/online.md).
+
+``register(app)`` adds the command to the ``busplan`` typer app. Exit status: 0 the route was
+completed and the driven path is judged safe, 1 the bus stopped, collided or the judge rejects the
+driven path (the log and the animation are still written), 2 invalid input.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+_SCENARIO = Annotated[
+    Path, typer.Argument(metavar="SCENARIO", readable=False, help="scenario file (.toml or .json)")
+]
+#: Progress lines on stderr: one every this many metres of the route, and at every failed replan.
+PROGRESS_EVERY = 10.0
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``busplan drive`` to ``app``."""
+
+    @app.command("drive")
+    def drive_command(
+        scenario: _SCENARIO,
+        output: Annotated[
+            Path | None, typer.Option("-o", "--output", metavar="LOG.json", help="drive log to write")
+        ] = None,
+        animate: Annotated[
+            Path | None, typer.Option("--animate", metavar="OUT.gif", help="animation to write (.gif)")
+        ] = None,
+        speed: Annotated[float, typer.Option(help="cruise speed (m/s)")] = 5.0,
+        replan_every: Annotated[float, typer.Option(help="distance driven between replans (m)")] = 0.5,
+        horizon: Annotated[float, typer.Option(help="planned length ahead of the rear axle (m)")] = 60.0,
+        noise: Annotated[float, typer.Option(help="pose noise: std of the measured x and y (m)")] = 0.0,
+        heading_noise: Annotated[float, typer.Option(help="std of the measured heading (rad)")] = 0.0,
+        noise_correlation: Annotated[
+            float, typer.Option(help="correlation length of the noise (m), 0: independent samples")
+        ] = 0.0,
+        tracking_margin: Annotated[
+            float, typer.Option(help="room the plans leave for tracking and localisation errors (m)")
+        ] = 0.03,
+        seed: Annotated[int, typer.Option(help="seed of the pose noise")] = 0,
+        steering_lag: Annotated[float, typer.Option(help="steering time constant (s)")] = 0.2,
+        pose_delay: Annotated[float, typer.Option(help="age of the measured pose (s)")] = 0.0,
+        settings: Annotated[
+            list[str] | None,
+            typer.Option("--set", metavar="KEY=VALUE", help="override a planner setting (repeatable)"),
+        ] = None,
+        quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no progress on stderr")] = False,
+    ) -> None:
+        """Drive the bus along the route in closed loop, replanning as it goes; judge the driven path.
+
+        Exit 0 completed and judged safe, 1 stopped, collided or unsafe, 2 invalid input.
+        """
+        from busplan.cli.common import check_output_path, user_errors
+        from busplan.core.errors import SettingsError
+        from busplan.io.files import write_json
+        from busplan.judge.verify import report_text
+        from busplan.planning.online import OnlineSettings, ReplanAction
+        from busplan.planning.planner import resolve_settings
+        from busplan.tools.simulate import DriveProgress, SimSettings, drive
+        from busplan.world.scenario import load_scenario
+
+        with user_errors():
+            for out in (output, animate):
+                if out is not None:
+                    check_output_path(out, scenario)
+            if animate is not None and animate.suffix.lower() != ".gif":
+                raise SettingsError(f"--animate: {animate}: the animation must be a .gif")
+            sc = load_scenario(scenario)
+            overrides: dict[str, str] = {}
+            for item in settings or []:
+                key, sep, value = item.partition("=")
+                if not sep or not key.strip():
+                    raise SettingsError(f"--set expects KEY=VALUE, got {item!r}")
+                overrides[key.strip()] = value
+            cfg = resolve_settings(sc, None).with_overrides(overrides, source="--set")
+            online = OnlineSettings(horizon=horizon, tracking_margin=tracking_margin)
+            sim = SimSettings(
+                speed=speed,
+                replan_spacing=replan_every,
+                noise_position=noise,
+                noise_heading=heading_noise,
+                noise_correlation=noise_correlation,
+                seed=seed,
+                steering_lag=steering_lag,
+                pose_delay=pose_delay,
+            )
+            next_report = [0.0]
+
+            def report(p: DriveProgress) -> None:
+                rec = p.record
+                if quiet:
+                    return
+                if rec.action is not ReplanAction.NEW_PLAN:
+                    typer.echo(f"  t = {p.t_s:5.1f} s  {rec.action.value}: {rec.message}", err=True)
+                if p.s >= next_report[0] or p.replans == 1:
+                    kind = "warm" if rec.warm else "cold"
+                    status = rec.status.value if rec.status is not None else "-"
+                    typer.echo(
+                        f"  t = {p.t_s:5.1f} s  s = {p.s:6.1f} / {p.route_end:.1f} m  "
+                        f"replans {p.replans:4d}  last {1e3 * rec.time_s:6.1f} ms ({kind}, {status})",
+                        err=True,
+                    )
+                    next_report[0] = (p.s // PROGRESS_EVERY + 1) * PROGRESS_EVERY
+
+            if not quiet:
+                typer.echo(f"{sc.name}: driving {sc.reference.length:.1f} m of reference ...", err=True)
+            result = drive(sc, cfg, online, sim, progress=report)
+            if output is not None:
+                write_json(output, result.to_dict())
+            if animate is not None:
+                from busplan.viz.animate import animate_drive
+
+                animate_drive(result, animate)
+        v = result.verdict
+        typer.echo(f"{sc.name}: {result.status.value}: {result.message}")
+        typer.echo(
+            f"  driven path {'safe' if v.safe else 'UNSAFE'}: penetration {v.penetration:.3f} m, clearance "
+            f"{v.min_clearance:.3f} m, wheel exit {v.wheel_exit:.3f} m, {report_text(v)}"
+        )
+        times = sorted(r.record.time_s for r in result.replans)
+        if times:
+            median = times[len(times) // 2]
+            typer.echo(
+                f"  tracking error max {1e3 * result.max_lateral_error:.1f} mm, rms "
+                f"{1e3 * result.rms_lateral_error:.1f} mm; {len(times)} replans, median "
+                f"{1e3 * median:.1f} ms, max {1e3 * times[-1]:.1f} ms"
+            )
+        for problem in v.problems:
+            typer.echo(f"  problem: {problem}")
+        for out in (output, animate):
+            if out is not None:
+                typer.echo(f"  wrote {out}")
+        if not result.safe:
+            raise typer.Exit(1)

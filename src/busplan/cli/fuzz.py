@@ -1,0 +1,70 @@
+"""The ``busplan fuzz`` command: plan many random scenarios and check the planner's invariants.
+
+:func:`register` adds it to the typer app (:mod:`busplan.cli.app`). Exit
+status: 0 when no invariant was violated, 1 when some were (the report lists them, each with a
+replayable scenario file), 2 for a user error (e.g. an unwritable ``--out``).
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``fuzz`` command to ``app`` (once: a second call changes nothing)."""
+    if not any(c.name == "fuzz" for c in app.registered_commands):
+        app.command("fuzz")(fuzz)
+
+
+def fuzz(
+    n: Annotated[int, typer.Option("--n", min=1, help="number of scenarios to plan")] = 100,
+    seed: Annotated[
+        int, typer.Option("--seed", min=0, help="campaign seed (case i is reproducible alone)")
+    ] = 0,
+    out: Annotated[
+        Path, typer.Option("--out", metavar="DIR", help="directory for report.json, report.md, case files")
+    ] = Path("results/fuzz"),
+    workers: Annotated[int, typer.Option("--workers", min=1, help="planning processes")] = 1,
+    quiet: Annotated[bool, typer.Option("--quiet", help="no progress lines on stderr")] = False,
+) -> None:
+    """Plan N random but plausible scenarios and check the invariants with the Cartesian judge.
+
+    Writes DIR/report.json, DIR/report.md, DIR/cases.jsonl and DIR/case-NNNNNN.json (the scenario of
+    every violation and of the slowest plans: replay with `busplan plan DIR/case-NNNNNN.json`).
+    Exit 0 if no invariant was violated, 1 otherwise, 2 for invalid options or an unwritable DIR."""
+    from busplan.cli.common import fail, user_errors
+    from busplan.tools.fuzz import run_campaign, summary_line
+
+    if out.exists() and not out.is_dir():
+        fail(f"{out}: exists and is not a directory; --out needs a directory")
+    last = [0.0]
+
+    def progress(done: int, total: int, counts: Counter[str], violations: int, wall: float) -> None:
+        now = time.monotonic()
+        if quiet or (done < total and now - last[0] < 5.0):
+            return
+        last[0] = now
+        print(summary_line(done, total, counts, violations, wall), file=sys.stderr, flush=True)
+
+    command = "busplan " + shlex.join(["fuzz", "--n", str(n), "--seed", str(seed), "--out", str(out)])
+    if workers > 1:
+        command += f" --workers {workers}"
+    with user_errors():
+        report = run_campaign(n, seed, out, workers=workers, progress=progress, command=command)
+    counts = ", ".join(f"{k} {v}" for k, v in report["status_counts"].items())
+    typer.echo(f"{report['cases_run']} scenarios: {counts}")
+    typer.echo(
+        f"false solved {report['false_solved']}, crashes {report['crashes']}, time-limit overruns "
+        f"{report['time_limit_overruns']} of {report['time_limited_cases']}, violations "
+        f"{len(report['violations'])}"
+    )
+    typer.echo(f"wrote {out / 'report.json'} and {out / 'report.md'}")
+    if report["violations"]:
+        raise typer.Exit(1)

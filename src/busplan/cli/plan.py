@@ -1,0 +1,78 @@
+"""The ``busplan plan`` command: plan a path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from busplan.cli.common import ScenarioArg, check_figure_path, check_output_path, user_errors
+from busplan.core.errors import SettingsError
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``plan`` command to ``app``."""
+    app.command("plan")(plan)
+
+
+def plan(
+    scenario: ScenarioArg,
+    output: Annotated[
+        Path | None, typer.Option("-o", "--output", metavar="PLAN.json", help="plan file to write")
+    ] = None,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", metavar="FIG", help="figure to write (.png, .svg or .pdf)")
+    ] = None,
+    settings: Annotated[
+        list[str] | None,
+        typer.Option("--set", metavar="KEY=VALUE", help="override a planner setting (repeatable)"),
+    ] = None,
+) -> None:
+    """Plan a path. Exit 0 solved, 1 no safe path (the plan file is still written), 2 invalid input."""
+    from busplan.io.files import write_json
+    from busplan.judge.verify import report_text
+    from busplan.planning.planner import plan as run_plan
+    from busplan.planning.planner import resolve_settings
+    from busplan.world.scenario import load_scenario
+
+    with user_errors():
+        if output is not None:
+            check_output_path(output, scenario)
+        if plot is not None:
+            check_figure_path(plot, scenario)
+        sc = load_scenario(scenario)
+        overrides: dict[str, str] = {}
+        for item in settings or []:
+            key, sep, value = item.partition("=")
+            if not sep or not key.strip():
+                raise SettingsError(f"--set expects KEY=VALUE, got {item!r}")
+            overrides[key.strip()] = value
+        cfg = resolve_settings(sc, None).with_overrides(overrides, source="--set")
+        result = run_plan(sc, cfg)
+        if output is not None:
+            write_json(output, result.to_dict())
+        if plot is not None:
+            from busplan.viz.plan_figure import figure_plan
+            from busplan.viz.plotting import save_figure
+
+            save_figure(figure_plan(sc, result, sweepable_is_obstacle=cfg.sweepable_is_obstacle), plot)
+    v = result.verdict
+    typer.echo(f"{sc.name}: {result.status.value}: {result.message}")
+    if v is not None:
+        typer.echo(
+            f"  penetration {v.penetration:.3f} m, clearance {v.min_clearance:.3f} m, wheel exit "
+            f"{v.wheel_exit:.3f} m, {report_text(v)}"
+        )
+    for d in result.diagnosis[1:]:
+        typer.echo(f"  also: {d.text}")
+    t = result.timing
+    typer.echo(
+        f"  {len(result.iterations)} SQP iterations, {1e3 * t.total_s:.1f} ms (geometry "
+        f"{1e3 * t.geometry_s:.1f}, assembly {1e3 * t.assembly_s:.1f}, QP {1e3 * t.solve_s:.1f})"
+    )
+    for out in (output, plot):
+        if out is not None:
+            typer.echo(f"  wrote {out}")
+    if not result.solved:
+        raise typer.Exit(1)

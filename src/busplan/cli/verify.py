@@ -1,0 +1,41 @@
+"""The ``busplan verify`` command: judge a plan file in the Cartesian frame."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from busplan.cli.common import ScenarioArg, user_errors
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``verify`` command to ``app``."""
+    app.command("verify")(verify_command)
+
+
+def verify_command(
+    scenario: ScenarioArg,
+    plan_file: Annotated[Path, typer.Argument(metavar="PLAN.json", readable=False, help="plan file")],
+    binary: Annotated[
+        bool, typer.Option("--sweepable-is-obstacle", help="judge with sweepable space counted as obstacle")
+    ] = False,
+) -> None:
+    """Judge a plan file in the Cartesian frame. Exit 0 safe, 1 unsafe, 2 invalid input."""
+    from busplan.io.plan_file import read_plan_poses
+    from busplan.judge.verify import verify
+    from busplan.world.scenario import load_scenario
+
+    with user_errors():
+        sc = load_scenario(scenario)
+        x, y, heading = read_plan_poses(plan_file)
+        verdict = verify(sc, x, y, heading, sweepable_is_obstacle=binary)
+    typer.echo(f"{sc.name}: {'safe' if verdict.safe else 'UNSAFE'}")
+    for key, value in verdict.to_dict().items():
+        if key != "safe":
+            typer.echo(f"  {key} {value}")
+    for problem in verdict.problems:
+        typer.echo(f"  problem: {problem}")
+    if not verdict.safe:
+        raise typer.Exit(1)

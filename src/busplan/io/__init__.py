@@ -1,0 +1,1 @@
+"""Files: atomic, never-over-an-input writing; plan files read back."""

@@ -1,0 +1,499 @@
+"""The Cartesian judge: is a path of rear-axle poses safe for the bus? (docs/design.md §7)
+
+The judge shares nothing with the planner's approximations (no road-aligned frame, no body points, no
+arc-circle distortion). It rebuilds the body at densely interpolated poses in the Cartesian frame and
+measures it against the labelled space with exact polygon geometry (shapely/GEOS).
+
+**Interpolation.** Between consecutive poses i, i+1 the bus follows the circular arc that leaves pose i
+along its heading ψ_i and passes through the position of pose i+1: with chord c and α = ψ(chord) − ψ_i
+(wrapped to [−π, π)), curvature κ = 2 sin α / c, arc length ℓ = c·α / sin α, end heading ψ_i + 2α (a
+straight line when α = 0). A planner that rolls out piecewise-constant curvature is reproduced exactly.
+The arcs are sampled at ≤ ``spacing`` of arc length; the given poses are samples.
+
+**Depth measures.** For a set G (``allowed`` or ``drivable``) and a polygon P (body or wheelbase), the
+depth of P outside G is δ(P, G) = sup_{p ∈ P} dist(p, G) [m] (0 when P ⊆ G): the farthest any point of P
+is from G. It is computed exactly up to a certified bracket: δ ≤ r ⟺ P ⊆ G ⊕ r (G buffered by r), a
+polygon containment test. The lower bound is the largest exact depth of a body corner. Where ∂G cuts
+P's only outside corner c off by one convex chain, δ(P, G) ≤ dist(c, chain) exactly
+(:meth:`busplan.judge.geometry.Rects.chain_bound`); a pose whose bound does not exceed the lower bound
+needs nothing more. The others (typically the deepest few, and those over a concave boundary or with an
+obstacle under the body) are certified with buffers: r is raised by doubling steps (at the first
+failure, points along the edges of what sticks out raise the lower bound) until every polygon is
+contained and bisected down to the bracket ``_DEPTH_RESOLUTION`` (0.1 mm). GEOS approximates the
+buffer's round joins by chords inscribed in the arcs (``_QUAD_SEGS`` = 64 per quarter circle), which
+makes the buffer smaller by at most r·(1 − cos(π/256)) ≈ 7.5e-5·r, so the reported depth is a depth some
+point of the body certainly has, and the true supremum exceeds it by at most 0.1 mm + 1.5e-4·δ.
+Interior maxima (an obstacle entirely under the body, e.g. a bollard) are found as well as boundary
+ones: no sampling of the body is involved in the upper bounds. Only poses whose rectangle is not inside
+G enter this computation, and a pose drops out as soon as it is contained.
+
+**Other measures.** Which poses leave G at all is decided without GEOS, exactly (floating point), against
+the boundary segments of G near each rectangle (:mod:`busplan.judge.geometry`); GEOS polygons are made
+only for the poses that leave. min_clearance is exact at the samples: the distance between two disjoint
+polygons is attained at a vertex of one of them, so it is the smallest distance between a body rectangle
+and a boundary segment of allowed space near it, min(segment ends → rectangle, rectangle corners →
+segment). The swept area is the area of S ∖ drivable, S the region swept by the body moving continuously
+through the samples (over the steps next to a pose whose body leaves drivable space), built from the
+traces of the body's corners and of the side points abeam the rear axle drawn as chords between samples
+(:func:`busplan.judge.swept.swept_area`). A chord misses at most (2/3)·ℓ·ℓ²/(8R) of a trace that moves
+ℓ on a circle of radius R (≈ 1e-4 m² per step at Δs = 0.1 m and κ = 0.18 1/m); against unions of bodies
+sampled densely (extrapolated to Δs → 0) it agrees within 0.5 % (tests/test_verify.py). The union of the
+bodies at the samples alone is far smaller on turns: between two samples a corner moves obliquely to the
+body's edges and leaves a tooth of area ≈ ½·Δs²·|κ|·|u| (u: the corner's distance ahead of the rear
+axle) outside both bodies.
+
+**Between samples.** The measures are exact at the sampled poses. Between two samples a body point moves
+at most Δs·(1 + |κ|·r_max) (r_max: the distance from the rear axle to the farthest body corner,
+for the default Bus() the front corners, hypot(6 + 3.34, 2.54/2) ≈ 9.43 m), so the depth along the
+continuous motion exceeds the sampled maximum by at most half of that (0.05 m·(1 + 0.94) at Δs = 0.1 m,
+κ = 0.1 1/m); in practice far less. Decrease ``spacing`` to tighten it.
+
+**Its own space.** The judge labels the scenario's polygons itself (:mod:`busplan.judge.space`, with
+the world's labelling, never the planner's), once per scenario object: judging many paths in one
+scenario prepares its regions once.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+from busplan.core.errors import BusplanError, TimeLimitError
+from busplan.core.vehicle import Bus
+from busplan.judge.geometry import (
+    Depth,
+    Rects,
+    Region,
+    max_depth,
+    not_within,
+    outline_at,
+)
+from busplan.judge.space import judged_space
+from busplan.judge.swept import swept_area
+from busplan.world.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+_CURVATURE_SLACK = 1e-6  # allowance on the curvature and curvature-rate limits
+_HEADING_TOLERANCE = 1e-3  # largest accepted heading mismatch at a pose [rad]
+_DEGENERATE_CHORD = 1e-9  # consecutive positions closer than this are the same point [m]
+_MAX_SAMPLES = 5_000_000
+_CLEARANCE_MARGIN = 0.25  # first search radius around the bodies for the minimum clearance [m]
+
+
+class VerificationError(BusplanError, ValueError):
+    """The poses or the judge's options are invalid (lengths, NaN, spacing), or the scenario has no
+    allowed or drivable space to judge against."""
+
+
+class ReportFigures:
+    """The verdict's report figures (max_overhang_exit [m], swept_area_outside_drivable [m²]), measured
+    on first use: they are not part of ``safe`` and their construction (the depth outside drivable
+    space, the swept region) is work that a caller that plans every cycle and reads only the safety
+    figures need not pay for. The measurement keeps the
+    judged samples alive until then; pickling (and a deep copy) measures first."""
+
+    __slots__ = ("_measure", "_values")
+
+    def __init__(
+        self, measure: Callable[[], tuple[float, float]] | None, values: tuple[float, float] | None = None
+    ):
+        self._measure = measure
+        self._values = values
+
+    def values(self) -> tuple[float, float]:
+        """(max_overhang_exit, swept_area_outside_drivable), measured now if not yet."""
+        if self._values is None:
+            assert self._measure is not None
+            self._values = self._measure()
+            self._measure = None  # release the samples
+        return self._values
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (ReportFigures, (None, self.values()))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ReportFigures) and self.values() == other.values()
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What the judge measured on a path (lengths in [m], areas in [m²], angles in [rad]).
+
+    safe: penetration ≤ tolerance, and wheel_exit ≤ tolerance (if wheels are required in drivable
+        space), and the kinematic checks pass (if checked).
+    penetration: δ(body, allowed), the deepest point of the body inside obstacle space, 0 when clear.
+    min_clearance: min over poses of dist(body, obstacle space), 0 when touching or penetrating.
+    wheel_exit: δ(wheelbase rectangle, drivable).
+    max_curvature: max |κ| of the interpolating arcs [1/m].
+    max_curvature_rate: max |κ_{i+1} − κ_i| / ((ℓ_i + ℓ_{i+1})/2) over consecutive arcs [1/m per m].
+    max_heading_mismatch: max |ψ_{i+1} − (end heading of arc i)| [rad].
+    problems: why it is unsafe, each naming the path length and (x, y).
+    worst_penetration_at: (x, y) of the deepest body point in obstacle space [m], None when clear.
+    figures: the report figures below, measured when first read (None: not measured at all,
+        ``verify(report=False)``).
+
+    Properties (the report figures, not part of ``safe``):
+    max_overhang_exit: δ(body, drivable), the paper's "maximum amount the body exits the road"; None
+        without ``figures``.
+    swept_area_outside_drivable: area of S ∖ drivable [m²], S the region swept by the body moving
+        through the samples (see the module docstring; ≥ the union of the sampled bodies); None
+        without ``figures``.
+    """
+
+    safe: bool
+    penetration: float
+    min_clearance: float
+    wheel_exit: float
+    max_curvature: float
+    max_curvature_rate: float
+    max_heading_mismatch: float
+    problems: tuple[str, ...]
+    worst_penetration_at: tuple[float, float] | None
+    figures: ReportFigures | None = field(default=None, repr=False)
+
+    @property
+    def max_overhang_exit(self) -> float | None:
+        return None if self.figures is None else self.figures.values()[0]
+
+    @property
+    def swept_area_outside_drivable(self) -> float | None:
+        return None if self.figures is None else self.figures.values()[1]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The verdict as written in plan files (floats rounded to 1e-6)."""
+        return {
+            "safe": bool(self.safe),
+            "penetration": round(float(self.penetration), 6),
+            "min_clearance": round(float(self.min_clearance), 6),
+            "wheel_exit": round(float(self.wheel_exit), 6),
+            "max_overhang_exit": _rounded(self.max_overhang_exit),
+            "swept_area_outside_drivable": _rounded(self.swept_area_outside_drivable),
+        }
+
+
+def _rounded(v: float | None) -> float | None:
+    return None if v is None else round(float(v), 6)
+
+
+def report_text(v: Verdict, exit_digits: int = 3, area_digits: int = 2) -> str:
+    """ "max body exit 0.850 m, swept outside drivable 10.50 m²" (the report figures), for messages."""
+    if v.max_overhang_exit is None or v.swept_area_outside_drivable is None:
+        return "max body exit and swept area not measured"
+    return (
+        f"max body exit {v.max_overhang_exit:.{exit_digits}f} m, swept outside drivable "
+        f"{v.swept_area_outside_drivable:.{area_digits}f} m²"
+    )
+
+
+# ---------------------------------------------------------------------------------------- poses
+def _as_poses(x: ArrayLike, y: ArrayLike, heading: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    out = []
+    for name, v in (("x", x), ("y", y), ("heading", heading)):
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise VerificationError(f"pose {name} must be numbers: {exc}") from None
+        if a.ndim != 1:
+            raise VerificationError(f"pose {name} must be a 1-D array, got shape {a.shape}")
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise VerificationError(f"pose {name}[{bad[0]}] is {a[bad[0]]}, expected a finite number")
+        out.append(a)
+    if not len(out[0]) == len(out[1]) == len(out[2]):
+        raise VerificationError(
+            f"x, y and heading must have equal lengths, got {len(out[0])}, {len(out[1])}, {len(out[2])}"
+        )
+    if len(out[0]) == 0:
+        raise VerificationError("a path needs at least one pose, got none")
+    return out[0], out[1], out[2]
+
+
+def _wrap(a: FloatArray) -> FloatArray:
+    """Angles wrapped to [−π, π) [rad]."""
+    return np.asarray((a + np.pi) % (2 * np.pi) - np.pi, dtype=float)
+
+
+class _Arcs(NamedTuple):
+    """The interpolating arc of each pair of consecutive poses (n − 1 of each)."""
+
+    start_heading: FloatArray  # heading the arc starts with [rad] (the pose's, or the chord's if behind)
+    curvature: FloatArray  # κ [1/m]
+    length: FloatArray  # ℓ [m]
+    end_heading: FloatArray  # [rad]
+    behind: NDArray[np.bool_]  # the next position lies behind the pose (|α| > π/2): drawn as the chord
+    degenerate: NDArray[np.bool_]  # the next position coincides with this one
+
+
+def _arcs(x: FloatArray, y: FloatArray, heading: FloatArray) -> _Arcs:
+    dx, dy = np.diff(x), np.diff(y)
+    chord = np.hypot(dx, dy)
+    chord_dir = np.arctan2(dy, dx)
+    alpha = _wrap(chord_dir - heading[:-1])
+    degenerate = chord <= _DEGENERATE_CHORD
+    behind = ~degenerate & (np.abs(alpha) > 0.5 * np.pi)
+    alpha = np.where(degenerate | behind, 0.0, alpha)
+    start = np.where(behind, chord_dir, heading[:-1])
+    curvature = np.where(degenerate, 0.0, 2.0 * np.sin(alpha) / np.where(degenerate, 1.0, chord))
+    length = np.where(degenerate, 0.0, chord / np.sinc(alpha / np.pi))  # c·α/sin α
+    return _Arcs(start, curvature, length, start + 2.0 * alpha, behind, degenerate)
+
+
+def _sample(
+    x: FloatArray, y: FloatArray, heading: FloatArray, arcs: _Arcs, spacing: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.intp]]:
+    """Samples along the arcs; also returns the index of the first sample of every given pose."""
+    n_sub = np.maximum(1, np.ceil(arcs.length / spacing - 1e-9)).astype(np.intp)
+    total = int(n_sub.sum()) + 1
+    if total > _MAX_SAMPLES:
+        raise VerificationError(
+            f"spacing {spacing} m gives {total} samples (more than {_MAX_SAMPLES}); use a larger spacing"
+        )
+    first = np.concatenate([[0], np.cumsum(n_sub)])
+    seg = np.repeat(np.arange(len(n_sub)), n_sub)
+    s_loc = (np.arange(total - 1) - first[seg]) * (arcs.length / n_sub)[seg]
+    k = arcs.curvature[seg]
+    half_turn = 0.5 * k * s_loc
+    mid_heading = arcs.start_heading[seg] + half_turn
+    chord = s_loc * np.sinc(half_turn / np.pi)  # 2 sin(κs/2)/κ, stable as κ → 0
+    path_start = np.concatenate([[0.0], np.cumsum(arcs.length)])
+    xs = np.append(x[seg] + chord * np.cos(mid_heading), x[-1])
+    ys = np.append(y[seg] + chord * np.sin(mid_heading), y[-1])
+    hs = np.append(arcs.start_heading[seg] + 2.0 * half_turn, heading[-1])
+    s = np.append(path_start[seg] + s_loc, path_start[-1])
+    curv = np.append(k, arcs.curvature[-1] if len(arcs.curvature) else 0.0)
+    return xs, ys, hs, s, curv, first
+
+
+def interpolate_poses(
+    x: ArrayLike, y: ArrayLike, heading: ArrayLike, spacing: float = 0.1
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Sample the arc interpolation of rear-axle poses at ≤ ``spacing`` of arc length.
+
+    x, y: positions [m]; heading: [rad]; spacing: largest arc length between samples Δs [m] (> 0).
+    Between poses i and i+1: the arc leaving pose i along ψ_i through position i+1, curvature
+    κ = 2 sin α / c (see the module docstring). A next position behind the pose (|α| > π/2, not drivable
+    forwards) is joined by its straight chord. The given poses are among the samples.
+
+    Returns (x [m], y [m], heading [rad], path length s [m] from the first pose, curvature κ [1/m] of
+    the arc each sample lies on; the last sample carries the last arc's curvature).
+    """
+    xa, ya, ha = _as_poses(x, y, heading)
+    spacing = _positive("spacing", spacing)
+    xs, ys, hs, s, curv, _ = _sample(xa, ya, ha, _arcs(xa, ya, ha), spacing)
+    return xs, ys, hs, s, curv
+
+
+def _polygons(corners: FloatArray) -> NDArray[np.object_]:
+    return np.asarray(shapely.polygons(corners), dtype=object)
+
+
+def body_polygons(bus: Bus, x: ArrayLike, y: ArrayLike, heading: ArrayLike) -> NDArray[np.object_]:
+    """The body rectangle at each rear-axle pose (x, y [m], heading [rad]): an array of polygons."""
+    xa, ya, ha = _as_poses(x, y, heading)
+    return _polygons(outline_at(bus.outline(), xa, ya, ha))
+
+
+def wheelbase_polygons(bus: Bus, x: ArrayLike, y: ArrayLike, heading: ArrayLike) -> NDArray[np.object_]:
+    """The wheelbase rectangle x ∈ [0, L], |y| ≤ w/2 at each rear-axle pose: an array of polygons."""
+    xa, ya, ha = _as_poses(x, y, heading)
+    return _polygons(outline_at(bus.wheelbase_outline(), xa, ya, ha))
+
+
+def _positive(name: str, v: float) -> float:
+    if not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+        raise VerificationError(f"{name} must be a positive finite number, got {v!r}")
+    return float(v)
+
+
+# ---------------------------------------------------------------------------------------- kinematics
+class _Kinematics(NamedTuple):
+    """Kinematic measures of the arcs and the (pose index, text) of each violated limit."""
+
+    max_curvature: float
+    max_curvature_rate: float
+    max_heading_mismatch: float
+    violations: tuple[tuple[int, str], ...]
+
+
+def _kinematics(arcs: _Arcs, heading: FloatArray, bus: Bus) -> _Kinematics:
+    """κ_i of every arc; rate_i = |κ_{i+1} − κ_i| / ((ℓ_i + ℓ_{i+1})/2) over consecutive arcs of non-zero
+    length; mismatch_{i+1} = |ψ_{i+1} − (end heading of arc i)|."""
+    k_abs = np.abs(arcs.curvature)
+    real = np.flatnonzero(~arcs.degenerate)
+    rate = np.abs(np.diff(arcs.curvature[real])) / (0.5 * (arcs.length[real[:-1]] + arcs.length[real[1:]]))
+    mismatch = np.abs(_wrap(heading[1:] - arcs.end_heading))
+    max_k = float(k_abs.max()) if k_abs.size else 0.0
+    max_rate = float(rate.max()) if rate.size else 0.0
+    max_mismatch = float(mismatch.max()) if mismatch.size else 0.0
+    out: list[tuple[int, str]] = []
+    k_limit = bus.max_curvature + _CURVATURE_SLACK
+    if max_k > k_limit:
+        i = int(np.argmax(k_abs))
+        out.append(
+            (
+                i,
+                f"curvature {max_k:.4f} 1/m exceeds the bus's max_curvature {bus.max_curvature:g} 1/m on the "
+                f"arc from pose {i} to pose {i + 1} ({int(np.sum(k_abs > k_limit))} arcs exceed it)",
+            )
+        )
+    if max_rate > bus.max_curvature_rate + _CURVATURE_SLACK:
+        i = int(real[int(np.argmax(rate)) + 1])
+        out.append(
+            (
+                i,
+                f"curvature rate {max_rate:.4f} 1/m² exceeds the bus's max_curvature_rate "
+                f"{bus.max_curvature_rate:g} 1/m² where the arc of pose {i} starts",
+            )
+        )
+    if max_mismatch > _HEADING_TOLERANCE:
+        i = int(np.argmax(mismatch)) + 1
+        out.append(
+            (
+                i,
+                f"heading of pose {i} differs by {max_mismatch:.4f} rad from the end heading of the arc "
+                f"reaching it (tolerance {_HEADING_TOLERANCE:g} rad): the poses are not a drivable path",
+            )
+        )
+    if arcs.behind.any():
+        i = int(np.flatnonzero(arcs.behind)[0]) + 1
+        out.append(
+            (
+                i,
+                f"pose {i} lies behind pose {i - 1} ({int(arcs.behind.sum())} poses do): the path reverses, "
+                "which is not supported",
+            )
+        )
+    return _Kinematics(max_k, max_rate, max_mismatch, tuple(out))
+
+
+# ---------------------------------------------------------------------------------------- verify
+def verify(
+    scenario: Scenario,
+    x: ArrayLike,
+    y: ArrayLike,
+    heading: ArrayLike,
+    *,
+    sweepable_is_obstacle: bool = False,
+    require_wheels_in_drivable: bool = True,
+    check_kinematics: bool = True,
+    spacing: float = 0.1,
+    tolerance: float = 1e-3,
+    deadline: float = math.inf,
+    report: bool = True,
+) -> Verdict:
+    """Judge the path of rear-axle poses (x, y [m], heading [rad], in driving order) in ``scenario``.
+
+    sweepable_is_obstacle: count sweepable regions as obstacles (allowed = drivable).
+    require_wheels_in_drivable: the wheelbase rectangle must stay in drivable space (wheel_exit ≤ tol).
+    check_kinematics: the arcs must respect bus.max_curvature and bus.max_curvature_rate (+1e-6) and
+        reproduce the given headings (mismatch ≤ 1e-3 rad).
+    spacing: largest arc length Δs between judged poses [m] (> 0, default 0.1).
+    tolerance: largest accepted penetration and wheel exit [m] (≥ 0, default 1e-3).
+    deadline: a ``time.perf_counter()`` value, checked between the judge's stages (sampling, obstacle
+        space, drivable space); past it the judge stops with
+        :class:`busplan.core.errors.TimeLimitError` (a judgement is complete or not given). The report
+        figures are measured after, when first read, whatever the deadline.
+    report: give the report figures max_overhang_exit and swept_area_outside_drivable, measured when
+        first read (:class:`ReportFigures`); without
+        them they are None, and ``safe`` and every other figure are the same.
+
+    Raises :class:`VerificationError` for invalid poses or options, or a scenario without allowed or
+    drivable space.
+    """
+
+    def on_time(stage: str) -> None:
+        if time.perf_counter() > deadline:
+            raise TimeLimitError(f"time limit reached while the judge checked the path ({stage})")
+
+    on_time("start")
+    xa, ya, ha = _as_poses(x, y, heading)
+    spacing = _positive("spacing", spacing)
+    if not isinstance(tolerance, int | float) or not math.isfinite(tolerance) or tolerance < 0:
+        raise VerificationError(f"tolerance must be a finite number ≥ 0, got {tolerance!r}")
+    bus = scenario.bus
+    judged = judged_space(scenario)
+    allowed_geom = judged.space.drivable if sweepable_is_obstacle else judged.space.allowed
+    for name, g in (("allowed (drivable or sweepable)", allowed_geom), ("drivable", judged.space.drivable)):
+        if g.is_empty:
+            raise VerificationError(f"scenario {scenario.name!r} has no {name} space to judge the path in")
+    allowed, drivable = judged.allowed_for(sweepable_is_obstacle), judged.drivable
+
+    arcs = _arcs(xa, ya, ha)
+    sx, sy, sh, ss, curv, first = _sample(xa, ya, ha, arcs, spacing)
+    bodies = Rects(bus.outline(), sx, sy, sh)
+    wheels = Rects(bus.wheelbase_outline(), sx, sy, sh)
+    n = len(sx)
+    problems: list[str] = []
+    on_time("sampling")
+
+    def where(i: int, point: tuple[float, float] | None = None) -> str:
+        px, py = point if point is not None else (sx[i], sy[i])
+        return f"at path length {ss[i]:.2f} m (x={px:.2f}, y={py:.2f})"
+
+    def depth_problem(what: str, depth: Depth, rects: Rects, out: NDArray[np.intp], region: Region) -> None:
+        if depth.value <= tolerance or depth.pose is None:
+            return
+        bad = out[not_within(rects.polygons(out), np.arange(len(out)), region.geom, tolerance)[0]]
+        if bad.size == 0:  # only the deepest pose, within the buffer's chord error of the tolerance
+            bad = np.array([depth.pose])
+        span = f"at path length {ss[bad[0]]:.2f} m"
+        if bad.size > 1:
+            span = f"between path length {ss[bad.min()]:.2f} m and {ss[bad.max()]:.2f} m"
+        problems.append(
+            f"{what} by {depth.value:.3f} m {where(depth.pose, depth.point)}; {bad.size} of {n} "
+            f"judged poses exceed the tolerance {tolerance:g} m, {span}"
+        )
+
+    # obstacle space: penetration and clearance (the bodies are inside allowed space iff no boundary
+    # segment meets them and their centres are in it; the pairs within the clearance margin hold them all)
+    near_allowed = bodies.pairs(allowed, _CLEARANCE_MARGIN)
+    body_out = np.flatnonzero(~bodies.inside(allowed, near_allowed))
+    pen = max_depth(bodies, body_out, allowed, near_allowed)
+    clearance = 0.0 if body_out.size else bodies.clearance(allowed, near_allowed)
+    depth_problem("body penetrates obstacle space", pen, bodies, body_out, allowed)
+    on_time("obstacle space")
+
+    # drivable space: wheels (inside the body, so the body's boundary pairs hold theirs), overhang, swept
+    near_drivable = bodies.pairs(drivable, 0.0)
+    wheel_out = np.flatnonzero(~wheels.inside(drivable, near_drivable))
+    wheel = max_depth(wheels, wheel_out, drivable, near_drivable)
+    if require_wheels_in_drivable:
+        depth_problem("wheelbase leaves drivable space", wheel, wheels, wheel_out, drivable)
+    on_time("drivable space")
+
+    def measure_report() -> tuple[float, float]:
+        off_road = ~bodies.inside(drivable, near_drivable)
+        overhang = max_depth(bodies, np.flatnonzero(off_road), drivable, near_drivable).value
+        return overhang, swept_area(bodies, sx, sy, sh, curv, bus.outline(), off_road, drivable)
+
+    kin = _kinematics(arcs, ha, bus)
+    if check_kinematics:
+        problems.extend(f"{text}, {where(int(first[i]))}" for i, text in kin.violations)
+
+    safe = (
+        pen.value <= tolerance
+        and (not require_wheels_in_drivable or wheel.value <= tolerance)
+        and (not check_kinematics or not kin.violations)
+    )
+    return Verdict(
+        safe=bool(safe),
+        penetration=pen.value,
+        min_clearance=clearance,
+        wheel_exit=wheel.value,
+        max_curvature=kin.max_curvature,
+        max_curvature_rate=kin.max_curvature_rate,
+        max_heading_mismatch=kin.max_heading_mismatch,
+        problems=tuple(problems),
+        worst_penetration_at=pen.point if pen.value > 0 else None,
+        figures=ReportFigures(measure_report) if report else None,
+    )

@@ -1,0 +1,176 @@
+"""Planner settings: one frozen dataclass, every field documented with its unit and default."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+from busplan.core.errors import SettingsError
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Settings of :func:`busplan.plan`.
+
+    step: arc-length step Δs between stations [m] (default 0.5).
+    edge_points: K, points along each side edge of the body, corners included (default 11, one every
+        1.2 m on a 12 m bus; between points the planner adds the exact sagitta of the straight edge in
+        the road-aligned frame, so nothing is lost by a coarser K).
+    wheelbase_points: M, points along each side of the wheelbase part (default 5).
+    face_points: interior points on each of the front and rear faces, 0 to switch off (default 1).
+    w_center: weight of J_center = Σ e_y² Δs [1/m³] (default 1).
+    w_smooth: weight of J_smooth = Σ (u_i − u_{i−1})²/Δs [m] (default 200).
+    w_overhang: weight of J_overhang = Σ σ² Δs [1/m³] (default 20).
+    tol_lateral: SQP stops when max |e_y − ē_y| ≤ tol_lateral [m] (default 0.01) ...
+    tol_heading: ... and max |e_ψ − ē_ψ| ≤ tol_heading [rad] (default 0.001); where the changes
+        shrink slowly (ratio 0.5 < ρ < 0.95 per iteration) the estimated distance still to go,
+        d·ρ/(1 − ρ), must be within these instead of the last change d. The SQP also requires an
+        undamped step and a trust region that does not bind (max |e_y − ē_y| < half its radius).
+    max_iterations: SQP iteration limit (default 20).
+    time_limit: wall-clock limit of one plan [s], or None (default None). When it is reached the
+        plan returns ``not_converged`` with its last iterate, unverified (also when the SQP converged
+        but the Cartesian judge could not finish in time: a plan is never solved without the judge).
+        It is checked during corridor construction (between stages and every ~25 m of stations),
+        before every QP, inside the active-set QP solver, and between the judge's stages; the
+        labelled-space unions before the corridors are not interruptible. For real-time use
+        build the corridors once (``build_corridors``) and pass them to every plan.
+    wheelbase_constraint: keep the wheelbase points inside the drivable corridor (default True).
+    overhang_cost: penalise the corners outside the drivable corridor (default True).
+    sweepable_is_obstacle: count sweepable space as obstacle: the binary labelling (default False).
+    body_model: how the body is represented (busplan.planning.distortion.BODY_MODELS): "exact" (default: the
+        exact partials of the fixed-ŝ offset in closed form, busplan.planning.distortion.ExactLine),
+        "arc-circle" (the paper's approximation of the same partials; its reproduction uses it),
+        "finite-difference" (the same partials numerically), "lima2017", "rigid-frenet", "circles",
+        "half-width"; the last four use the body corridor only (no wheelbase or overhang rows).
+        "exact", "arc-circle" and "finite-difference" use the exact constant term, so they converge
+        to the same path; "exact" has the exact partials, so it needs fewer SQP iterations where the
+        curvature changes along the bus. "lima2017" uses straight part edges through the exact
+        corners, and "rigid-frenet", "circles" and "half-width" rigid offsets that ignore the
+        distortion of the road-aligned frame, so their converged paths can differ on curves.
+    qp_solver: "active-set" (default: an exact dual active-set method, busplan.qp.active_set, which
+        gives its own checked Farkas certificate for an infeasible QP; OSQP only where that method
+        neither solves a QP, proves it infeasible nor reaches the time limit) or "osqp" (OSQP alone:
+        one workspace per plan updated in place).
+    clearance_margin: distance kept from obstacle space by every body point [m] (default 0.01).
+    wheel_margin: distance kept inside the drivable corridor by the wheelbase points [m] (default 0.005).
+    corridor_spacing: station spacing of the corridor grid [m] (default 0.1).
+    lateral_range: how far the corridors look to each side of the reference [m] (default 12).
+    osqp_eps: OSQP absolute and relative tolerance (default 1e-5).
+    osqp_max_iter: OSQP iteration limit per QP (default 10000); the active-set method takes at most
+        min(osqp_max_iter, 4000) steps per attempt.
+    judge_spacing: pose spacing of the Cartesian judge [m] (default 0.1).
+    judge_report: the judge also measures the verdict's report figures, max_overhang_exit and
+        swept_area_outside_drivable (default True); off, they are None (null in plan files) and the
+        judge skips their construction, with the same safety verdict (busplan.OnlinePlanner's
+        replans: OnlineSettings.judge_report).
+    """
+
+    step: float = 0.5
+    edge_points: int = 11
+    wheelbase_points: int = 5
+    face_points: int = 1
+    w_center: float = 1.0
+    w_smooth: float = 200.0
+    w_overhang: float = 20.0
+    tol_lateral: float = 0.01
+    tol_heading: float = 0.001
+    max_iterations: int = 20
+    time_limit: float | None = None
+    wheelbase_constraint: bool = True
+    overhang_cost: bool = True
+    sweepable_is_obstacle: bool = False
+    body_model: str = "exact"
+    qp_solver: str = "active-set"
+    clearance_margin: float = 0.01
+    wheel_margin: float = 0.005
+    corridor_spacing: float = 0.1
+    lateral_range: float = 12.0
+    osqp_eps: float = 1e-5
+    osqp_max_iter: int = 10000
+    judge_spacing: float = 0.1
+    judge_report: bool = True
+
+    def __post_init__(self) -> None:
+        def positive(name: str) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+                raise SettingsError(f"planner setting {name} must be a positive number, got {v!r}")
+
+        def non_negative(name: str) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+                raise SettingsError(f"planner setting {name} must be a number ≥ 0, got {v!r}")
+
+        for name in ("step", "tol_lateral", "tol_heading", "corridor_spacing", "lateral_range"):
+            positive(name)
+        for name in ("osqp_eps", "judge_spacing"):
+            positive(name)
+        for name in ("w_center", "w_smooth", "w_overhang", "clearance_margin", "wheel_margin"):
+            non_negative(name)
+        for name, least in (("edge_points", 2), ("wheelbase_points", 2), ("face_points", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < least:
+                raise SettingsError(f"planner setting {name} must be an integer ≥ {least}, got {v!r}")
+        for name in ("max_iterations", "osqp_max_iter"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise SettingsError(f"planner setting {name} must be an integer ≥ 1, got {v!r}")
+        if self.time_limit is not None:
+            positive("time_limit")
+        for name in ("wheelbase_constraint", "overhang_cost", "sweepable_is_obstacle", "judge_report"):
+            if not isinstance(getattr(self, name), bool):
+                raise SettingsError(
+                    f"planner setting {name} must be true or false, got {getattr(self, name)!r}"
+                )
+        from busplan.planning.distortion import BODY_MODELS
+
+        if self.qp_solver not in ("active-set", "osqp"):
+            raise SettingsError(
+                f"planner setting qp_solver must be 'active-set' or 'osqp', got {self.qp_solver!r}"
+            )
+
+        if self.body_model not in BODY_MODELS:
+            raise SettingsError(
+                f"planner setting body_model must be one of {', '.join(BODY_MODELS)}, got {self.body_model!r}"
+            )
+
+    def with_overrides(self, overrides: dict[str, Any], *, source: str = "planner") -> PlannerSettings:
+        """A copy with fields replaced; string values (from ``--set key=value``) are parsed by the
+        field's type. Unknown names are errors naming ``source``."""
+        known = {f.name: f for f in fields(self)}
+        values: dict[str, Any] = {}
+        for key, raw in overrides.items():
+            if key not in known:
+                raise SettingsError(
+                    f"{source}: unknown planner setting {key!r}; known settings: {', '.join(sorted(known))}"
+                )
+            values[key] = _parse(key, raw, getattr(self, key), source) if isinstance(raw, str) else raw
+            current, new = getattr(self, key), values[key]
+            if isinstance(current, float) and isinstance(new, int) and not isinstance(new, bool):
+                values[key] = float(new)
+        try:
+            return replace(self, **values)
+        except SettingsError as exc:
+            raise SettingsError(f"{source}: {exc}") from None
+
+
+def _parse(key: str, raw: str, current: Any, source: str) -> Any:
+    text = raw.strip()
+    if key == "time_limit" and text.lower() in ("none", "null", ""):
+        return None
+    try:
+        if isinstance(current, bool):
+            if text.lower() in ("true", "1", "yes", "on"):
+                return True
+            if text.lower() in ("false", "0", "no", "off"):
+                return False
+            raise ValueError(text)
+        if isinstance(current, int):
+            return int(text)
+        if isinstance(current, float) or current is None:
+            return float(text)
+    except ValueError:
+        kind = type(current).__name__ if current is not None else "float"
+        raise SettingsError(f"{source}: planner setting {key} expects a {kind}, got {raw!r}") from None
+    return text

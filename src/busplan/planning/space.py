@@ -1,0 +1,63 @@
+"""The planner's labelled space: the scenario's polygons combined into the space the body and the
+wheels may occupy, for the corridors (docs/design.md §3).
+
+The same semantics as :func:`busplan.world.space.labelled_space`, computed another way: seams are
+closed by dilating the collection of polygons (never forming the union first), and the labelling
+can be interrupted at a deadline. The judge uses the world's labelling, never this one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Sequence
+
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from busplan.core.errors import TimeLimitError
+from busplan.world.labels import Label, Region
+from busplan.world.space import SEAM, LabelledSpace
+
+
+def _closed_union(polygons: Sequence[BaseGeometry]) -> BaseGeometry:
+    """The union U of ``polygons`` with its seams closed: (⋃P ⊕ D) ⊖ B, D the disc of radius SEAM
+    and the erosion ⊖ B by SEAM with mitred joins (corners stay sharp).
+
+    The disc dilation distributes over unions, U ⊕ D = ⋃(P ⊕ D), and GEOS buffers a collection as
+    the union of its parts' buffers, so U is never formed on its own. (A mitred dilation would not
+    distribute: a part's corner near another part's edge grows a mitre spike that fills a notch of
+    U by up to 0.1 mm.) GEOS inscribes the disc's arcs by chords, 8 per quarter, so convex corners
+    come back cut by ≤ SEAM·(1 − cos(π/32)) ≈ 5 µm. The result is the same as that of a union formed
+    first and closed afterwards (tests/test_corridors.py compares the two routes)."""
+    if not polygons:
+        return shapely.Polygon()
+    grown = shapely.GeometryCollection(list(polygons)).buffer(SEAM)
+    return grown.buffer(-SEAM, join_style="mitre")
+
+
+def label_space(
+    regions: Iterable[Region], *, sweepable_is_obstacle: bool = False, deadline: float = math.inf
+) -> LabelledSpace:
+    """Combine labelled polygons. With ``sweepable_is_obstacle`` the sweepable regions count as
+    obstacles: the binary obstacle/free labelling the paper argues against.
+
+    Gaps narrower than 2 mm between drivable/sweepable polygons are closed first (:data:`SEAM`).
+
+    deadline: a ``time.perf_counter()`` value, checked before each union (one shapely call cannot be
+    interrupted); past it :class:`busplan.core.errors.TimeLimitError` is raised."""
+    regions = list(regions)
+
+    def polygons(*labels: Label) -> list[BaseGeometry]:
+        if time.perf_counter() > deadline:
+            raise TimeLimitError("time limit reached while labelling the space")
+        return [r.polygon for r in regions if r.label in labels]
+
+    obstacles = shapely.union_all(polygons(Label.OBSTACLE))
+    drivable = _closed_union(polygons(Label.DRIVABLE)).difference(obstacles)
+    free = (Label.DRIVABLE,) if sweepable_is_obstacle else (Label.DRIVABLE, Label.SWEEPABLE)
+    allowed = _closed_union(polygons(*free)).difference(obstacles)
+    for g in (allowed, drivable):
+        shapely.prepare(g)
+    swept = shapely.union_all(polygons(Label.SWEEPABLE)) if sweepable_is_obstacle else None
+    return LabelledSpace(allowed, drivable, obstacles, swept)

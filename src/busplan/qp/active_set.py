@@ -1,0 +1,732 @@
+"""An exact dual active-set QP solver (Goldfarb–Idnani) for the planner's QPs.
+
+Why a second solver next to OSQP: the smoothness term Σ(Δu)² makes the QP's reduced Hessian very
+ill-conditioned (e_y relates to u through two integrations, so the penalty acts like a third
+difference of e_y), and OSQP's first-order ADMM then needs thousands of iterations, whatever its
+step size, relaxation, scaling or tolerance (docs/benchmarks.md, "Measurements behind design
+choices"). A dual active-set method starts from the unconstrained (equality-only) optimum and adds
+the most violated row one at a time, so its work grows with the number of active rows, not with
+conditioning, and its answer is exact to rounding. Later SQP iterations and replans start from the
+previous active set; where it is still the optimal one, one factorisation of the KKT system with
+those rows held proves it, without a dual step (docs/design.md §6). An
+infeasible QP ends with the method's own Farkas certificate. The planner uses it by default
+(``qp_solver="active-set"``); OSQP remains the reference solver (``qp_solver="osqp"``) and takes
+over when this method fails numerically.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import qdldl
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from busplan.qp.dual_steps import (
+    DONE,
+    FAILURE,
+    FULL,
+    INFEASIBLE,
+    MAX_ITER,
+    LUParts,
+    bound_kinds,
+    dual_steps,
+    gather_columns,
+    kkt_residual,
+    one_sided_rows,
+    row_l1,
+    row_slacks,
+    split_triangle,
+)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+INF = np.inf
+
+
+@dataclass(frozen=True)
+class ActiveSetResult:
+    """Outcome of :meth:`DualActiveSet.solve`: status "solved", "primal infeasible", "maximum iterations
+    reached", "run time limit reached" or "numerical failure"; x, y as in :class:`QPResult` (when
+    primal infeasible, y is the certificate: multipliers y with Σ y_i a_i = 0 over the rows, y ≥ 0 on
+    upper and ≤ 0 on lower bounds of the inequality rows involved, that no x can satisfy); the
+    active set as (row, side) with side +1 (upper bound) or −1 (lower bound); iterations = steps
+    (each adds or drops one constraint)."""
+
+    status: str
+    x: FloatArray
+    y: FloatArray
+    iterations: int
+    active_rows: IntArray
+    active_sides: IntArray
+
+
+class _ActiveSet:
+    """The working set W of :class:`DualActiveSet`: for each active constraint gᵀx ≤ h its position
+    among the one-sided rows (ids), its column K₀⁻¹[g; 0] (Hw), its multiplier λ ≥ 0, and
+    S = G_W H G_Wᵀ with its Cholesky factor L; the first ``w`` entries are in use, the arrays have
+    room for ``cap`` (:mod:`busplan.qp.dual_steps` updates them in place)."""
+
+    def __init__(self, nk: int, cap: int = 64) -> None:
+        self.w = 0
+        self.ids = np.empty(cap, dtype=np.intp)
+        self.Hw = np.empty((nk, cap), order="F")
+        self.S = np.zeros((cap, cap))
+        self.L = np.zeros((cap, cap))
+        self.lam = np.zeros(cap)
+
+    def __len__(self) -> int:
+        return self.w
+
+    @property
+    def cap(self) -> int:
+        return len(self.ids)
+
+    @property
+    def idx(self) -> IntArray:
+        """The active rows' positions among the one-sided rows."""
+        return self.ids[: self.w]
+
+    def solve_s(self, b: FloatArray) -> FloatArray:
+        """S⁻¹b."""
+        out, _ = sla.lapack.dpotrs(self.L[: self.w, : self.w], b, lower=1)
+        return np.asarray(out)
+
+    def grow(self) -> None:
+        """Double the capacity, keeping the contents."""
+        w, cap = self.w, 2 * self.cap
+        grown_hw = np.empty((self.Hw.shape[0], cap), order="F")
+        grown_hw[:, :w] = self.Hw[:, :w]
+        self.Hw = grown_hw
+        for name in ("S", "L"):
+            grown = np.zeros((cap, cap))
+            grown[:w, :w] = getattr(self, name)[:w, :w]
+            setattr(self, name, grown)
+        self.lam = np.concatenate([self.lam[:w], np.zeros(cap - w)])
+        self.ids = np.concatenate([self.ids[:w], np.empty(cap - w, dtype=np.intp)])
+
+    def adopt(self, idx: IntArray, Hw: FloatArray, S: FloatArray, L: FloatArray) -> None:
+        """Replace the whole set by rows idx whose columns are Hw[:, :len(idx)] (Hw, Fortran order,
+        becomes the set's own array; its width is the capacity); multipliers to be filled in by the
+        caller."""
+        w = len(idx)
+        cap = Hw.shape[1]
+        self.w = w
+        self.ids = np.empty(cap, dtype=np.intp)
+        self.ids[:w] = idx
+        self.Hw = Hw
+        self.S = np.zeros((cap, cap))
+        self.S[:w, :w] = S
+        self.L = np.zeros((cap, cap))
+        self.L[:w, :w] = L
+        self.lam = np.zeros(cap)
+
+    def drop(self, pos: list[int]) -> bool:
+        """Remove the constraints at these positions; False if S lost positive definiteness. The
+        columns and the factor before the first removed position stay where they are."""
+        w = self.w
+        keep = np.setdiff1d(np.arange(w), pos)
+        first = int(min(pos))
+        k = len(keep)
+        self.ids[:k] = self.ids[keep]
+        self.w = k
+        gather_columns(self.Hw, keep)  # in place: the columns before ``first`` stay
+        self.S[:k, :k] = self.S[np.ix_(keep, keep)]
+        self.lam[:k] = self.lam[keep]
+        return self.refactor(first)
+
+    def refactor(self, start: int = 0) -> bool:
+        """Cholesky factor of S from row ``start`` on (the rows before it are unchanged):
+        L₂₁ = S₂₁L₁₁⁻ᵀ, L₂₂L₂₂ᵀ = S₂₂ − L₂₁L₂₁ᵀ."""
+        k = self.w
+        if start >= k:
+            return True
+        try:
+            if start == 0:
+                self.L[:k, :k] = np.linalg.cholesky(self.S[:k, :k])
+                return True
+            l21 = sla.solve_triangular(self.L[:start, :start], self.S[start:k, :start].T, lower=True).T
+            self.L[start:k, :start] = l21
+            self.L[start:k, start:k] = np.linalg.cholesky(self.S[start:k, start:k] - l21 @ l21.T)
+        except np.linalg.LinAlgError:
+            return False
+        return True
+
+
+class DualActiveSet:
+    """Goldfarb–Idnani dual active-set method for min ½xᵀPx + qᵀx s.t. l ≤ Ax ≤ u, with A in the
+    fixed sparsity pattern of a :class:`QPStructure`.
+
+    Why not ADMM here: the optimum has a handful of active rows among thousands, and many inactive
+    rows lie within millimetres of their bounds (a bus side running along a wall); OSQP spends
+    thousands of iterations sorting them out, whatever ρ. A dual method starts from the minimiser
+    subject only to the equalities (rows with l = u: dynamics, start) and adds the most violated
+    constraint at a time, dropping any whose multiplier would turn negative, so its work grows with
+    the number of active constraints, not with the conditioning. Exact to rounding: the answer is the
+    equality-constrained optimum on the final active set.
+
+    Linear algebra: K₀ = [[P, Eᵀ], [E, 0]] (E: the equality rows) is factorised once per solve (sparse
+    LU); with the active rows G_W (signed so that each reads gᵀx ≤ h) the Schur complement
+    S = G_W H G_Wᵀ (H = x-block of K₀⁻¹) is small and dense, its Cholesky factor grown by one row per
+    added constraint. One step costs one sparse solve with K₀ plus O((n + m)·1 + n·|W|).
+    """
+
+    def __init__(self, P: sp.csc_matrix, pattern: sp.csc_matrix, tolerance: float = 1e-9) -> None:
+        """P: upper-triangular cost matrix (n×n, CSC); pattern: a CSC matrix (m×n) with A's sparsity
+        pattern, canonical (sorted, no duplicates; e.g. :meth:`QPStructure.matrix`); tolerance: on
+        a row's violation divided by the row's Euclidean norm. A variable without cost that no
+        equality row involves (σ when w_overhang = 0) gets a cost 10⁻⁸·max(diag P)·x², which makes
+        its value unique (the smallest feasible) and leaves the others alone."""
+        self.m, self.n = pattern.shape
+        Pc = P.tocoo()
+        if np.any(Pc.row > Pc.col):
+            raise ValueError("P must be upper-triangular")
+        off = Pc.row != Pc.col  # mirror the strictly upper entries
+        self.P_full = sp.csc_matrix(
+            (
+                np.concatenate([Pc.data, Pc.data[off]]),
+                (np.concatenate([Pc.row, Pc.col[off]]), np.concatenate([Pc.col, Pc.row[off]])),
+            ),
+            shape=P.shape,
+        )
+        self.P_full.eliminate_zeros()
+        diag = self.P_full.diagonal()
+        self._costless = diag <= 0.0
+        self._reg = 1e-8 * max(float(diag.max(initial=0.0)), 1.0)
+        self.tolerance = tolerance
+        self._indices = np.asarray(pattern.indices, dtype=np.intp)
+        self._indptr = np.asarray(pattern.indptr, dtype=np.intp)
+        self._cols = np.repeat(np.arange(self.n), np.diff(self._indptr))
+        # A's CSR structure and the permutation from CSC data to CSR data (fixed with the pattern)
+        by_row = sp.csc_matrix(
+            (np.arange(1.0, len(self._indices) + 1.0), self._indices, self._indptr), shape=pattern.shape
+        ).tocsr()
+        self._csr_perm = np.rint(by_row.data).astype(np.intp) - 1
+        # A by rows, its data replaced by each solve (one matrix, not one per solve)
+        self._R = sp.csr_matrix(
+            (np.zeros(len(self._indices)), by_row.indices, by_row.indptr), shape=pattern.shape
+        )
+        self._rows: dict[bytes, _Rows] = {}
+        self._kkt: dict[bytes, _KKTPattern] = {}
+        self._shortcut = _Shortcut()
+
+    def _kkt_pattern(self, eq: NDArray[np.bool_]) -> _KKTPattern:
+        """K₀'s patterns for this set of equality rows (cached): see :class:`_KKTPattern`."""
+        key = eq.tobytes()
+        if key not in self._kkt:
+            eq_rows = np.flatnonzero(eq)
+            sel = np.flatnonzero(eq[self._indices])
+            er = self.n + np.searchsorted(eq_rows, self._indices[sel])
+            ec = self._cols[sel]
+            in_eq = np.zeros(self.n, bool)
+            in_eq[ec] = True
+            reg = np.flatnonzero(self._costless & ~in_eq)
+            Pc = self.P_full.tocoo()  # keeps P_full's data order
+            nnz_p, ne, nk = self.P_full.nnz, len(sel), self.n + len(eq_rows)
+            src = np.concatenate(
+                [
+                    np.arange(nnz_p),
+                    nnz_p + np.arange(ne),
+                    nnz_p + np.arange(ne),
+                    np.full(len(reg), nnz_p + ne),
+                ]
+            )
+            rows = np.concatenate([Pc.row, er, ec, reg])
+            cols = np.concatenate([Pc.col, ec, er, reg])
+            K = sp.coo_matrix((src + 1.0, (rows, cols)), shape=(nk, nk)).tocsc()
+            if K.nnz != len(src):  # duplicate entries would have been summed
+                raise ValueError("the QP pattern has duplicate entries")
+            # the upper triangle, with −δ on the multipliers' diagonal (source nnz_p + ne + 1)
+            upper = rows <= cols
+            mult = np.arange(self.n, nk)
+            K_up = sp.coo_matrix(
+                (
+                    np.concatenate([src[upper], np.full(len(mult), nnz_p + ne + 1)]) + 1.0,
+                    (np.concatenate([rows[upper], mult]), np.concatenate([cols[upper], mult])),
+                ),
+                shape=(nk, nk),
+            ).tocsc()
+            self._kkt[key] = _KKTPattern(
+                eq_rows,
+                sel,
+                K,
+                np.rint(K.data).astype(np.intp) - 1,
+                K_up,
+                np.rint(K_up.data).astype(np.intp) - 1,
+            )
+        return self._kkt[key]
+
+    def _rows_of(self, key: bytes, code: NDArray[np.uint8]) -> _Rows:
+        """The :class:`_Rows` of the bound pattern ``code`` (:func:`~busplan.qp.dual_steps.bound_kinds`;
+        cached, the last :data:`PATTERNS`)."""
+        eq = code == 1
+        up, lo = np.flatnonzero(code & 2), np.flatnonzero(code & 4)
+        crow = np.concatenate([up, lo])
+        R = self._R
+        counts = np.diff(R.indptr)[crow]
+        starts = R.indptr[:-1][crow]
+        g_indptr = np.concatenate([[0], np.cumsum(counts)])
+        g_row = np.repeat(np.arange(len(crow)), counts)
+        src = starts[g_row] + (np.arange(len(g_row)) - g_indptr[:-1][g_row])
+        index = np.full((2, self.m), -1, np.intp)
+        index[0, up] = np.arange(len(up))
+        index[1, lo] = len(up) + np.arange(len(lo))
+        rows = _Rows(
+            kkt=self._kkt_pattern(eq),
+            up=up,
+            lo=lo,
+            crow=crow,
+            csgn=np.concatenate([np.ones(len(up)), -np.ones(len(lo))]),
+            src=src,
+            g_row=g_row,
+            Gs=sp.csr_matrix((np.zeros(len(src)), R.indices[src], g_indptr), shape=(len(crow), self.n)),
+            position=index,
+        )
+        while len(self._rows) >= PATTERNS:
+            del self._rows[next(iter(self._rows))]
+        self._rows[key] = rows
+        return rows
+
+    def solve(
+        self,
+        data: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        q: FloatArray | None = None,
+        *,
+        prefer: tuple[IntArray, IntArray] | None = None,
+        max_iter: int = 4000,
+        deadline: float = INF,
+        tolerance: float | None = None,
+    ) -> ActiveSetResult:
+        """Solve for A with CSC data ``data`` (in the pattern's order) and bounds l, u.
+
+        prefer: (rows, sides) of a previous active set. First, up to :data:`FAST_ROUNDS` times, the
+        QP is solved with exactly those rows held as equalities (:func:`_equality_optimum`, one
+        factorisation each), correcting the set by the signs of the multipliers and the violated
+        rows; a solution that meets every optimality condition is returned as it is (0 steps).
+        Otherwise the preferred rows start the dual method as active rows (dropping, in rounds, those
+        whose multipliers come out negative), a valid start of the method, so the answer stays
+        exact; its steps then only fix what changed.
+        tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's)."""
+        n, m = self.n, self.m
+        qv = np.zeros(n) if q is None else np.asarray(q, dtype=float)
+        data, lower, upper = (np.ascontiguousarray(v, dtype=np.float64) for v in (data, lower, upper))
+        kinds = np.empty(m, dtype=np.uint8)
+        bound_kinds(lower, upper, kinds)
+        key = kinds.tobytes()
+        rows = self._rows.get(key)
+        if rows is None:
+            rows = self._rows_of(key, kinds)
+        kkt, up, crow, csgn = rows.kkt, rows.up, rows.crow, rows.csgn
+        eq_rows = kkt.eq_rows
+        values = np.concatenate([self.P_full.data, data[kkt.sel], [self._reg, -REGULARISATION]])
+        K = kkt.full
+        K.data = values[kkt.gather]
+        # one-sided constraints g_jᵀx ≤ h_j: the upper bounds (g = a_i), then the lower ones (g = −a_i),
+        # and the normalised rows g_j/‖g_j‖ as one CSR matrix: violations and their changes in one product
+        R, Gs = self._R, rows.Gs
+        R.data, Gs.data = np.empty(len(data)), np.empty(len(rows.src))
+        gnorm, h, h_norm = np.empty(len(crow)), np.empty(len(crow)), np.empty(len(crow))
+        one_sided_rows(
+            data, self._csr_perm, R.indptr, crow, csgn, len(up), lower, upper, rows.src, rows.g_row,
+            R.data, gnorm, h, h_norm, Gs.data,
+        )  # fmt: skip
+        W = _ActiveSet(K.shape[0], COLD_CAP)
+        it = 0
+
+        def result(status: str, y: FloatArray | None = None, wa: IntArray | None = None) -> ActiveSetResult:
+            wa = W.idx if wa is None else wa
+            y_out = np.zeros(m) if y is None else y
+            return ActiveSetResult(status, x, y_out, it, crow[wa], csgn[wa].astype(np.intp))
+
+        x = np.zeros(n)
+        tol = self.tolerance if tolerance is None else tolerance
+        b_eq = 0.5 * (lower[eq_rows] + upper[eq_rows])
+        js = _preferred(prefer, rows.position) if prefer is not None else np.zeros(0, np.intp)
+        if len(js):
+            # the preferred rows as the active set, corrected a few times (primal-dual active set:
+            # drop the rows with λ < 0, add the violated ones); accepted only once optimal
+            K_up = kkt.upper
+            K_up.data = values[kkt.gather_upper]
+            preferred = js
+            for _try in range(FAST_ROUNDS):
+                sol = _equality_optimum(self._shortcut, key, K_up, Gs, gnorm, js, h, qv, b_eq)
+                if sol is None:
+                    break
+                x, nu, lam = sol
+                negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
+                sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)
+                sn[js] = 0.0
+                violated = np.flatnonzero(sn > tol)
+                if not negative.any() and not len(violated):
+                    y = np.zeros(m)
+                    y[eq_rows] = nu
+                    np.add.at(y, crow[js], csgn[js] * np.maximum(lam, 0.0))
+                    return result("solved", y, js)
+                js = np.union1d(js[~negative], violated)
+            js = preferred  # the corrections may wander; the preferred set itself is the better start
+        try:
+            lu = spla.splu(K, permc_spec="COLAMD")
+        except RuntimeError:  # singular: dependent equality rows
+            return result("numerical failure")
+        base = lu.solve(np.concatenate([-qv, b_eq]))
+        if not np.all(np.isfinite(base)):  # P singular on the equalities' null space (e.g. a zero weight)
+            return result("numerical failure")
+
+        def row(j: int) -> tuple[IntArray, FloatArray]:
+            a, b = R.indptr[crow[j]], R.indptr[crow[j] + 1]
+            return R.indices[a:b], csgn[j] * R.data[a:b]
+
+        active = np.zeros(len(h), bool)
+        if len(js):
+            self._warm_start(W, js, row, lu, base, h)
+            active[W.idx] = True
+        full = base - W.Hw[:, : len(W)] @ W.lam[: len(W)]
+        x = full[:n].copy()
+        sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)  # violation / ‖g‖ (> 0: violated)
+        sn[active] = 0.0
+        factors = _lu_parts(lu)
+        info = np.array([len(W), 0, -1], dtype=np.intp)
+        hp = np.empty(K.shape[0])
+        vv = np.empty(W.cap)
+        l1 = row_l1(Gs.indptr, Gs.data)
+        for _round in range(3):
+            while True:
+                if time.perf_counter() > deadline:
+                    return result("run time limit reached")
+                f = factors
+                code = dual_steps(
+                    f.Lp, f.Li, f.Lx, f.Ld, f.Up, f.Ui, f.Ux, f.Ud, f.perm_r, f.perm_c,
+                    Gs.indptr, Gs.indices, Gs.data, gnorm, sn, active,
+                    W.Hw, W.S, W.L, W.lam, W.ids, info, n, tol, max_iter, STEPS_PER_CALL, hp, vv, l1,
+                )  # fmt: skip
+                W.w, it = int(info[0]), int(info[1])
+                if code == DONE:
+                    break
+                if code == FULL:
+                    W.grow()
+                    vv = np.empty(W.cap)
+                elif code == MAX_ITER:
+                    return result("maximum iterations reached")
+                elif code == FAILURE:
+                    return result("numerical failure")
+                elif code == INFEASIBLE:
+                    # the dual ray λ_p = 1, λ_W = −vv (≥ 0), with the equality multipliers' rate,
+                    # leaves x unchanged and raises the dual objective without bound: a Farkas
+                    # certificate that g_p and the working set cannot hold together
+                    p, w = int(info[2]), len(W)
+                    ray = np.zeros(m)
+                    ray[eq_rows] = W.Hw[n:, :w] @ vv[:w] - hp[n:]
+                    wa = W.idx
+                    np.add.at(ray, crow[wa], csgn[wa] * -vv[:w])
+                    ray[crow[p]] += csgn[p]
+                    return result("primal infeasible", ray)
+            # the equality-constrained optimum on W, recomputed from scratch (no drift)
+            w = len(W)
+            wa = W.idx
+            if w:
+                W.lam[:w] = W.solve_s(csgn[wa] * (R @ base[:n])[crow[wa]] - h[wa])
+            full = base - W.Hw[:, :w] @ W.lam[:w]
+            x = full[:n].copy()
+            sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)
+            sn[active] = 0.0
+            if np.max(sn, initial=-INF) <= 100 * tol:
+                break
+        else:
+            return result("numerical failure")
+        if not np.all(np.isfinite(full)):
+            return result("numerical failure")
+        y = np.zeros(m)
+        y[eq_rows] = full[n:]
+        np.add.at(y, crow[wa], csgn[wa] * W.lam[:w])
+        return result("solved", y)
+
+    @staticmethod
+    def _warm_start(
+        W: _ActiveSet,
+        js: IntArray,
+        row: Callable[[int], tuple[IntArray, FloatArray]],
+        lu: spla.SuperLU,
+        base: FloatArray,
+        h: FloatArray,
+    ) -> None:
+        """Make the preferred constraints active with their equality-constrained multipliers; drop
+        those with λ < 0 in rounds. Rows dependent on the others are left out (:func:`_independent`);
+        W stays empty if none is left."""
+        nk, k = len(base), len(js)
+        g = [row(int(j)) for j in js]
+        counts = [len(cols) for cols, _ in g]
+        cols_all = np.concatenate([cols for cols, _ in g])
+        vals_all = np.concatenate([vals for _, vals in g])
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        GJ = sp.csr_matrix((vals_all, cols_all, starts), shape=(k, nk))
+        # the columns K₀⁻¹[g_j; 0], solved WARM_CHUNK at a time straight into the working set's array
+        # (one nk × cap array, not the right-hand sides, solutions and selected columns as copies)
+        Hw = np.empty((nk, max(64, k + max(32, k // 4))), order="F")  # room for the dual steps to add
+        S = np.empty((k, k))  # G_J H G_Jᵀ
+        for c0 in range(0, k, WARM_CHUNK):
+            c1 = min(c0 + WARM_CHUNK, k)
+            B = np.zeros((nk, c1 - c0), order="F")
+            sel = slice(starts[c0], starts[c1])
+            B[cols_all[sel], np.repeat(np.arange(c1 - c0), counts[c0:c1])] = vals_all[sel]
+            Hw[:, c0:c1] = lu.solve(B)
+            S[:, c0:c1] = GJ @ Hw[:, c0:c1]
+        S = 0.5 * (S + S.T)
+        keep, L = _independent(S)
+        if not len(keep):
+            return
+        gather_columns(Hw, keep)
+        W.adopt(js[keep], Hw, S[np.ix_(keep, keep)], L)
+        gx = np.array([vals @ base[cols] for cols, vals in g])
+        while len(W):
+            lam = W.solve_s(gx[keep] - h[js[keep]])
+            if np.all(lam >= 0.0) and np.all(np.isfinite(lam)):
+                W.lam[: len(W)] = lam
+                return
+            bad = [int(k) for k in np.flatnonzero(~(lam >= 0.0))]
+            keep = np.delete(keep, bad)
+            if not W.drop(bad):
+                break
+        W.w = 0
+
+
+#: Preferred rows solved at a time in the dual method's warm start (the right-hand sides' size).
+WARM_CHUNK = 64
+
+#: Rows the compiled loop adds between two looks at the clock (so a deadline is seen within a few
+#: steps).
+STEPS_PER_CALL = 16
+
+
+def _lu_parts(lu: spla.SuperLU) -> LUParts:
+    """SuperLU's factors Pr K Pc = L U split as :func:`busplan.qp.dual_steps.lu_solve` reads them."""
+    L, U = lu.L, lu.U
+    Lp, Li, Lx, Ld = split_triangle(L.indptr, L.indices, L.data, True)
+    Up, Ui, Ux, Ud = split_triangle(U.indptr, U.indices, U.data, False)
+    return LUParts(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, lu.perm_r, lu.perm_c)
+
+
+#: A preferred row whose part of S = G H Gᵀ outside the span of the rows before it is below this
+#: fraction of its own diagonal is (numerically) dependent on them and left out of a warm start.
+DEPENDENCE = 1e-10
+
+
+def _independent(S: FloatArray) -> tuple[IntArray, FloatArray]:
+    """A maximal well-conditioned subset of rows for a warm start, and its Cholesky factor.
+
+    S: G_J H G_Jᵀ (k×k, symmetric positive semidefinite). Dependent rows occur where a preferred
+    bound restates an equality (a held curvature at its limit) or another preferred row. Pivoted
+    Cholesky (LAPACK dpstrf) of the unit-diagonal D^(-1/2) S D^(-1/2) stops at the first pivot
+    below :data:`DEPENDENCE`, which picks the subset in one O(k³) factorisation (instead of adding
+    the rows one at a time with a rank test each). Returns (positions into S in pivot order,
+    lower-triangular L with L Lᵀ = S[keep][:, keep])."""
+    d = np.diag(S).copy()
+    ok = np.flatnonzero(d > 0.0)
+    if not len(ok):
+        return ok, np.zeros((0, 0))
+    r = np.sqrt(d[ok])
+    unit = S[np.ix_(ok, ok)] / np.outer(r, r)
+    c, piv, rank, info = sla.lapack.dpstrf(unit, tol=DEPENDENCE, lower=1)
+    if info < 0:
+        return ok[:0], np.zeros((0, 0))
+    sel = np.asarray(piv[:rank], dtype=np.intp) - 1
+    L = r[sel, None] * np.tril(c[:rank, :rank])
+    return ok[sel], L
+
+
+def _preferred(prefer: tuple[IntArray, IntArray], index: IntArray) -> IntArray:
+    """Positions among the one-sided constraints of the preferred (row, side) pairs that exist as
+    inequalities here (sorted, unique); ``index`` (2, m): the position of each row's upper bound
+    (row 0) and lower bound (row 1), −1 where it has none."""
+    m = index.shape[1]
+    rows, sides = np.asarray(prefer[0], dtype=np.intp), np.asarray(prefer[1])
+    ok = (rows >= 0) & (rows < m)
+    js = index[(sides[ok] < 0).astype(np.intp), rows[ok]]
+    return np.unique(js[js >= 0])
+
+
+#: Regularisation δ of the multipliers' diagonal block in :func:`_equality_optimum`'s LDLᵀ
+#: factorisation (QP units). With −δ there the KKT matrix is quasi-definite (P is positive
+#: definite), so QDLDL factorises it without pivoting whatever the equality or preferred rows
+#: (dependent ones included); iterative refinement against δ = 0 then removes δ's effect.
+REGULARISATION = 1e-12
+#: Steps of iterative refinement allowed (QDLDL does not pivot: on an ill-conditioned KKT matrix
+#: its first solve can be off by 1e-3 of the right-hand side; each step gains 3-5 digits).
+REFINEMENTS = 4
+#: Tries of the preferred active set (each corrected by the last one's signs and violations) before
+#: the dual method takes over, started from the preferred set itself.
+FAST_ROUNDS = 6
+
+
+class _KKTPattern(NamedTuple):
+    """K₀ = [[P, Eᵀ], [E, 0]] for one set of equality rows E: the rows, their entries in A's CSC
+    data (sel), K₀'s full pattern and the upper triangle with −δ on the multipliers' diagonal
+    (the matrix QDLDL factorises), each with the gather from the values
+    [P data, A data of the equality rows, the costless variables' regularisation, −δ]. Each solve
+    puts its values into ``full`` and ``upper`` (their data is replaced, the patterns stay)."""
+
+    eq_rows: IntArray
+    sel: IntArray
+    full: sp.csc_matrix
+    gather: IntArray
+    upper: sp.csc_matrix
+    gather_upper: IntArray
+
+
+class _Rows(NamedTuple):
+    """What one bound pattern of the rows (which are equalities, which have an upper or a lower
+    bound) fixes in :meth:`DualActiveSet.solve`: K₀'s pattern, the one-sided rows (uppers ``up``,
+    then lowers ``lo``) with their rows of A and signs, the positions in A's CSR data of their
+    entries and each entry's one-sided row, the normalised rows' matrix (its data replaced by
+    each solve) and each (side, row)'s position (for :func:`_preferred`)."""
+
+    kkt: _KKTPattern
+    up: IntArray
+    lo: IntArray
+    crow: IntArray
+    csgn: FloatArray
+    src: IntArray
+    g_row: IntArray
+    Gs: sp.csr_matrix
+    position: IntArray
+
+
+#: Room for active rows a solve starts with (doubled when full, which copies the columns): enough
+#: for the first QP of a cold 100 m plan.
+COLD_CAP = 128
+
+#: Bound patterns kept per :class:`DualActiveSet` (an SQP uses one or two; a replan's held prefix
+#: of curvatures changes its equality rows).
+PATTERNS = 8
+
+
+class _Shortcut:
+    """The KKT matrix of :func:`_equality_optimum` in a pattern kept across tries and SQP iterations,
+    so that QDLDL's symbolic analysis (AMD ordering, elimination tree: most of a factorisation's
+    work) is done once per pattern and each try only refactorises numerically.
+
+    The pattern holds the rows U ⊇ J of every try so far: a row of U outside J gets zero couplings
+    and −1 on its diagonal, so its multiplier is exactly 0 and the system is exactly that of J. U
+    grows when a try brings a row outside it, and starts again from J when it has become more than
+    twice as large as needed (a long run of replans). ``key`` identifies the equality rows and the
+    one-sided rows whose positions J indexes."""
+
+    def __init__(self) -> None:
+        self.key = b""
+        self.rows = np.zeros(0, np.intp)
+        self.solver: qdldl.Solver | None = None
+        self._member = np.zeros(0, bool)  # which one-sided rows are in U
+        self._up = sp.csc_matrix((0, 0))  # the augmented matrix in U's pattern (data replaced per try)
+
+    def matrix(
+        self, key: bytes, K_up: sp.csc_matrix, Gs: sp.csr_matrix, gnorm: FloatArray, js: IntArray
+    ) -> tuple[sp.csc_matrix, NDArray[np.bool_], bool]:
+        """(the augmented upper triangle for rows js, which rows of U are js, whether the pattern is
+        the one factorised before)."""
+        known = key == self.key and self.solver is not None
+        same = known and bool(self._member[js].all()) and len(self.rows) <= 2 * len(js) + 64
+        if not same:
+            rows = np.union1d(self.rows, js) if known else js.copy()
+            if len(rows) > 2 * len(js) + 64:
+                rows = js.copy()
+            self.key, self.rows, self.solver = key, rows, None
+            self._member = np.zeros(Gs.shape[0], bool)
+            self._member[rows] = True
+            self._layout(K_up, Gs)
+        chosen = np.zeros(Gs.shape[0], bool)
+        chosen[js] = True
+        enabled = chosen[self.rows]
+        g_data = Gs.data[self._pos] * (gnorm[self.rows] * enabled)[self._row]
+        data = np.empty(self._nnz)
+        data[: K_up.nnz] = K_up.data
+        data[self._g_slots] = g_data
+        data[self._d_slots] = np.where(enabled, -REGULARISATION, -1.0)
+        self._up.data = data
+        return self._up, enabled, same
+
+    def _layout(self, K_up: sp.csc_matrix, Gs: sp.csr_matrix) -> None:
+        nk, rows = K_up.shape[0], self.rows
+        k = len(rows)
+        counts = np.diff(Gs.indptr)[rows]
+        g_indptr = np.concatenate([[0], np.cumsum(counts)])
+        self._pos = np.repeat(Gs.indptr[rows] - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
+        self._row = np.repeat(np.arange(k), counts)
+        # column nk + i: row i's entries of G, then its diagonal
+        col_start = K_up.nnz + g_indptr[:-1] + np.arange(k)
+        self._g_slots = np.repeat(col_start - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
+        self._d_slots = col_start + counts
+        self._nnz = K_up.nnz + g_indptr[-1] + k
+        self._indices = np.empty(self._nnz, dtype=np.intp)
+        self._indices[: K_up.nnz] = K_up.indices
+        self._indices[self._g_slots] = Gs.indices[self._pos]
+        self._indices[self._d_slots] = nk + np.arange(k)
+        indptr = np.concatenate([K_up.indptr, K_up.nnz + g_indptr[1:] + np.arange(1, k + 1)])
+        size = nk + k
+        self._up = sp.csc_matrix((np.zeros(self._nnz), self._indices, indptr), shape=(size, size))
+
+    def factor(self, up: sp.csc_matrix, same: bool) -> qdldl.Solver | None:
+        """QDLDL's factors of ``up``: a numeric refactorisation when the pattern is the one analysed."""
+        try:
+            if same and self.solver is not None:
+                self.solver.update(up, upper=True)
+            else:
+                self.solver = qdldl.Solver(up, upper=True)
+        except (RuntimeError, ValueError):
+            self.solver = None
+        return self.solver
+
+
+def _equality_optimum(
+    shortcut: _Shortcut,
+    key: bytes,
+    K_up: sp.csc_matrix,
+    Gs: sp.csr_matrix,
+    gnorm: FloatArray,
+    js: IntArray,
+    h: FloatArray,
+    q: FloatArray,
+    b_eq: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """(x, ν, λ) of min ½xᵀPx + qᵀx s.t. Ex = b, G_J x = h_J (the one-sided rows js, sorted, held as
+    equalities) in one factorisation of
+        [[P, Eᵀ, G_Jᵀ], [E, −δI, 0], [G_J, 0, −δI]] [x; ν; λ] = [−q; b; h_J]   (δ: REGULARISATION),
+    refined against δ = 0 to a residual ≤ 1e-11·(1 + ‖rhs‖∞); None if it cannot be. K_up: K₀'s
+    upper triangle with −δ on the multipliers' diagonal; Gs, gnorm: the normalised one-sided rows
+    and their norms (G_J = the rows js of Gs times their norms); shortcut, key: the kept pattern
+    (:class:`_Shortcut`).
+
+    If λ ≥ 0 and x satisfies every other row, (x, ν, λ) meets all optimality conditions of the QP,
+    and x is its unique minimiser (P is positive definite): this is how a replan whose active set
+    did not change is solved by one factorisation, instead of the dual method's warm start, which
+    needs a solve per preferred row."""
+    nk = K_up.shape[0]
+    n = Gs.shape[1]
+    up, enabled, same = shortcut.matrix(key, K_up, Gs, gnorm, js)
+    ldl = shortcut.factor(up, same)
+    if ldl is None:
+        return None
+    res = np.empty(up.shape[0])
+    # the regularisation put back: the multipliers of E and of J (the other rows' −1 is exact)
+    back = np.concatenate([np.full(nk - n, REGULARISATION), np.where(enabled, REGULARISATION, 0.0)])
+    h_rows = np.zeros(len(enabled))
+    h_rows[enabled] = h[js]
+    rhs = np.concatenate([-q, b_eq, h_rows])
+    scale = 1.0 + float(np.max(np.abs(rhs), initial=0.0))
+    sol = ldl.solve(rhs)
+    for _ in range(REFINEMENTS + 1):
+        # res = rhs − (the unregularised augmented matrix) sol
+        worst = kkt_residual(up.indptr, up.indices, up.data, sol, back, n, rhs, res)
+        if not math.isfinite(worst):
+            return None
+        if worst <= 1e-11 * scale:
+            return sol[:n], sol[n:nk], sol[nk:][enabled]
+        sol = sol + ldl.solve(res)
+    return None

@@ -1,0 +1,1 @@
+"""Figures and animations (matplotlib, imported only by these modules)."""

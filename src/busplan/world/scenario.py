@@ -1,0 +1,470 @@
+"""Scenarios: the bus, the reference path, the start state and the labelled regions.
+
+This module holds the in-memory scenario (:class:`Scenario`) and reads scenario files (TOML or JSON,
+docs/scenario-format.md) with :func:`load_scenario`. Reading happens in three steps, each with its
+own errors, all raised as :class:`ScenarioError` naming the file and the field path
+(``regions[3].polygon``, 0-based):
+
+1. text: the file must exist (else :class:`InputFileError`), be UTF-8, non-empty, valid TOML/JSON;
+2. structure: a pydantic schema with strict types and no unknown keys (:func:`scenario_from_dict`);
+3. meaning: the bus, the reference path, simple polygons (or bands along the path), at least one
+   drivable region, and a start pose whose body is in allowed space and wheelbase in drivable space.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import re
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from shapely.geometry import Polygon
+from shapely.geometry.polygon import orient
+
+from busplan.core.errors import GeometryError, InputFileError, ScenarioError, VehicleError
+from busplan.core.geometry import ReferencePath
+from busplan.core.vehicle import PRESETS, Bus
+from busplan.world.labels import Label, Region
+from busplan.world.space import labelled_space
+
+#: Sampling step of band regions along the reference [m].
+BAND_STEP = 0.25
+#: Bands are clamped to stations [−BAND_MARGIN, length + BAND_MARGIN] [m].
+BAND_MARGIN = 20.0
+#: Tolerance of the start-pose containment check [m].
+START_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class StartState:
+    """Rear-axle start state: lateral_offset e_y [m] (left positive), heading_error e_ψ [rad],
+    curvature u_0 [1/m]."""
+
+    lateral_offset: float = 0.0
+    heading_error: float = 0.0
+    curvature: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a plan needs. ``planner`` holds the file's [planner] overrides (setting name →
+    value), applied on top of the defaults by :func:`busplan.plan` unless settings are given."""
+
+    name: str
+    bus: Bus
+    reference: ReferencePath
+    regions: tuple[Region, ...]
+    start: StartState = field(default_factory=StartState)
+    description: str = ""
+    planner: dict[str, Any] = field(default_factory=dict)
+    source: str | None = None
+    #: Objects derived from this scenario alone, made once by their makers (e.g. the judge's
+    #: prepared space), keyed by their type; never pickled, never compared.
+    memo: dict[Any, Any] = field(default_factory=lambda: Memo(), init=False, repr=False, compare=False)
+
+    def start_pose(self) -> tuple[float, float, float]:
+        """Cartesian rear-axle pose at the start: x [m], y [m], heading [rad]."""
+        return start_pose(self.reference, self.start)
+
+
+class Memo(dict[Any, Any]):
+    """A scenario's memo of derived objects: a dict that pickles (and copies) as an empty one, so a
+    scenario sent to another process carries only its data."""
+
+    def __reduce__(self) -> tuple[type[Memo], tuple[()]]:
+        return (Memo, ())
+
+
+# ---------------------------------------------------------------------- pose helpers
+def start_pose(reference: ReferencePath, start: StartState) -> tuple[float, float, float]:
+    """Rear axle at γ(0) + e_y·n(0), heading ψr(0) + e_ψ → (x [m], y [m], heading [rad])."""
+    p = reference.to_cartesian(0.0, start.lateral_offset)
+    return float(p[0]), float(p[1]), float(reference.heading(0.0)) + start.heading_error
+
+
+def place(points: ArrayLike, x: float, y: float, heading: float) -> NDArray[np.float64]:
+    """Vehicle-frame points (N×2) [m] → Cartesian, for the rear axle at (x, y) [m] with ``heading`` [rad]."""
+    pts = np.asarray(points, dtype=float)
+    c, s = math.cos(heading), math.sin(heading)
+    return pts @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+
+
+def band_polygon(
+    reference: ReferencePath,
+    from_s: float,
+    to_s: float,
+    right: float,
+    left: float,
+    *,
+    step: float = BAND_STEP,
+) -> Polygon:
+    """The strip {γ(s) + e·n(s) : s ∈ [from_s, to_s], e ∈ [right, left]} as a polygon.
+
+    from_s, to_s: stations along the reference [m], clamped to [−BAND_MARGIN, length + BAND_MARGIN]
+    (beyond [0, length] the path continues straight); right < left: lateral offsets [m], left positive.
+    The outline is sampled every ≤ ``step`` [m] of station, along ``right`` then back along ``left``.
+    The result may be invalid (self-intersecting) where an offset passes the centre of curvature.
+    """
+    lo = max(from_s, -BAND_MARGIN)
+    hi = min(to_s, reference.length + BAND_MARGIN)
+    n = max(math.ceil((hi - lo) / step - 1e-9), 1)
+    s = np.linspace(lo, hi, n + 1)
+    r = reference.to_cartesian(s, np.full_like(s, right))
+    lft = reference.to_cartesian(s, np.full_like(s, left))
+    return Polygon(np.concatenate([r, lft[::-1]]))
+
+
+# ---------------------------------------------------------------------- file schema (structure only)
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+XY = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+
+
+class _Table(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+class _VehicleTable(_Table):
+    preset: str = "citybus-12m"
+    name: str | None = None
+    wheelbase: Finite | None = None
+    front_overhang: Finite | None = None
+    rear_overhang: Finite | None = None
+    width: Finite | None = None
+    max_curvature: Finite | None = None
+    max_curvature_rate: Finite | None = None
+
+
+class _ReferenceTable(_Table):
+    points: Annotated[list[XY], Field(min_length=2)]
+
+
+class _StartTable(_Table):
+    lateral_offset: Finite = 0.0
+    heading_error: Finite = 0.0
+    curvature: Finite = 0.0
+
+
+class _BandTable(_Table):
+    from_s: Finite = -BAND_MARGIN
+    to_s: Finite = math.inf  # i.e. length + BAND_MARGIN after clamping
+    right: Finite
+    left: Finite
+
+
+class _RegionTable(_Table):
+    label: Literal["drivable", "sweepable", "obstacle"]
+    polygon: list[XY] | None = None
+    band: _BandTable | None = None
+    name: str = ""
+    side: Literal["left", "right"] | None = None
+
+
+class _ScenarioFile(_Table):
+    name: str | None = None
+    description: str = ""
+    vehicle: _VehicleTable = Field(default_factory=_VehicleTable)
+    reference: _ReferenceTable
+    start: _StartTable = Field(default_factory=_StartTable)
+    planner: dict[str, Any] = Field(default_factory=dict)
+    regions: list[_RegionTable] = Field(default_factory=list)
+
+
+_TABLES: dict[tuple[str, ...], type[_Table]] = {
+    (): _ScenarioFile,
+    ("vehicle",): _VehicleTable,
+    ("reference",): _ReferenceTable,
+    ("start",): _StartTable,
+    ("regions",): _RegionTable,
+    ("regions", "band"): _BandTable,
+}
+_BUS_FIELDS = ("wheelbase", "front_overhang", "rear_overhang", "width", "max_curvature", "max_curvature_rate")
+
+
+def _field_path(loc: Sequence[int | str]) -> str:
+    """('regions', 3, 'polygon') → 'regions[3].polygon'."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _describe(value: Any) -> str:
+    kind = {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "table"}
+    text = repr(value)
+    if len(text) > 40:
+        text = text[:37] + "..."
+    return f"{text} ({kind.get(type(value), type(value).__name__)})"
+
+
+def _explain(err: Mapping[str, Any]) -> str:
+    """A pydantic error → a sentence in the vocabulary of the file format."""
+    kind, loc = err["type"], err["loc"]
+    if kind == "missing":
+        return "required key is missing"
+    if kind == "extra_forbidden":
+        model = _TABLES.get(tuple(p for p in loc[:-1] if isinstance(p, str)))
+        allowed = f"; allowed keys: {', '.join(model.model_fields)}" if model else ""
+        return f"unknown key {loc[-1]!r}{allowed}"
+    if kind in ("model_type", "dict_type"):
+        return f"must be a table (a JSON object), got {_describe(err.get('input'))}"
+    return f"{err['msg']}, got {_describe(err.get('input'))}"
+
+
+def _schema_error(exc: ValidationError, file: str | None) -> ScenarioError:
+    errors = exc.errors()
+    first = errors[0]
+    message = _explain(first)
+    if len(errors) > 1:
+        more = "".join(f"\n  {_field_path(e['loc'])}: {_explain(e)}" for e in errors[1:6])
+        tail = f"\n  ... and {len(errors) - 6} more" if len(errors) > 6 else ""
+        message += f" (and {len(errors) - 1} more problem(s):{more}{tail})"
+    return ScenarioError(message, file=file, field=_field_path(first["loc"]) or None)
+
+
+# ---------------------------------------------------------------------- reading text
+def _read_text(path: Path, file: str) -> str:
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise InputFileError(f"{file}: no such file") from None
+    except IsADirectoryError:
+        raise InputFileError(f"{file}: is a directory, not a scenario file") from None
+    except PermissionError:
+        raise InputFileError(f"{file}: permission denied (cannot read the file)") from None
+    except OSError as exc:
+        raise InputFileError(f"{file}: cannot read the file: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ScenarioError(
+            f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at line {line} (offset {exc.start}); "
+            "save the file as UTF-8",
+            file=file,
+        ) from None
+    if not text.strip():
+        raise ScenarioError("the file is empty; a scenario needs at least a [reference] table", file=file)
+    return text
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")
+        out[key] = value
+    return out
+
+
+def _parse_text(text: str, suffix: str, file: str) -> dict[str, Any]:
+    if suffix == ".toml":
+        try:
+            return tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"TOML syntax error: {exc}", file=file) from None
+    try:
+        data = json.loads(text, object_pairs_hook=_no_duplicates)
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(
+            f"JSON syntax error at line {exc.lineno}, column {exc.colno}: {exc.msg}", file=file
+        ) from None
+    except ValueError as exc:  # a duplicate key
+        raise ScenarioError(f"JSON error: {exc}", file=file) from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"the top level must be a JSON object, got {_describe(data)}", file=file)
+    return data
+
+
+def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+    """Read and validate a scenario file (``.toml`` or ``.json``, docs/scenario-format.md).
+
+    Raises :class:`InputFileError` if the path is missing, a directory or unreadable, and
+    :class:`ScenarioError` (message: ``file: field.path: what is wrong``) for anything invalid inside.
+    """
+    p = Path(path)
+    file = str(path)
+    suffix = p.suffix.lower()
+    text = _read_text(p, file)
+    if suffix not in (".toml", ".json"):
+        raise ScenarioError(
+            f"unsupported file type {p.suffix or '(none)'!r}: a scenario file ends in .toml or .json",
+            file=file,
+        )
+    data = _parse_text(text, suffix, file)
+    return scenario_from_dict(data, file=file, default_name=p.stem)
+
+
+def scenario_from_dict(
+    data: Mapping[str, Any], *, file: str | None = None, default_name: str = "scenario"
+) -> Scenario:
+    """Validate a parsed scenario document (the structure of the TOML/JSON file) into a :class:`Scenario`.
+
+    file: named in error messages and stored as ``Scenario.source``; default_name: the scenario name
+    when the document has none.
+    """
+    try:
+        doc = _ScenarioFile.model_validate(data)
+    except ValidationError as exc:
+        raise _schema_error(exc, file) from None
+    return _Builder(file).build(doc, default_name)
+
+
+# ---------------------------------------------------------------------- meaning
+_VALIDITY_AT = re.compile(r"\[\s*([-+0-9.eE]+)\s+([-+0-9.eE]+)\s*\]")
+
+
+class _Builder:
+    """Checks the meaning of a structurally valid document and builds the :class:`Scenario`."""
+
+    def __init__(self, file: str | None) -> None:
+        self.file = file
+
+    def error(self, message: str, where: str | None) -> ScenarioError:
+        return ScenarioError(message, file=self.file, field=where)
+
+    def build(self, doc: _ScenarioFile, default_name: str) -> Scenario:
+        bus = self.bus(doc.vehicle)
+        try:
+            reference = ReferencePath.from_points(doc.reference.points)
+        except GeometryError as exc:
+            raise self.error(str(exc), "reference.points") from None
+        planner = self.planner(doc.planner)
+        regions = tuple(self.region(r, i, reference) for i, r in enumerate(doc.regions))
+        if not any(r.label == Label.DRIVABLE for r in regions):
+            raise self.error(
+                "no drivable region: the wheels have nowhere to go; "
+                'add a [[regions]] with label = "drivable"',
+                "regions",
+            )
+        start = StartState(**doc.start.model_dump())
+        self.check_start(bus, reference, start, regions)
+        return Scenario(
+            name=doc.name if doc.name is not None else default_name,
+            bus=bus,
+            reference=reference,
+            regions=regions,
+            start=start,
+            description=doc.description,
+            planner=planner,
+            source=self.file,
+        )
+
+    def bus(self, v: _VehicleTable) -> Bus:
+        if v.preset not in PRESETS:
+            raise self.error(
+                f"unknown vehicle preset {v.preset!r}; known presets: {', '.join(sorted(PRESETS))}",
+                "vehicle.preset",
+            )
+        overrides = {k: float(val) for k in _BUS_FIELDS if (val := getattr(v, k)) is not None}
+        for key, value in overrides.items():  # one at a time, so that the error names its field
+            try:
+                Bus.preset(v.preset, **{key: value})
+            except VehicleError as exc:
+                raise self.error(str(exc), f"vehicle.{key}") from None
+        try:
+            bus = Bus.preset(v.preset, **overrides)
+        except VehicleError as exc:
+            raise self.error(str(exc), "vehicle") from None
+        return bus if v.name is None else dataclasses.replace(bus, name=v.name)
+
+    def planner(self, table: dict[str, Any]) -> dict[str, Any]:
+        for key, value in table.items():
+            ok = isinstance(value, bool | int | str) or (isinstance(value, float) and math.isfinite(value))
+            if not ok:
+                raise self.error(
+                    "a planner setting must be a finite number, a boolean or a string, "
+                    f"got {_describe(value)}",
+                    f"planner.{key}",
+                )
+        return dict(table)
+
+    def region(self, r: _RegionTable, i: int, reference: ReferencePath) -> Region:
+        where = f"regions[{i}]"
+        if r.polygon is not None and r.band is not None:
+            raise self.error("give either polygon or band, not both", where)
+        if r.side is not None and r.label != Label.OBSTACLE:
+            raise self.error(
+                f"side is only allowed on obstacles; this region is {r.label!r}", f"{where}.side"
+            )
+        if r.polygon is not None:
+            poly = self.polygon(np.asarray(r.polygon, dtype=float), f"{where}.polygon")
+        elif r.band is not None:
+            poly = self.band(r.band, reference, f"{where}.band")
+        else:
+            raise self.error("a region needs a polygon or a band (neither is given)", where)
+        return Region(label=Label(r.label), polygon=poly, name=r.name, side=r.side)
+
+    def polygon(self, xy: NDArray[np.float64], where: str, what: str = "polygon") -> Polygon:
+        if len(xy) >= 2 and np.array_equal(xy[0], xy[-1]):
+            xy = xy[:-1]  # an explicitly closed ring
+        if len(xy) < 3:
+            raise self.error(f"a {what} needs at least 3 vertices, got {len(xy)}", where)
+        poly = Polygon(xy)
+        scale = max(float(np.ptp(xy, axis=0).max()), 1.0)
+        if shapely.MultiPoint(xy).convex_hull.area <= 1e-9 * scale * scale:
+            raise self.error(f"{what} has zero area: its vertices are collinear or coincide", where)
+        if not poly.is_valid:
+            reason = shapely.is_valid_reason(poly)
+            m = _VALIDITY_AT.search(reason)
+            near = f" near ({float(m.group(1)):.1f}, {float(m.group(2)):.1f})" if m else ""
+            if "Self-intersection" in reason:
+                raise self.error(f"{what} self-intersects{near}; a region must be a simple polygon", where)
+            raise self.error(f"invalid {what}{near}: {reason}", where)
+        return orient(poly, 1.0)
+
+    def band(self, b: _BandTable, reference: ReferencePath, where: str) -> Polygon:
+        if not b.right < b.left:
+            raise self.error(f"right ({b.right:g} m) must be below left ({b.left:g} m)", where)
+        if not b.from_s < b.to_s:
+            raise self.error(f"from_s ({b.from_s:g} m) must be below to_s ({b.to_s:g} m)", where)
+        lo, hi = max(b.from_s, -BAND_MARGIN), min(b.to_s, reference.length + BAND_MARGIN)
+        if not hi - lo > 1e-9:
+            raise self.error(
+                f"the band [{b.from_s:g}, {b.to_s:g}] m lies outside the stations "
+                f"[{-BAND_MARGIN:g}, {reference.length + BAND_MARGIN:.1f}] m of the reference path",
+                where,
+            )
+        s = np.linspace(lo, hi, max(math.ceil((hi - lo) / BAND_STEP), 1) + 1)
+        kappa = reference.curvature(s)
+        for name, offset in (("right", b.right), ("left", b.left)):
+            reach = kappa * offset  # the offset curve folds where 1 − κ·e ≤ 0
+            j = int(np.argmax(reach))
+            if reach[j] >= 1.0:
+                raise self.error(
+                    f"offset {offset:g} m passes the centre of curvature (radius {1 / abs(kappa[j]):.2f} m "
+                    f"at s = {s[j]:.2f} m), so the band would self-intersect",
+                    f"{where}.{name}",
+                )
+        return self.polygon(
+            np.asarray(band_polygon(reference, lo, hi, b.right, b.left).exterior.coords), where, "band"
+        )
+
+    def check_start(
+        self, bus: Bus, reference: ReferencePath, start: StartState, regions: tuple[Region, ...]
+    ) -> None:
+        x, y, heading = start_pose(reference, start)
+        space = labelled_space(regions)
+        pose = f"rear axle at ({x:.2f}, {y:.2f}) m, heading {heading:.3f} rad"
+        for part, outline, room, what in (
+            ("body", bus.outline(), space.allowed, "obstacle space (outside drivable ∪ sweepable)"),
+            ("wheelbase", bus.wheelbase_outline(), space.drivable, "non-drivable space"),
+        ):
+            shape = Polygon(place(outline, x, y, heading))
+            if not shape.within(room.buffer(START_TOLERANCE)):
+                out = shape.difference(room)
+                c = out.representative_point() if not out.is_empty else shape.centroid
+                raise self.error(
+                    f"the bus {part} at the start pose ({pose}) reaches {out.area:.3g} m² into {what}, "
+                    f"near ({c.x:.2f}, {c.y:.2f}); move the start or extend the regions",
+                    "start",
+                )
