@@ -35,6 +35,7 @@ from busplan.core.vehicle import PointSet
 from busplan.io.files import atomic_write
 from busplan.planning.distortion import body_spec, exact_offsets
 from busplan.qp.problem import QPResult, QPWorkspace
+from busplan.qp.status import QPStatus
 from busplan.tools import fuzz as fz
 from busplan.world.scenario import load_scenario, scenario_from_dict
 
@@ -440,7 +441,8 @@ def test_osqp_solved_inaccurate_is_retried_or_reported(monkeypatch: pytest.Monke
 
     def inaccurate(self: QPWorkspace, *args: Any) -> QPResult:
         res = real(self, *args)
-        return dataclasses.replace(res, status="solved inaccurate") if res.status == "solved" else res
+        solved = res.status is QPStatus.SOLVED
+        return dataclasses.replace(res, status=QPStatus.SOLVED_INACCURATE) if solved else res
 
     monkeypatch.setattr(QPWorkspace, "_solve_osqp", inaccurate)
     sc = load_scenario(EXAMPLE)

@@ -45,6 +45,7 @@ from busplan.qp.dual_steps import (
     row_slacks,
     split_triangle,
 )
+from busplan.qp.status import QPStatus
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -53,14 +54,14 @@ INF = np.inf
 
 @dataclass(frozen=True)
 class ActiveSetResult:
-    """Outcome of :meth:`DualActiveSet.solve`: status "solved", "primal infeasible", "maximum iterations
-    reached", "run time limit reached" or "numerical failure"; x, y as in :class:`QPResult` (when
+    """Outcome of :meth:`DualActiveSet.solve`: a :class:`QPStatus` (solved, primal infeasible, maximum
+    iterations reached, run time limit reached or numerical failure); x, y as in :class:`QPResult` (when
     primal infeasible, y is the certificate: multipliers y with Σ y_i a_i = 0 over the rows, y ≥ 0 on
     upper and ≤ 0 on lower bounds of the inequality rows involved, that no x can satisfy); the
     active set as (row, side) with side +1 (upper bound) or −1 (lower bound); iterations = steps
     (each adds or drops one constraint)."""
 
-    status: str
+    status: QPStatus
     x: FloatArray
     y: FloatArray
     iterations: int
@@ -217,6 +218,12 @@ class DualActiveSet:
         self._kkt: dict[bytes, _KKTPattern] = {}
         self._shortcut = _Shortcut()
 
+    def new_problem(self) -> None:
+        """Start a new sequence of QPs (a new plan): forget the KKT shortcut's kept pattern, whose
+        elimination order would otherwise carry the rounding of earlier plans into this one. The
+        per-bound-pattern matrices stay (their values are replaced at every solve)."""
+        self._shortcut = _Shortcut()
+
     def _kkt_pattern(self, eq: NDArray[np.bool_]) -> _KKTPattern:
         """K₀'s patterns for this set of equality rows (cached): see :class:`_KKTPattern`."""
         key = eq.tobytes()
@@ -315,7 +322,39 @@ class DualActiveSet:
         Otherwise the preferred rows start the dual method as active rows (dropping, in rounds, those
         whose multipliers come out negative), a valid start of the method, so the answer stays
         exact; its steps then only fix what changed.
-        tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's)."""
+        tolerance: on a row's violation / ‖row‖ for this solve (default: the instance's).
+
+        Steps: this solve's rows and K₀ (:meth:`_problem`), the preferred set's tries
+        (:meth:`_try_preferred`), K₀'s factorisation (:func:`_factorise`), the dual method
+        (:meth:`_dual_method`)."""
+        qp = self._problem(data, lower, upper, q, tolerance)
+        # the working set is made before the factorisation, as the unsplit solve made it: the heap layout
+        # this gives the compiled steps' arrays measured 5-10 % faster steps in benchmarks/bench_plan.py
+        W = _ActiveSet(qp.K.shape[0], COLD_CAP)
+        js = _preferred(prefer, qp.rows.position) if prefer is not None else np.zeros(0, np.intp)
+        x = np.zeros(self.n)
+        if len(js):
+            # js itself, not the tries' corrections (they may wander), is the better start of the dual method
+            proved, x = self._try_preferred(qp, js)
+            if proved is not None:
+                return proved
+        factored = _factorise(qp.K, qp.qv, qp.b_eq)
+        if factored is None:
+            return qp.result(QPStatus.NUMERICAL_FAILURE, x)
+        lu, base = factored
+        return self._dual_method(qp, W, js, lu, base, max_iter, deadline)
+
+    def _problem(
+        self,
+        data: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        q: FloatArray | None,
+        tolerance: float | None,
+    ) -> _Problem:
+        """One solve's QP in the solver's own terms (:class:`_Problem`): the bound pattern's rows
+        (:meth:`_rows_of`, cached), K₀'s values put into its kept pattern, A's rows (``self._R``) and
+        the normalised one-sided rows (``rows.Gs``) with this solve's data, norms and bounds."""
         n, m = self.n, self.m
         qv = np.zeros(n) if q is None else np.asarray(q, dtype=float)
         data, lower, upper = (np.ascontiguousarray(v, dtype=np.float64) for v in (data, lower, upper))
@@ -325,8 +364,7 @@ class DualActiveSet:
         rows = self._rows.get(key)
         if rows is None:
             rows = self._rows_of(key, kinds)
-        kkt, up, crow, csgn = rows.kkt, rows.up, rows.crow, rows.csgn
-        eq_rows = kkt.eq_rows
+        kkt, crow = rows.kkt, rows.crow
         values = np.concatenate([self.P_full.data, data[kkt.sel], [self._reg, -REGULARISATION]])
         K = kkt.full
         K.data = values[kkt.gather]
@@ -336,118 +374,73 @@ class DualActiveSet:
         R.data, Gs.data = np.empty(len(data)), np.empty(len(rows.src))
         gnorm, h, h_norm = np.empty(len(crow)), np.empty(len(crow)), np.empty(len(crow))
         one_sided_rows(
-            data, self._csr_perm, R.indptr, crow, csgn, len(up), lower, upper, rows.src, rows.g_row,
-            R.data, gnorm, h, h_norm, Gs.data,
+            data, self._csr_perm, R.indptr, crow, rows.csgn, len(rows.up), lower, upper, rows.src,
+            rows.g_row, R.data, gnorm, h, h_norm, Gs.data,
         )  # fmt: skip
-        W = _ActiveSet(K.shape[0], COLD_CAP)
-        it = 0
-
-        def result(status: str, y: FloatArray | None = None, wa: IntArray | None = None) -> ActiveSetResult:
-            wa = W.idx if wa is None else wa
-            y_out = np.zeros(m) if y is None else y
-            return ActiveSetResult(status, x, y_out, it, crow[wa], csgn[wa].astype(np.intp))
-
-        x = np.zeros(n)
         tol = self.tolerance if tolerance is None else tolerance
-        b_eq = 0.5 * (lower[eq_rows] + upper[eq_rows])
-        js = _preferred(prefer, rows.position) if prefer is not None else np.zeros(0, np.intp)
-        if len(js):
-            # the preferred rows as the active set, corrected a few times (primal-dual active set:
-            # drop the rows with λ < 0, add the violated ones); accepted only once optimal
-            K_up = kkt.upper
-            K_up.data = values[kkt.gather_upper]
-            preferred = js
-            for _try in range(FAST_ROUNDS):
-                sol = _equality_optimum(self._shortcut, key, K_up, Gs, gnorm, js, h, qv, b_eq)
-                if sol is None:
-                    break
-                x, nu, lam = sol
-                negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
-                sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)
-                sn[js] = 0.0
-                violated = np.flatnonzero(sn > tol)
-                if not negative.any() and not len(violated):
-                    y = np.zeros(m)
-                    y[eq_rows] = nu
-                    np.add.at(y, crow[js], csgn[js] * np.maximum(lam, 0.0))
-                    return result("solved", y, js)
-                js = np.union1d(js[~negative], violated)
-            js = preferred  # the corrections may wander; the preferred set itself is the better start
-        try:
-            lu = spla.splu(K, permc_spec="COLAMD")
-        except RuntimeError:  # singular: dependent equality rows
-            return result("numerical failure")
-        base = lu.solve(np.concatenate([-qv, b_eq]))
-        if not np.all(np.isfinite(base)):  # P singular on the equalities' null space (e.g. a zero weight)
-            return result("numerical failure")
+        b_eq = 0.5 * (lower[kkt.eq_rows] + upper[kkt.eq_rows])
+        return _Problem(n, m, key, rows, values, K, R, qv, b_eq, gnorm, h, h_norm, tol)
 
-        def row(j: int) -> tuple[IntArray, FloatArray]:
-            a, b = R.indptr[crow[j]], R.indptr[crow[j] + 1]
-            return R.indices[a:b], csgn[j] * R.data[a:b]
+    def _try_preferred(self, qp: _Problem, js: IntArray) -> tuple[ActiveSetResult | None, FloatArray]:
+        """The primal-dual active-set shortcut: up to :data:`FAST_ROUNDS` times, the QP with the rows
+        js held as equalities (:func:`_equality_optimum`), then js corrected (the rows with λ < 0
+        dropped, the violated ones added). Returns (the "solved" result, 0 steps, once a try meets
+        every optimality condition, else None; the last try's x, zeros if none succeeded)."""
+        kkt, Gs = qp.rows.kkt, qp.rows.Gs
+        K_up = kkt.upper
+        K_up.data = qp.values[kkt.gather_upper]
+        x = np.zeros(qp.n)
+        for _try in range(FAST_ROUNDS):
+            sol = _equality_optimum(self._shortcut, qp.key, K_up, Gs, qp.gnorm, js, qp.h, qp.qv, qp.b_eq)
+            if sol is None:
+                break
+            x, nu, lam = sol
+            negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
+            sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, qp.h_norm)
+            sn[js] = 0.0
+            violated = np.flatnonzero(sn > qp.tol)
+            if not negative.any() and not len(violated):
+                y = qp.multipliers(nu, js, np.maximum(lam, 0.0))
+                return qp.result(QPStatus.SOLVED, x, js, iterations=0, y=y), x
+            js = np.union1d(js[~negative], violated)
+        return None, x
 
-        active = np.zeros(len(h), bool)
+    def _dual_method(
+        self,
+        qp: _Problem,
+        W: _ActiveSet,
+        js: IntArray,
+        lu: spla.SuperLU,
+        base: FloatArray,
+        max_iter: int,
+        deadline: float,
+    ) -> ActiveSetResult:
+        """Goldfarb–Idnani in the empty working set W, started from the preferred rows js
+        (:meth:`_warm_start`; none: from the equality-constrained optimum base = K₀⁻¹[−q; b]): up to 3
+        rounds of compiled steps until no row is violated by more than tol (:meth:`_Steps.run`), each
+        followed by the optimum on W recomputed from scratch (:meth:`_Problem.refit`,
+        :meth:`_Problem.primal`: no drift), accepted once no row is violated by more than 100·tol;
+        "numerical failure" if 3 rounds do not get there or the answer is not finite."""
+        active = np.zeros(len(qp.h), bool)
         if len(js):
-            self._warm_start(W, js, row, lu, base, h)
+            self._warm_start(W, js, qp.row, lu, base, qp.h)
             active[W.idx] = True
-        full = base - W.Hw[:, : len(W)] @ W.lam[: len(W)]
-        x = full[:n].copy()
-        sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)  # violation / ‖g‖ (> 0: violated)
-        sn[active] = 0.0
-        factors = _lu_parts(lu)
-        info = np.array([len(W), 0, -1], dtype=np.intp)
-        hp = np.empty(K.shape[0])
-        vv = np.empty(W.cap)
-        l1 = row_l1(Gs.indptr, Gs.data)
+        full, x, sn = qp.primal(W, base, active)
+        steps = _Steps(lu, W, qp)
         for _round in range(3):
-            while True:
-                if time.perf_counter() > deadline:
-                    return result("run time limit reached")
-                f = factors
-                code = dual_steps(
-                    f.Lp, f.Li, f.Lx, f.Ld, f.Up, f.Ui, f.Ux, f.Ud, f.perm_r, f.perm_c,
-                    Gs.indptr, Gs.indices, Gs.data, gnorm, sn, active,
-                    W.Hw, W.S, W.L, W.lam, W.ids, info, n, tol, max_iter, STEPS_PER_CALL, hp, vv, l1,
-                )  # fmt: skip
-                W.w, it = int(info[0]), int(info[1])
-                if code == DONE:
-                    break
-                if code == FULL:
-                    W.grow()
-                    vv = np.empty(W.cap)
-                elif code == MAX_ITER:
-                    return result("maximum iterations reached")
-                elif code == FAILURE:
-                    return result("numerical failure")
-                elif code == INFEASIBLE:
-                    # the dual ray λ_p = 1, λ_W = −vv (≥ 0), with the equality multipliers' rate,
-                    # leaves x unchanged and raises the dual objective without bound: a Farkas
-                    # certificate that g_p and the working set cannot hold together
-                    p, w = int(info[2]), len(W)
-                    ray = np.zeros(m)
-                    ray[eq_rows] = W.Hw[n:, :w] @ vv[:w] - hp[n:]
-                    wa = W.idx
-                    np.add.at(ray, crow[wa], csgn[wa] * -vv[:w])
-                    ray[crow[p]] += csgn[p]
-                    return result("primal infeasible", ray)
-            # the equality-constrained optimum on W, recomputed from scratch (no drift)
-            w = len(W)
-            wa = W.idx
-            if w:
-                W.lam[:w] = W.solve_s(csgn[wa] * (R @ base[:n])[crow[wa]] - h[wa])
-            full = base - W.Hw[:, :w] @ W.lam[:w]
-            x = full[:n].copy()
-            sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, h_norm)
-            sn[active] = 0.0
-            if np.max(sn, initial=-INF) <= 100 * tol:
+            stop = steps.run(qp, W, active, sn, max_iter, deadline)
+            if stop is not None:
+                return qp.result(stop[0], x, W.idx, steps.iterations, stop[1])
+            qp.refit(W, base)
+            full, x, sn = qp.primal(W, base, active)
+            if np.max(sn, initial=-INF) <= 100 * qp.tol:
                 break
         else:
-            return result("numerical failure")
+            return qp.result(QPStatus.NUMERICAL_FAILURE, x, W.idx, steps.iterations)
         if not np.all(np.isfinite(full)):
-            return result("numerical failure")
-        y = np.zeros(m)
-        y[eq_rows] = full[n:]
-        np.add.at(y, crow[wa], csgn[wa] * W.lam[:w])
-        return result("solved", y)
+            return qp.result(QPStatus.NUMERICAL_FAILURE, x, W.idx, steps.iterations)
+        y = qp.multipliers(full[qp.n :], W.idx, W.lam[: len(W)])
+        return qp.result(QPStatus.SOLVED, x, W.idx, steps.iterations, y)
 
     @staticmethod
     def _warm_start(
@@ -597,6 +590,164 @@ class _Rows(NamedTuple):
     g_row: IntArray
     Gs: sp.csr_matrix
     position: IntArray
+
+
+class _Problem(NamedTuple):
+    """One solve of :meth:`DualActiveSet.solve` in the solver's terms: n variables, m rows; the
+    bound pattern (key, rows: :class:`_Rows`, whose Gs holds this solve's normalised one-sided rows
+    g_j/‖g_j‖); K₀'s source values (values) and K₀ itself (K, CSC); A by rows (R, CSR); the linear
+    cost qv, the equality rows' right-hand side b_eq; for each one-sided row g_jᵀx ≤ h_j its norm
+    ‖g_j‖ (gnorm), h_j and h_j/‖g_j‖ (h_norm); the tolerance on violation/‖g‖ (tol)."""
+
+    n: int
+    m: int
+    key: bytes
+    rows: _Rows
+    values: FloatArray
+    K: sp.csc_matrix
+    R: sp.csr_matrix
+    qv: FloatArray
+    b_eq: FloatArray
+    gnorm: FloatArray
+    h: FloatArray
+    h_norm: FloatArray
+    tol: float
+
+    def row(self, j: int) -> tuple[IntArray, FloatArray]:
+        """One-sided row j's columns and entries (g_j = ±a_i, unnormalised)."""
+        crow, csgn, R = self.rows.crow, self.rows.csgn, self.R
+        a, b = R.indptr[crow[j]], R.indptr[crow[j] + 1]
+        return R.indices[a:b], csgn[j] * R.data[a:b]
+
+    def result(
+        self,
+        status: QPStatus,
+        x: FloatArray,
+        wa: IntArray | None = None,
+        iterations: int = 0,
+        y: FloatArray | None = None,
+    ) -> ActiveSetResult:
+        """The :class:`ActiveSetResult` with the active one-sided rows wa (default none) as (row, side)
+        and y (default zeros)."""
+        wa = np.zeros(0, np.intp) if wa is None else wa
+        y_out = np.zeros(self.m) if y is None else y
+        crow, csgn = self.rows.crow, self.rows.csgn
+        return ActiveSetResult(status, x, y_out, iterations, crow[wa], csgn[wa].astype(np.intp))
+
+    def multipliers(self, nu: FloatArray, wa: IntArray, lam: FloatArray) -> FloatArray:
+        """The rows' multipliers y (length m): ν on the equality rows, ±λ_j added on the row of each
+        active one-sided row wa[j] (+ for an upper bound, − for a lower one)."""
+        y = np.zeros(self.m)
+        y[self.rows.kkt.eq_rows] = nu
+        np.add.at(y, self.rows.crow[wa], self.rows.csgn[wa] * lam)
+        return y
+
+    def primal(
+        self, W: _ActiveSet, base: FloatArray, active: NDArray[np.bool_]
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(full, x, sn) for W's multipliers λ: full = base − Hw λ = K₀⁻¹[−q − G_Wᵀλ; b] (x, then the
+        equality multipliers), x = full[:n] (a copy), and each one-sided row's violation
+        sn_j = (g_jᵀx − h_j)/‖g_j‖ (> 0: violated; 0 on the ``active`` rows)."""
+        w = len(W)
+        full = base - W.Hw[:, :w] @ W.lam[:w]
+        x = full[: self.n].copy()
+        Gs = self.rows.Gs
+        sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, self.h_norm)
+        sn[active] = 0.0
+        return full, x, sn
+
+    def refit(self, W: _ActiveSet, base: FloatArray) -> None:
+        """W's multipliers from scratch, λ = S⁻¹(G_W base[:n] − h_W): those that make every active
+        row hold with equality at x = (base − Hw λ)[:n] (no drift from the steps' updates)."""
+        w = len(W)
+        wa = W.idx
+        crow, csgn = self.rows.crow, self.rows.csgn
+        if w:
+            W.lam[:w] = W.solve_s(csgn[wa] * (self.R @ base[: self.n])[crow[wa]] - self.h[wa])
+
+    def farkas_ray(self, W: _ActiveSet, hp: FloatArray, vv: FloatArray, p: int) -> FloatArray:
+        """The certificate of infeasibility when the dual step adding row p is unbounded: the dual ray
+        λ_p = 1, λ_W = −vv (≥ 0), with the equality multipliers' rate, leaves x unchanged and raises
+        the dual objective without bound, so g_p and the working set cannot hold together; returned
+        as row multipliers (length m, as y)."""
+        n, w, wa = self.n, len(W), W.idx
+        crow, csgn = self.rows.crow, self.rows.csgn
+        ray = np.zeros(self.m)
+        ray[self.rows.kkt.eq_rows] = W.Hw[n:, :w] @ vv[:w] - hp[n:]
+        np.add.at(ray, crow[wa], csgn[wa] * -vv[:w])
+        ray[crow[p]] += csgn[p]
+        return ray
+
+
+class _Steps:
+    """The compiled dual steps of one solve (:func:`~busplan.qp.dual_steps.dual_steps`) and what
+    persists between their calls: K₀'s LU factors as :func:`~busplan.qp.dual_steps.lu_solve` reads
+    them, info = [|W|, steps so far, row added last], the work arrays hp (K₀'s size) and vv (W's
+    capacity; hp and vv hold the Farkas ray's parts after an infeasible step) and the rows' ‖g_j‖₁."""
+
+    def __init__(self, lu: spla.SuperLU, W: _ActiveSet, qp: _Problem) -> None:
+        Gs = qp.rows.Gs
+        self.factors = _lu_parts(lu)
+        self.info = np.array([len(W), 0, -1], dtype=np.intp)
+        self.hp = np.empty(qp.K.shape[0])
+        self.vv = np.empty(W.cap)
+        self.l1 = row_l1(Gs.indptr, Gs.data)
+
+    @property
+    def iterations(self) -> int:
+        """Steps taken so far (each adds or drops one constraint)."""
+        return int(self.info[1])
+
+    def run(
+        self,
+        qp: _Problem,
+        W: _ActiveSet,
+        active: NDArray[np.bool_],
+        sn: FloatArray,
+        max_iter: int,
+        deadline: float,
+    ) -> tuple[QPStatus, FloatArray | None] | None:
+        """Steps, :data:`STEPS_PER_CALL` rows at a time with a look at the clock in between, until no
+        row is violated by more than tol (returns None; W, active and sn current) or the method
+        stops: (status, y) for "run time limit reached", "maximum iterations reached", "numerical
+        failure" (y None) or "primal infeasible" (y the Farkas ray: :meth:`_Problem.farkas_ray`).
+        W's arrays grow when full."""
+        Gs, f, info = qp.rows.Gs, self.factors, self.info
+        while True:
+            if time.perf_counter() > deadline:
+                return QPStatus.TIME_LIMIT, None
+            code = dual_steps(
+                f.Lp, f.Li, f.Lx, f.Ld, f.Up, f.Ui, f.Ux, f.Ud, f.perm_r, f.perm_c,
+                Gs.indptr, Gs.indices, Gs.data, qp.gnorm, sn, active,
+                W.Hw, W.S, W.L, W.lam, W.ids, info, qp.n, qp.tol, max_iter, STEPS_PER_CALL, self.hp,
+                self.vv, self.l1,
+            )  # fmt: skip
+            W.w = int(info[0])
+            if code == DONE:
+                return None
+            if code == FULL:
+                W.grow()
+                self.vv = np.empty(W.cap)
+            elif code == MAX_ITER:
+                return QPStatus.MAX_ITERATIONS, None
+            elif code == FAILURE:
+                return QPStatus.NUMERICAL_FAILURE, None
+            elif code == INFEASIBLE:
+                return QPStatus.PRIMAL_INFEASIBLE, qp.farkas_ray(W, self.hp, self.vv, int(info[2]))
+
+
+def _factorise(K: sp.csc_matrix, qv: FloatArray, b_eq: FloatArray) -> tuple[spla.SuperLU, FloatArray] | None:
+    """K₀'s sparse LU (SuperLU, COLAMD ordering) and the equality-constrained optimum
+    base = K₀⁻¹[−q; b] (x, then the equality multipliers); None if K₀ is singular (dependent equality
+    rows) or base is not finite (P singular on the equalities' null space, e.g. a zero weight)."""
+    try:
+        lu = spla.splu(K, permc_spec="COLAMD")
+    except RuntimeError:
+        return None
+    base = lu.solve(np.concatenate([-qv, b_eq]))
+    if not np.all(np.isfinite(base)):
+        return None
+    return lu, base
 
 
 #: Room for active rows a solve starts with (doubled when full, which copies the columns): enough

@@ -393,6 +393,10 @@ def _refresh(
     dx[:] = 0.0
 
 
+#: What :func:`_join` returns when row p has joined the working set (the other codes: :func:`dual_steps`'s).
+JOINED = -1
+
+
 @kernel(
     "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2F, F2, F2, F1, I1, I1, i8, f8, i8, "
     "i8, F1, F1, F1, F1, I1, B1, f8",
@@ -432,120 +436,282 @@ def _steps(
     is_near: NDArray[np.bool_],
     screen: float,
 ) -> int:
-    """:func:`dual_steps` on the screened rows: sn is current for the rows in near[:m] (is_near),
-    and stale by at most ‖g_j‖₁·max|dx| (l1 = ‖g_j‖₁, dx = x − x at the last refresh) for the
-    others, which were ≥ ``screen``·‖g_j‖₁ inside their bounds then; a refresh (:func:`_refresh`)
-    brings them up to date once max|dx| reaches ``screen``."""
-    nk = Hw.shape[0]
-    cap = Hw.shape[1]
-    rhs = np.zeros(nk)
-    work = np.empty(nk)
-    c = np.empty(cap)
-    z = np.empty(n)
+    """:func:`dual_steps` on the screened rows: sn is current for near[:m] (is_near) and stale by at
+    most ‖g_j‖₁·max|dx| (l1 = ‖g_j‖₁, dx: x's move since the last refresh) for the others, which were
+    ≥ ``screen``·‖g_j‖₁ inside their bounds then (:func:`_refresh` once max|dx| reaches ``screen``).
+    Each pass adds the most violated row p: its column (:func:`_row_column`), then steps (:func:`_join`)."""
+    nk, cap = Hw.shape
+    rhs = np.zeros(nk)  # zero between uses (:func:`_row_column`)
+    work, c, z = np.empty(nk), np.empty(cap), np.empty(n)
     added = 0
     m = _screen(sn, l1, screen, near, is_near)
-    shift = 0.0  # max|dx|
     while True:
-        w = info[0]
-        p = -1
-        worst = tol
-        for q in range(m):
-            j = near[q]
-            if sn[j] > worst:
-                worst = sn[j]
-                p = j
+        p = _most_violated(sn, near, m, tol)
         if p < 0:
             return DONE
         if added >= budget:
             return BUDGET
-        if w + 1 > cap:
+        if info[0] + 1 > cap:
             return FULL
         added += 1
         info[2] = p
-        a, b = Gp[p], Gp[p + 1]
+        gph = _row_column(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, Gp, Gi, Gx, gnorm, p, rhs, work, hp)
+        code, m = _join(
+            Gp, Gi, Gx, gnorm, sn, active, Hw, S, Lw, lam, ids, info, n, max_iter, hp, vv, l1, dx,
+            near, is_near, screen, p, gph, m, c, z, work,
+        )  # fmt: skip
+        if code != JOINED:
+            return code
+
+
+@kernel()
+def _most_violated(sn: FloatArray, near: IntArray, m: int, tol: float) -> int:
+    """The near row (among near[:m]) with the largest violation sn_j > tol (the first of equals),
+    −1 if none exceeds tol."""
+    p = -1
+    worst = tol
+    for q in range(m):
+        j = near[q]
+        if sn[j] > worst:
+            worst = sn[j]
+            p = j
+    return p
+
+
+@kernel()
+def _row_column(
+    Lp: IntArray,
+    Li: IntArray,
+    Lx: FloatArray,
+    Ld: FloatArray,
+    Up: IntArray,
+    Ui: IntArray,
+    Ux: FloatArray,
+    Ud: FloatArray,
+    perm_r: IntArray,
+    perm_c: IntArray,
+    Gp: IntArray,
+    Gi: IntArray,
+    Gx: FloatArray,
+    gnorm: FloatArray,
+    p: int,
+    rhs: FloatArray,
+    work: FloatArray,
+    hp: FloatArray,
+) -> float:
+    """hp = K₀⁻¹[g_p; 0] (one sparse LU solve) for the one-sided row p, g_p = its normalised row
+    times ‖g_p‖ (the row in its own units); returns g_pᵀH g_p = g_pᵀ hp[:n] (≥ 0: H is positive
+    semidefinite). rhs (length nk) must be zero on entry and is zero again on return."""
+    a, b = Gp[p], Gp[p + 1]
+    for k in range(a, b):
+        rhs[Gi[k]] = Gx[k] * gnorm[p]
+    lu_solve(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, rhs, work, hp)
+    gph = 0.0
+    for k in range(a, b):
+        gph += Gx[k] * gnorm[p] * hp[Gi[k]]
+        rhs[Gi[k]] = 0.0
+    return gph
+
+
+@kernel()
+def _join(
+    Gp: IntArray,
+    Gi: IntArray,
+    Gx: FloatArray,
+    gnorm: FloatArray,
+    sn: FloatArray,
+    active: NDArray[np.bool_],
+    Hw: FloatArray,
+    S: FloatArray,
+    Lw: FloatArray,
+    lam: FloatArray,
+    ids: IntArray,
+    info: IntArray,
+    n: int,
+    max_iter: int,
+    hp: FloatArray,
+    vv: FloatArray,
+    l1: FloatArray,
+    dx: FloatArray,
+    near: IntArray,
+    is_near: NDArray[np.bool_],
+    screen: float,
+    p: int,
+    gph: float,
+    m: int,
+    c: FloatArray,
+    z: FloatArray,
+    work: FloatArray,
+) -> tuple[int, int]:
+    """Steps on λ_p (from 0) until row p joins W, dropping each row whose multiplier reaches 0 first
+    (hp = K₀⁻¹[g_p; 0], gph = g_pᵀH g_p). A step (counted in info[1]): the dual direction
+    (:func:`_dual_direction`), the step lengths (:func:`_step_lengths`), x's move if p bounds the
+    step (:func:`_primal_direction`, :func:`_primal_move`), λ_W −= t·vv, λ_p += t; then p joins
+    (:func:`_append`) or the blocking row leaves (:func:`_remove`). Returns (JOINED, or MAX_ITER,
+    INFEASIBLE, FAILURE as :func:`dual_steps`; the near rows' count m, changed by a refresh)."""
+    lam_p = 0.0
+    while True:
+        info[1] += 1
+        if info[1] > max_iter:
+            return MAX_ITER, m
+        w = info[0]
+        cv = _dual_direction(Gp, Gi, Gx, gnorm, p, Hw, Lw, w, c, work, vv)
+        t_full, t_drop, jd = _step_lengths(sn, gnorm, p, gph, cv, lam, vv, w)
+        if t_full == math.inf and t_drop == math.inf:
+            return INFEASIBLE, m
+        t = min(t_full, t_drop)
+        if t_full < math.inf:
+            _primal_direction(hp, Hw, vv, w, n, z)
+            m = _primal_move(Gp, Gi, Gx, sn, z, t, n, dx, near, m, is_near, l1, screen)
+        for j in range(w):
+            lam[j] -= t * vv[j]
+        lam_p += t
+        if t_full <= t_drop:
+            _append(Hw, S, Lw, lam, ids, active, sn, info, c, work, hp, gph, lam_p, p, w)
+            return JOINED, m
+        active[ids[jd]] = False
+        if not _remove(Hw, S, Lw, lam, ids, w, jd):
+            return FAILURE, m
+        info[0] = w - 1
+
+
+@kernel()
+def _dual_direction(
+    Gp: IntArray,
+    Gi: IntArray,
+    Gx: FloatArray,
+    gnorm: FloatArray,
+    p: int,
+    Hw: FloatArray,
+    Lw: FloatArray,
+    w: int,
+    c: FloatArray,
+    work: FloatArray,
+    vv: FloatArray,
+) -> float:
+    """The couplings c_j = g_pᵀH g_j of row p with the w active rows (c = G_W H g_p, read from the
+    columns Hw[:n, j] = H g_j) and the dual direction vv = S⁻¹c (two triangular solves with the
+    factor L Lᵀ = S: the rate at which λ_W falls as λ_p grows); returns cᵀvv = cᵀS⁻¹c, and leaves
+    L⁻¹c in work[:w] (the factor's new row if p joins: :func:`_append`)."""
+    a, b = Gp[p], Gp[p + 1]
+    for j in range(w):
+        acc = 0.0
         for k in range(a, b):
-            rhs[Gi[k]] = Gx[k] * gnorm[p]
-        lu_solve(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, rhs, work, hp)
-        gph = 0.0
-        for k in range(a, b):
-            gph += Gx[k] * gnorm[p] * hp[Gi[k]]
-            rhs[Gi[k]] = 0.0
-        lam_p = 0.0
-        while True:  # steps on λ_p until p is active (dropping blockers on the way)
-            info[1] += 1
-            if info[1] > max_iter:
-                return MAX_ITER
-            w = info[0]
-            for j in range(w):
-                acc = 0.0
-                for k in range(a, b):
-                    acc += Gx[k] * gnorm[p] * Hw[Gi[k], j]
-                c[j] = acc
-            _forward(Lw, w, c, work)
-            _backward(Lw, w, work, vv)
-            cv = 0.0
-            for j in range(w):
-                cv += c[j] * vv[j]
-            gz = gph - cv  # = −g_pᵀz ≥ 0
-            t_full = sn[p] * gnorm[p] / gz if gz > 1e-10 * gph else math.inf
-            t_drop, jd = math.inf, -1
-            for j in range(w):
-                if vv[j] > 0.0:
-                    ratio = lam[j] / vv[j]
-                    if ratio < t_drop:
-                        t_drop, jd = ratio, j
-            if t_full == math.inf and t_drop == math.inf:
-                return INFEASIBLE
-            t = min(t_full, t_drop)
-            if t_full < math.inf:
-                for r in range(n):
-                    z[r] = -hp[r]
-                for j in range(w):
-                    vj = vv[j]
-                    if vj != 0.0:
-                        for r in range(n):
-                            z[r] += Hw[r, j] * vj
-                for q in range(m):
-                    row = near[q]
-                    acc = 0.0
-                    for k in range(Gp[row], Gp[row + 1]):
-                        acc += Gx[k] * z[Gi[k]]
-                    sn[row] += t * acc
-                shift = 0.0
-                for r in range(n):
-                    dx[r] += t * z[r]
-                    shift = max(shift, abs(dx[r]))
-                if shift >= screen:  # the far rows may have come close: bring them up to date
-                    _refresh(Gp, Gi, Gx, sn, dx, is_near)
-                    m = _screen(sn, l1, screen, near, is_near)
-                    shift = 0.0
-            for j in range(w):
-                lam[j] -= t * vv[j]
-            lam_p += t
-            if t_full <= t_drop:
-                # p joins W: column hp, couplings c, d = g_pᵀH g_p, factor row L⁻¹c
-                _forward(Lw, w, c, work)
-                acc = gph
-                for j in range(w):
-                    Lw[w, j] = work[j]
-                    Lw[j, w] = 0.0
-                    S[w, j] = c[j]
-                    S[j, w] = c[j]
-                    acc -= work[j] * work[j]
-                S[w, w] = gph
-                Lw[w, w] = math.sqrt(max(acc, 1e-300))
-                for r in range(nk):
-                    Hw[r, w] = hp[r]
-                lam[w] = lam_p
-                ids[w] = p
-                info[0] = w + 1
-                active[p] = True
-                sn[p] = 0.0
-                break
-            active[ids[jd]] = False
-            if not _remove(Hw, S, Lw, lam, ids, w, jd):
-                return FAILURE
-            info[0] = w - 1
+            acc += Gx[k] * gnorm[p] * Hw[Gi[k], j]
+        c[j] = acc
+    _forward(Lw, w, c, work)
+    _backward(Lw, w, work, vv)
+    cv = 0.0
+    for j in range(w):
+        cv += c[j] * vv[j]
+    return cv
+
+
+@kernel()
+def _step_lengths(
+    sn: FloatArray, gnorm: FloatArray, p: int, gph: float, cv: float, lam: FloatArray, vv: FloatArray, w: int
+) -> tuple[float, float, int]:
+    """(t_full, t_drop, jd): the step on λ_p that makes row p hold with equality (its violation
+    sn_p·‖g_p‖ over the rate −g_pᵀz = g_pᵀH g_p − cᵀS⁻¹c at which a unit of λ_p reduces it; ∞ when
+    that rate is ≤ 1e-10·gph: no primal step), and the smallest λ_j/vv_j over the active rows with
+    vv_j > 0 (the first to reach 0: at position jd), ∞ and −1 if none."""
+    gz = gph - cv  # = −g_pᵀz ≥ 0
+    t_full = sn[p] * gnorm[p] / gz if gz > 1e-10 * gph else math.inf
+    t_drop, jd = math.inf, -1
+    for j in range(w):
+        if vv[j] > 0.0:
+            ratio = lam[j] / vv[j]
+            if ratio < t_drop:
+                t_drop, jd = ratio, j
+    return t_full, t_drop, jd
+
+
+@kernel()
+def _primal_direction(hp: FloatArray, Hw: FloatArray, vv: FloatArray, w: int, n: int, z: FloatArray) -> None:
+    """z = −H g_p + Σ_j vv_j H g_j (= −hp[:n] + Hw[:n, :w] vv): the change of x per unit of λ_p, which
+    keeps the active rows' values (G_W z = 0)."""
+    for r in range(n):
+        z[r] = -hp[r]
+    for j in range(w):
+        vj = vv[j]
+        if vj != 0.0:
+            for r in range(n):
+                z[r] += Hw[r, j] * vj
+
+
+@kernel()
+def _primal_move(
+    Gp: IntArray,
+    Gi: IntArray,
+    Gx: FloatArray,
+    sn: FloatArray,
+    z: FloatArray,
+    t: float,
+    n: int,
+    dx: FloatArray,
+    near: IntArray,
+    m: int,
+    is_near: NDArray[np.bool_],
+    l1: FloatArray,
+    screen: float,
+) -> int:
+    """x moves by t·z: the near rows' violations sn_j += t·g_jᵀz (normalised units), dx += t·z; once
+    max|dx| reaches ``screen`` the far rows may have come close, so every row is brought up to date
+    (:func:`_refresh`, dx = 0) and the near rows chosen again (:func:`_screen`). Returns their count."""
+    for q in range(m):
+        row = near[q]
+        acc = 0.0
+        for k in range(Gp[row], Gp[row + 1]):
+            acc += Gx[k] * z[Gi[k]]
+        sn[row] += t * acc
+    shift = 0.0  # max|dx|
+    for r in range(n):
+        dx[r] += t * z[r]
+        shift = max(shift, abs(dx[r]))
+    if shift >= screen:
+        _refresh(Gp, Gi, Gx, sn, dx, is_near)
+        m = _screen(sn, l1, screen, near, is_near)
+    return m
+
+
+@kernel()
+def _append(
+    Hw: FloatArray,
+    S: FloatArray,
+    Lw: FloatArray,
+    lam: FloatArray,
+    ids: IntArray,
+    active: NDArray[np.bool_],
+    sn: FloatArray,
+    info: IntArray,
+    c: FloatArray,
+    work: FloatArray,
+    hp: FloatArray,
+    gph: float,
+    lam_p: float,
+    p: int,
+    w: int,
+) -> None:
+    """Row p joins W at position w (the arrays have room): column hp, multiplier λ_p, S's new row
+    and column (couplings c, diagonal d = g_pᵀH g_p) and the factor's new row [L⁻¹c, √(d − ‖L⁻¹c‖²)]
+    (the root of at least 1e-300); info[0] = w + 1, p marked active and its violation set to 0.
+    work[:w] must hold L⁻¹c, as :func:`_dual_direction` leaves it (this step's c and L)."""
+    acc = gph
+    for j in range(w):
+        Lw[w, j] = work[j]
+        Lw[j, w] = 0.0
+        S[w, j] = c[j]
+        S[j, w] = c[j]
+        acc -= work[j] * work[j]
+    S[w, w] = gph
+    Lw[w, w] = math.sqrt(max(acc, 1e-300))
+    for r in range(Hw.shape[0]):
+        Hw[r, w] = hp[r]
+    lam[w] = lam_p
+    ids[w] = p
+    info[0] = w + 1
+    active[p] = True
+    sn[p] = 0.0
 
 
 @kernel(

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from busplan.qp.active_set import DualActiveSet
+from busplan.qp.status import QPStatus
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -49,7 +51,7 @@ LOOSE_TOLERANCE = 1e-6
 #: ray's bound gap is short of the −1e-6 of its scale that :func:`_proves_infeasible` requires), and
 #: that OSQP did not decide within :data:`UNPROVEN_OSQP_ITERATIONS`. The planner stops with
 #: not_converged.
-UNPROVEN = "infeasibility unproven"
+UNPROVEN = QPStatus.UNPROVEN
 #: OSQP's budget of ADMM iterations on such a QP: enough to decide the QPs it decides quickly, a
 #: bound on the time spent on those it does not decide at all (docs/benchmarks.md).
 UNPROVEN_OSQP_ITERATIONS = 2000
@@ -64,15 +66,19 @@ class Layout:
 
     @property
     def n_var(self) -> int:
+        """Number of variables: 2(N+1) states, N curvatures and n_corner·N slacks."""
         return 2 * (self.n + 1) + self.n + self.n_corner * self.n
 
     def ey(self, i: IntArray | int) -> IntArray:
+        """Index of e_y,i (i = 0..N)."""
         return np.asarray(i)
 
     def ep(self, i: IntArray | int) -> IntArray:
+        """Index of e_ψ,i (i = 0..N)."""
         return self.n + 1 + np.asarray(i)
 
     def u(self, i: IntArray | int) -> IntArray:
+        """Index of u_i (i = 0..N−1)."""
         return 2 * (self.n + 1) + np.asarray(i)
 
     def sigma(self, i: IntArray | int, c: IntArray | int) -> IntArray:
@@ -80,16 +86,36 @@ class Layout:
         return 2 * (self.n + 1) + self.n + self.n_corner * (np.asarray(i) - 1) + np.asarray(c)
 
 
+class BlockName(StrEnum):
+    """The blocks of rows of the QP, in the order :func:`build_structure` stacks them."""
+
+    DYNAMICS = "dynamics"  # z_{i+1} − A_i z_i − B_i u_i = G_i
+    START = "start"  # z_0 = z_start, u_0 = u_start
+    BODY = "body"  # body points vs the obstacle-free corridor
+    WHEELBASE = "wheelbase"  # wheelbase points vs the drivable corridor
+    CORNERS = "corners"  # the four corners vs the drivable corridor, softened by σ
+    SLACK = "slack"  # σ ≥ 0
+    CURVATURE = "curvature"  # |u_i| ≤ u_max (or held)
+    RATE = "rate"  # |u_i − u_{i−1}| ≤ d_i
+    TRUST = "trust"  # the SQP's trust region on z
+
+
 @dataclass
 class Block:
-    """Rows of the constraint matrix: COO triplets with rows local to the block."""
+    """Rows of the constraint matrix: COO triplets with rows local to the block.
 
-    name: str
+    station: the station each row belongs to (for diagnosis and for locating rows across windows);
+    point: each row's point index within its point set (point blocks), else empty;
+    values: the entries' values when they never change (COO order), None when the planner sets them
+    every SQP iteration (dynamics, points, corners)."""
+
+    name: BlockName
     n_rows: int
     rows: IntArray
     cols: IntArray
-    station: IntArray  # the station each row belongs to (for diagnosis)
-    point: IntArray = field(default_factory=lambda: np.zeros(0, np.intp))  # point index, or −1
+    station: IntArray
+    point: IntArray = field(default_factory=lambda: np.zeros(0, np.intp))
+    values: FloatArray | None = None
 
 
 def dynamics_block(lay: Layout) -> Block:
@@ -105,20 +131,16 @@ def dynamics_block(lay: Layout) -> Block:
             c.append(col)
     rows = np.stack(r, axis=1).ravel()
     cols = np.stack(c, axis=1).ravel()
-    return Block("dynamics", 2 * n, rows, cols, np.repeat(i + 1, 2))
+    return Block(BlockName.DYNAMICS, 2 * n, rows, cols, np.repeat(i + 1, 2))
 
 
 def start_block(lay: Layout) -> Block:
-    return Block(
-        "start",
-        3,
-        np.arange(3),
-        np.array([lay.ey(0), lay.ep(0), lay.u(0)]),
-        np.zeros(3, np.intp),
-    )
+    """z_0 = z_start, u_0 = u_start: three rows, entries 1."""
+    cols = np.array([lay.ey(0), lay.ep(0), lay.u(0)])
+    return Block(BlockName.START, 3, np.arange(3), cols, np.zeros(3, np.intp), values=np.ones(3))
 
 
-def point_block(lay: Layout, n_points: int, name: str) -> Block:
+def point_block(lay: Layout, n_points: int, name: BlockName) -> Block:
     """One row per (station 1..N, point) with entries on e_y,i and e_ψ,i."""
     st = np.repeat(np.arange(1, lay.n + 1), n_points)
     row = np.arange(lay.n * n_points)
@@ -140,20 +162,42 @@ def corner_block(lay: Layout) -> Block:
             cols.append(col)
     rows_a = np.stack(rows, axis=1).ravel()
     cols_a = np.stack(cols, axis=1).ravel()
-    return Block("corners", 2 * lay.n * nc, rows_a, cols_a, np.repeat(st, 2), np.repeat(cn, 2))
+    return Block(BlockName.CORNERS, 2 * lay.n * nc, rows_a, cols_a, np.repeat(st, 2), np.repeat(cn, 2))
 
 
-def identity_block(cols: IntArray, name: str, station: IntArray) -> Block:
+def identity_block(cols: IntArray, name: BlockName, station: IntArray) -> Block:
+    """One row per variable in ``cols``, entry 1 (bounds on single variables)."""
     k = len(cols)
-    return Block(name, k, np.arange(k), np.asarray(cols), station)
+    return Block(name, k, np.arange(k), np.asarray(cols), station, values=np.ones(k))
 
 
 def rate_block(lay: Layout) -> Block:
+    """u_i − u_{i−1} for i = 1..N−1: entries (1, −1)."""
     i = np.arange(1, lay.n)
     row = np.arange(lay.n - 1)
     rows = np.stack([row, row], axis=1).ravel()
     cols = np.stack([lay.u(i), lay.u(i - 1)], axis=1).ravel()
-    return Block("rate", lay.n - 1, rows, cols, i)
+    values = np.tile([1.0, -1.0], lay.n - 1)
+    return Block(BlockName.RATE, lay.n - 1, rows, cols, i, values=values)
+
+
+def build_structure(lay: Layout, n_body: int, n_wheels: int) -> QPStructure:
+    """The QP's rows for ``lay`` with ``n_body`` body points and ``n_wheels`` wheelbase points per
+    station (no wheelbase block when 0) and ``lay.n_corner`` soft corners (no corner or slack block
+    when 0), stacked in :class:`BlockName` order."""
+    n, nc = lay.n, lay.n_corner
+    blocks = [dynamics_block(lay), start_block(lay), point_block(lay, n_body, BlockName.BODY)]
+    if n_wheels:
+        blocks.append(point_block(lay, n_wheels, BlockName.WHEELBASE))
+    if nc:
+        blocks.append(corner_block(lay))
+        st = np.repeat(np.arange(1, n + 1), nc)
+        blocks.append(identity_block(lay.sigma(st, np.tile(np.arange(nc), n)), BlockName.SLACK, st))
+    blocks.append(identity_block(lay.u(np.arange(n)), BlockName.CURVATURE, np.arange(n)))
+    blocks.append(rate_block(lay))
+    st = np.arange(1, n + 1)
+    blocks.append(identity_block(np.concatenate([lay.ey(st), lay.ep(st)]), BlockName.TRUST, np.tile(st, 2)))
+    return QPStructure(blocks, lay.n_var)
 
 
 @dataclass(frozen=True)
@@ -192,11 +236,14 @@ def cost_matrix(lay: Layout, step: float, w: CostWeights) -> sp.csc_matrix:
 
 
 class QPStructure:
-    """The stacked constraint pattern and the map from block values to OSQP's CSC data order."""
+    """The stacked constraint pattern, the one owner of the QP's layout: which blocks there are, in
+    which order, where each block's rows (:meth:`rows_of`, for bounds) and entries (:meth:`values_of`,
+    in COO order) are, the constant entries (:meth:`value_template`), and the map from COO values to
+    the CSC data order of the solvers. Read-only once built."""
 
     def __init__(self, blocks: list[Block], n_var: int) -> None:
         self.blocks = blocks
-        self.offsets: dict[str, int] = {}
+        self.offsets: dict[BlockName, int] = {}
         rows, cols = [], []
         off = 0
         for b in blocks:
@@ -214,11 +261,15 @@ class QPStructure:
         counts = np.bincount(c, minlength=n_var)
         self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self.nnz = len(r)
-        self.block_slices: dict[str, slice] = {}
+        self.block_slices: dict[BlockName, slice] = {}
         start = 0
         for b in blocks:
             self.block_slices[b.name] = slice(start, start + len(b.rows))
             start += len(b.rows)
+        self._template = np.zeros(self.nnz)
+        for b in blocks:
+            if b.values is not None:
+                self._template[self.block_slices[b.name]] = b.values
         self.row_station = np.concatenate([b.station for b in blocks])
         self.row_block = np.concatenate([np.full(b.n_rows, k) for k, b in enumerate(blocks)])
 
@@ -255,7 +306,7 @@ class QPStructure:
         """(rows, sides) in this QP of the rows of ``active`` (see :meth:`describe`) that exist here:
         same block, the station at the same s (within 1 % of the grid step ``step`` [m]) and the same
         occurrence. Rows beyond this QP's window are left out."""
-        index = {b.name: k for k, b in enumerate(self.blocks)}
+        index = {str(b.name): k for k, b in enumerate(self.blocks)}
         block = np.array([index.get(str(name), -1) for name in active.block], np.intp)
         pos = (np.asarray(active.s) - float(stations[0])) / step
         st = np.rint(pos).astype(np.intp)
@@ -269,10 +320,23 @@ class QPStructure:
         """The CSC matrix for COO-ordered values (zeros kept as explicit entries)."""
         return sp.csc_matrix((values[self.perm], self.indices, self.indptr), shape=(self.n_rows, self.n_var))
 
-    def rows_of(self, name: str) -> slice:
+    def has(self, name: BlockName) -> bool:
+        """Whether the QP has the block ``name``."""
+        return name in self.offsets
+
+    def rows_of(self, name: BlockName) -> slice:
+        """The rows of block ``name`` in the stacked matrix (where its bounds go)."""
         off = self.offsets[name]
         b = next(b for b in self.blocks if b.name == name)
         return slice(off, off + b.n_rows)
+
+    def values_of(self, name: BlockName) -> slice:
+        """The entries of block ``name`` in COO value order (where its values go)."""
+        return self.block_slices[name]
+
+    def value_template(self) -> FloatArray:
+        """A fresh array of all entries in COO order: constant blocks filled, the others zero."""
+        return self._template.copy()
 
 
 def _proves_infeasible(
@@ -312,12 +376,12 @@ class ActiveRows:
 
 @dataclass(frozen=True)
 class QPResult:
-    """One solve: status string (OSQP's vocabulary: "solved", "primal infeasible", ...), x, y (duals in
+    """One solve: its :class:`QPStatus`, x, y (duals in
     OSQP's sign convention: Px + q + Aᵀy = 0, y > 0 on active upper bounds, y < 0 on active lower
     bounds), iterations, solve time [s], the primal infeasibility certificate (zeros unless infeasible)
     and which solver produced the answer ("active-set" or "osqp")."""
 
-    status: str
+    status: QPStatus
     x: FloatArray
     y: FloatArray
     iterations: int
@@ -383,10 +447,11 @@ class QPWorkspace:
             res = self._dual.solve(
                 data, lower, upper, prefer=self._active, max_iter=max_iter, deadline=t0 + limit
             )
-            claimed = res.status == "primal infeasible"
+            status = QPStatus.of(res.status)
+            claimed = status is QPStatus.PRIMAL_INFEASIBLE
             if claimed and not _proves_infeasible(self.structure, data, lower, upper, res.y):
-                res = replace(res, status="numerical failure")
-            if res.status == "numerical failure":
+                status = QPStatus.NUMERICAL_FAILURE
+            if status is QPStatus.NUMERICAL_FAILURE:
                 # a degenerate start set (rows nearly dependent after the QP changed), or a QP
                 # infeasible only by rounding (rows that must hold with equality in an exact
                 # solution): once more from the empty set with the violations allowed at 1e-6 of a
@@ -396,20 +461,21 @@ class QPWorkspace:
                 res = self._dual.solve(
                     data, lower, upper, max_iter=max_iter, deadline=t0 + limit, tolerance=LOOSE_TOLERANCE
                 )
-                if res.status == "primal infeasible" and not _proves_infeasible(
+                status = QPStatus.of(res.status)
+                if status is QPStatus.PRIMAL_INFEASIBLE and not _proves_infeasible(
                     self.structure, data, lower, upper, res.y
                 ):
                     if claimed:  # infeasible twice, by a margin that rounding hides: see UNPROVEN
                         return self._decide_unproven(data, lower, upper, x_guess, t0, steps + res.iterations)
-                    res = replace(res, status="numerical failure")
+                    status = QPStatus.NUMERICAL_FAILURE
             spent = time.perf_counter() - t0
-            if res.status in ("solved", "run time limit reached", "primal infeasible"):
-                if res.status == "solved":
+            if status in (QPStatus.SOLVED, QPStatus.TIME_LIMIT, QPStatus.PRIMAL_INFEASIBLE):
+                if status is QPStatus.SOLVED:
                     self._active = (res.active_rows, res.active_sides)
                     self._x, self._y = res.x.copy(), res.y.copy()
-                infeasible = res.status == "primal infeasible"
+                infeasible = status is QPStatus.PRIMAL_INFEASIBLE
                 return QPResult(
-                    res.status,
+                    status,
                     res.x,
                     np.zeros(self.structure.n_rows) if infeasible else res.y,
                     res.iterations,
@@ -437,7 +503,7 @@ class QPWorkspace:
         solution), else the status :data:`UNPROVEN`."""
         out = self._solve_osqp(data, lower, upper, x_guess, budget=UNPROVEN_OSQP_ITERATIONS)
         spent = time.perf_counter() - t0
-        if out.status in ("solved", "primal infeasible"):
+        if out.status in (QPStatus.SOLVED, QPStatus.PRIMAL_INFEASIBLE):
             return replace(out, time_s=spent, iterations=steps + out.iterations, solver="osqp")
         zeros = np.zeros(self.structure.n_rows)
         return QPResult(UNPROVEN, out.x, zeros, steps + out.iterations, spent, zeros, "active-set")
@@ -480,11 +546,11 @@ class QPWorkspace:
         res = self._solver.solve(raise_error=False)
         if budget is not None:
             self._solver.update_settings(max_iter=int(self.settings.get("max_iter", 4000)))
-        status = str(res.info.status)
+        status = QPStatus.of(str(res.info.status))
         iterations = int(res.info.iter)
         run_time = float(res.info.run_time)
         if (
-            status in ("solved inaccurate", "maximum iterations reached")
+            status in (QPStatus.SOLVED_INACCURATE, QPStatus.MAX_ITERATIONS)
             and "time_limit" not in self.settings
             and budget is None
         ):
@@ -495,11 +561,10 @@ class QPWorkspace:
             self._solver.warm_start(x=res.x, y=res.y)
             res = self._solver.solve(raise_error=False)
             self._solver.update_settings(max_iter=max_iter)
-            status = str(res.info.status)
+            status = QPStatus.of(str(res.info.status))
             iterations += int(res.info.iter)
             run_time += float(res.info.run_time)
-        ok = status in ("solved", "solved inaccurate")
-        if ok:
+        if status.solved:
             self._x = np.asarray(res.x).copy()
             self._y = np.asarray(res.y).copy()
         cert = getattr(res, "prim_inf_cert", None)
@@ -515,5 +580,7 @@ class QPWorkspace:
         )
 
     def update_settings(self, **kwargs: float | int | bool) -> None:
+        """Pass these OSQP settings (e.g. ``time_limit`` [s]) to OSQP if it is set up, else nothing;
+        ``settings``, which the active-set method and OSQP's setup read, is left unchanged."""
         if self._solver is not None:
             self._solver.update_settings(**kwargs)
