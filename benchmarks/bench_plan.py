@@ -59,7 +59,8 @@ def main() -> None:
             times, splits, its, status, report = [], [], [], set(), []
             for _ in range(args.repeat if solver == "active-set" else max(3, args.repeat // 5)):
                 t0 = time.perf_counter()
-                p = busplan.plan(sc, cfg, **kw)  # type: ignore[arg-type]
+                with busplan.planning_session():  # BLAS on one thread, no collection: as a planning loop
+                    p = busplan.plan(sc, cfg, **kw)  # type: ignore[arg-type]
                 times.append(time.perf_counter() - t0)
                 if p.verdict is not None:  # the report figures, measured when first read
                     t0 = time.perf_counter()

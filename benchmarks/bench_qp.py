@@ -32,9 +32,9 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-import busplan.planning.planner as planner_module
 from busplan.planning.plan import Plan
 from busplan.planning.planner import plan
+from busplan.planning.settings import PlannerSettings
 from busplan.qp.problem import DualActiveSet, QPWorkspace
 from busplan.world.scenario import load_scenario
 
@@ -177,17 +177,9 @@ def bench_plan(scenario_path: Path, repeat: int) -> None:
     scenario = load_scenario(scenario_path)
     plans: dict[str, Plan] = {}
     print(f"\nplan of {scenario_path.name} (median of {repeat}):")
-    make = planner_module.QPWorkspace
     for method in ("osqp", "active-set"):
-
-        def workspace(structure: Any, P: Any, settings: Any, method: str = method) -> QPWorkspace:
-            return make(structure, P, settings, method=method)
-
-        planner_module.QPWorkspace = workspace  # type: ignore[misc,assignment]
-        try:
-            times, p = timed(lambda: plan(scenario), repeat)
-        finally:
-            planner_module.QPWorkspace = make  # type: ignore[misc]
+        settings = PlannerSettings(qp_solver=method)
+        times, p = timed(lambda settings=settings: plan(scenario, settings), repeat)
         plans[method] = p
         iters = ", ".join(f"{r.qp_iterations} ({1e3 * r.time_s:.1f} ms)" for r in p.iterations)
         print(

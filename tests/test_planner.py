@@ -210,7 +210,7 @@ def test_the_stopping_test_allows_for_a_slow_contraction(rho: float) -> None:
     """For steps d_k = d₀ρᵏ in one direction the fixed point is Σ_(j>k) d_j away after step k (summed
     here term by term); the estimate the convergence test uses is that sum for ρ > 0.5, and the step
     itself for ρ ≤ 0.5 (at most one step of error) and without a rate (first step, ρ ≥ 0.95)."""
-    from busplan.planning.planner import _remaining
+    from busplan.planning.sqp import remaining as _remaining
 
     steps = 0.1 * rho ** np.arange(400)
     k = 5
@@ -224,32 +224,43 @@ def test_the_stopping_test_allows_for_a_slow_contraction(rho: float) -> None:
 
 
 @pytest.mark.parametrize("enabled", [True, False])
-def test_the_garbage_collector_is_held_during_a_plan_and_given_back(
+def test_a_planning_session_holds_the_collector_and_one_blas_thread_and_gives_them_back(
     enabled: bool, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """No cyclic collection can fall inside a plan (it is off while the SQP runs, also in a plan
-    nested in another), and the collector's state is as the caller left it afterwards."""
+    """plan() alone leaves the process's garbage collector as it is; inside planning_session() no
+    cyclic collection can fall inside a plan (also in a nested session) and BLAS runs on one thread;
+    afterwards both are as the caller left them."""
+    from threadpoolctl import threadpool_info
+
+    from busplan.planning import sqp
+    from busplan.planning.session import planning_session
+
     seen: list[bool] = []
-    sqp = planner._sqp
+    run = sqp.run
 
     def spy(*args: object, **kw: object) -> busplan.Plan:
         seen.append(gc.isenabled())
-        return sqp(*args, **kw)  # type: ignore[arg-type]
+        return run(*args, **kw)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(planner, "_sqp", spy)
+    def blas_threads() -> list[int]:
+        return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+
+    monkeypatch.setattr(sqp, "run", spy)
     sc = busplan.load_scenario(EXAMPLES / "tight_passage.toml")
-    was = gc.isenabled()
+    was, threads = gc.isenabled(), blas_threads()
     try:
         gc.enable() if enabled else gc.disable()
-        with planner._collector_held():
-            assert busplan.plan(sc).status is PlanStatus.SOLVED
+        assert busplan.plan(sc).status is PlanStatus.SOLVED
+        with planning_session():
+            assert blas_threads() == [1] * len(threads)
+            with planning_session():
+                assert busplan.plan(sc).status is PlanStatus.SOLVED
             assert not gc.isenabled()
         assert gc.isenabled() is enabled
-        assert busplan.plan(sc).status is PlanStatus.SOLVED
-        assert gc.isenabled() is enabled
+        assert blas_threads() == threads
     finally:
         gc.enable() if was else gc.disable()
-    assert seen == [False, False]
+    assert seen == [enabled, False]
 
 
 def test_warm_up_compiles_every_recorded_kernel_signature_without_planning(

@@ -746,7 +746,7 @@ def test_the_judge_rejects_a_plan_made_on_a_corrupted_planner_labelling(
     drives through the stopped vehicle; the judge labels the scenario's polygons itself and refuses
     the path (unsafe, never solved), and measures the body inside the vehicle."""
     import busplan
-    from busplan.planning import planner
+    from busplan.planning import prepare
     from busplan.planning.space import label_space
     from busplan.world.labels import Label
 
@@ -758,7 +758,7 @@ def test_the_judge_rejects_a_plan_made_on_a_corrupted_planner_labelling(
         kept = [r for r in regions if r.label is not Label.OBSTACLE]  # type: ignore[attr-defined]
         return label_space(kept, **kw)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(planner, "label_space", forgetful)
+    monkeypatch.setattr(prepare, "label_space", forgetful)
     fooled = busplan.plan(dataclasses.replace(sc))
     assert fooled.path is not None and fooled.status is busplan.PlanStatus.UNSAFE
     assert fooled.verdict is not None and not fooled.verdict.safe

@@ -28,6 +28,7 @@ if TYPE_CHECKING:  # the names below, for type checkers; at run time each is imp
     from busplan.planning.online import OnlinePlanner, OnlineSettings
     from busplan.planning.plan import Plan, PlanStatus
     from busplan.planning.planner import plan, warm_up
+    from busplan.planning.session import planning_session
     from busplan.planning.settings import PlannerSettings
     from busplan.world.scenario import Label, Region, Scenario, StartState, load_scenario
 
@@ -46,6 +47,7 @@ _PUBLIC = {
     "PlanStatus": "busplan.planning.plan",
     "plan": "busplan.planning.planner",
     "warm_up": "busplan.planning.planner",
+    "planning_session": "busplan.planning.session",
     **dict.fromkeys(("Label", "Region", "Scenario", "StartState", "load_scenario"), "busplan.world.scenario"),
     "PlannerSettings": "busplan.planning.settings",
     "PRESETS": "busplan.core.vehicle",
@@ -93,6 +95,7 @@ __all__ = [
     "Verdict",
     "load_scenario",
     "plan",
+    "planning_session",
     "verify",
     "warm_up",
 ]

@@ -34,6 +34,7 @@ def plan(
     from busplan.judge.verify import report_text
     from busplan.planning.planner import plan as run_plan
     from busplan.planning.planner import resolve_settings
+    from busplan.planning.session import planning_session
     from busplan.world.scenario import load_scenario
 
     with user_errors():
@@ -49,7 +50,8 @@ def plan(
                 raise SettingsError(f"--set expects KEY=VALUE, got {item!r}")
             overrides[key.strip()] = value
         cfg = resolve_settings(sc, None).with_overrides(overrides, source="--set")
-        result = run_plan(sc, cfg)
+        with planning_session():
+            result = run_plan(sc, cfg)
         if output is not None:
             write_json(output, result.to_dict())
         if plot is not None:

@@ -37,7 +37,8 @@ KERNEL_MODULES = (
     "busplan.planning.corridors",
     "busplan.judge.geometry",
     "busplan.qp.dual_steps",
-    "busplan.planning.planner",
+    "busplan.planning.rows",
+    "busplan.planning.sqp",
 )
 
 #: A one-line notice printed to stderr before kernels are compiled (not loaded) in this process.

@@ -45,6 +45,7 @@ from busplan.core.model import Rollout, road_from_pose
 from busplan.judge.verify import Verdict, verify
 from busplan.planning.plan import Plan, PlanStatus
 from busplan.planning.planner import build_corridors, plan, resolve_settings
+from busplan.planning.session import planning_session
 from busplan.planning.settings import PlannerSettings
 from busplan.world.scenario import Scenario, StartState
 
@@ -214,6 +215,11 @@ class OnlinePlanner:
         i.e. after a reset; otherwise the window starts on the plan being followed, with its
         curvature). Returns the plan the bus should follow now (``current``), or None when there is
         none (the first plan failed). See ``last`` for what happened."""
+        with planning_session():  # BLAS on one thread, no garbage collection inside the cycle
+            return self._replan(pose, curvature)
+
+    def _replan(self, pose: tuple[float, float, float], curvature: float) -> Plan | None:
+        """:meth:`replan` inside its planning session."""
         t0 = time.perf_counter()
         ref, step = self.scenario.reference, self.settings.step
         x, y, heading = (float(v) for v in pose)

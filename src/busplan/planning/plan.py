@@ -18,6 +18,7 @@ from busplan.core.model import Rollout
 from busplan.core.vehicle import Bus
 from busplan.judge.verify import Verdict
 from busplan.qp.problem import ActiveRows
+from busplan.qp.status import QPStatus
 
 PLAN_FORMAT = "busplan-plan/1"
 
@@ -43,16 +44,17 @@ class IterationRecord:
     max_change_lateral: float
     max_change_heading: float
     cost: float
-    qp_status: str
+    qp_status: QPStatus
     qp_iterations: int
     time_s: float
 
     def to_dict(self) -> dict[str, Any]:
+        """The record as an entry of a plan file's ``iterations``; NaN or inf become null."""
         return {
             "max_change_lateral": _num(self.max_change_lateral),
             "max_change_heading": _num(self.max_change_heading),
             "cost": _num(self.cost),
-            "qp_status": self.qp_status,
+            "qp_status": str(self.qp_status),
             "qp_iterations": self.qp_iterations,
             "time_s": _num(self.time_s),
         }
@@ -69,6 +71,7 @@ class Timing:
     solve_s: float = 0.0
 
     def to_dict(self) -> dict[str, float | None]:
+        """The four times by field name [s], as a plan file's ``timing``; NaN or inf become null."""
         return {k: _num(v) for k, v in self.__dict__.items()}
 
 
@@ -111,6 +114,7 @@ class Plan:
 
     @property
     def solved(self) -> bool:
+        """Whether the status is solved (converged and judged safe)."""
         return self.status is PlanStatus.SOLVED
 
     def to_dict(self) -> dict[str, Any]:

@@ -43,6 +43,7 @@ from busplan.planning.distortion import BODY_MODELS
 from busplan.planning.plan import Plan, PlanStatus
 from busplan.planning.planner import build_corridors, resolve_settings
 from busplan.planning.planner import plan as run_plan
+from busplan.planning.session import planning_session
 from busplan.planning.settings import PlannerSettings
 from busplan.world.scenario import Label, Region, Scenario, StartState, band_polygon, load_scenario
 
@@ -207,6 +208,7 @@ class BenchConfig:
 
     @classmethod
     def full(cls, examples_dir: Path = EXAMPLES_DIR) -> BenchConfig:
+        """The full run: the defaults, with every ``*.toml`` scenario in ``examples_dir`` (sorted)."""
         return cls(examples=tuple(sorted(examples_dir.glob("*.toml"))))
 
     @classmethod
@@ -228,9 +230,12 @@ class BenchConfig:
         )
 
     def settings(self, strategy: str, **overrides: Any) -> PlannerSettings:
+        """Planner settings with this config's Δs, body model ``strategy`` and ``overrides``."""
         return PlannerSettings(step=self.step, body_model=strategy, **overrides)
 
     def to_dict(self) -> dict[str, Any]:
+        """The config as JSON data: the fields, examples by file name, and the planner's default
+        clearance_margin [m]."""
         d = asdict(self)
         d["examples"] = [p.name for p in self.examples]
         d["clearance_margin"] = PlannerSettings().clearance_margin
@@ -305,9 +310,10 @@ def judge_plan(
 def _safety_run(
     scenario: Scenario, settings: PlannerSettings, cfg: BenchConfig, meta: dict[str, Any]
 ) -> dict[str, Any]:
-    t0 = time.perf_counter()
-    plan = run_plan(scenario, settings)
-    elapsed = time.perf_counter() - t0
+    with planning_session():
+        t0 = time.perf_counter()
+        plan = run_plan(scenario, settings)
+        elapsed = time.perf_counter() - t0
     return {
         **meta,
         "scenario": scenario.name,
@@ -408,9 +414,10 @@ def _mean(values: Sequence[float]) -> float | None:
 def _timed_plan(
     scenario: Scenario, settings: PlannerSettings, horizon: float, **kw: Any
 ) -> tuple[Plan, float]:
-    t0 = time.perf_counter()
-    plan = run_plan(scenario, settings, horizon=horizon, **kw)
-    return plan, time.perf_counter() - t0
+    with planning_session():
+        t0 = time.perf_counter()
+        plan = run_plan(scenario, settings, horizon=horizon, **kw)
+        return plan, time.perf_counter() - t0
 
 
 def run_speed(cfg: BenchConfig, progress: Progress) -> dict[str, Any]:

@@ -50,6 +50,7 @@ from busplan.judge.verify import verify
 from busplan.planning.plan import Plan, PlanStatus
 from busplan.planning.planner import plan as run_plan
 from busplan.planning.planner import resolve_settings, warm_up
+from busplan.planning.session import planning_session
 from busplan.world.scenario import Scenario, scenario_from_dict
 
 FloatArray = NDArray[np.float64]
@@ -87,6 +88,7 @@ class Case:
 
 
 def case_name(seed: int, index: int) -> str:
+    """The scenario name of case ``index`` of campaign ``seed``, e.g. ``fuzz-s7-000042``."""
     return f"fuzz-s{seed}-{index:06d}"
 
 
@@ -639,7 +641,7 @@ def run_case(seed: int, index: int) -> CaseResult:
 
     t0 = time.perf_counter()
     try:
-        with _watchdog(HANG_LIMIT):
+        with _watchdog(HANG_LIMIT), planning_session():
             result = run_plan(case.scenario)
     except _HangError:
         return failed("hang", f"plan() still running after {HANG_LIMIT:g} s", time.perf_counter() - t0)
