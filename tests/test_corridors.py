@@ -16,9 +16,9 @@ from busplan.core.errors import GeometryError, ScenarioError, SettingsError, Tim
 from busplan.core.geometry import ReferencePath
 from busplan.planning import corridor_cuts
 from busplan.planning import space as planner_space
-from busplan.world import space as world_space
 from busplan.planning.corridors import CorridorKind, Corridors, CorridorSettings
 from busplan.planning.space import label_space
+from busplan.world import space as world_space
 from busplan.world.scenario import Label, Region
 from busplan.world.space import LabelledSpace
 

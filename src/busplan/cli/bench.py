@@ -167,19 +167,33 @@ _STRATEGY_TEXT = {
 
 
 def _safety_lines(r: dict[str, Any]) -> list[str]:
+    """Section 1 of the report (safety and conservativeness): the set-up, the summary table per
+    strategy, the narrowest gate passed per road and its figure, the claims and mechanisms, then every
+    gate run and every bundled example run."""
+    return [
+        *_safety_intro(r),
+        *_safety_summary_table(r),
+        *_narrowest_gate_lines(r),
+        f"![gates](figures/{FIGURES['gates']})",
+        "",
+        *_claims(r),
+        *_mechanisms(r),
+        *_gate_run_lines(r),
+        *_example_run_lines(r),
+    ]
+
+
+def _safety_intro(r: dict[str, Any]) -> list[str]:
+    """The heading of section 1 and the paragraph that describes the gates [m], roads and statuses."""
     sf = r["safety"]
-    summ = sf["summary"]
-    strategies = r["strategies"]
-    width = sf["bus_width"]
-    roads = sf["roads"]
     clearances = r["config"]["clearances"]
-    lines = [
+    return [
         "## 1. Safety and conservativeness",
         "",
         f"Every strategy plans every bundled example and a family of gates: two obstacle walls "
         f"{sf['gate_depth']:g} m deep along the road, bounded by road normals, leaving a gap of bus "
-        f"width ({width} m) + 2c, c ∈ {{{', '.join(f'{c:g}' for c in clearances)}}} m. Roads: "
-        + "; ".join(_road_text(rd) for rd in roads)
+        f"width ({sf['bus_width']} m) + 2c, c ∈ {{{', '.join(f'{c:g}' for c in clearances)}}} m. Roads: "
+        + "; ".join(_road_text(rd) for rd in sf["roads"])
         + ". The lane is drivable, everything else obstacle. Every converged path (status `solved`, "
         "or `unsafe` when the planner's own judge rejected it) is judged again here; *penetration* is "
         "the judge's depth of the body in obstacle space (with walls 1 m deep it cannot exceed about "
@@ -188,8 +202,14 @@ def _safety_lines(r: dict[str, Any]) -> list[str]:
         f"keeps clearance_margin = {r['config'].get('clearance_margin', 0.01):g} m from obstacles.",
         "",
     ]
+
+
+def _safety_summary_table(r: dict[str, Any]) -> list[str]:
+    """The summary table of section 1: one row per strategy, solved counts, share solved, penetrating
+    runs and the worst penetration, worst wheel exit and mean clearance [m]."""
+    summ = r["safety"]["summary"]
     rows = []
-    for s in strategies:
+    for s in r["strategies"]:
         x = summ[s]
         ex, gt = x["examples"], x["gates"]
         rows.append(
@@ -206,7 +226,7 @@ def _safety_lines(r: dict[str, Any]) -> list[str]:
                 _m(x["mean_clearance"]),
             ]
         )
-    lines += _table(
+    return _table(
         [
             "strategy",
             "examples solved",
@@ -220,14 +240,21 @@ def _safety_lines(r: dict[str, Any]) -> list[str]:
         ],
         rows,
     )
-    lines += [
+
+
+def _narrowest_gate_lines(r: dict[str, Any]) -> list[str]:
+    """The table of the narrowest gate each strategy passed per road (c [cm] and gap/width), with the
+    narrowest it believed passable in square brackets where that differs."""
+    summ = r["safety"]["summary"]
+    roads = r["safety"]["roads"]
+    lines = [
         "**Narrowest gate passed** (solved) per road, as c (gap = width + 2c) and gap/width; in brackets the "
         "narrowest the strategy *believed* passable (converged, whatever the judge said):",
         "",
     ]
     head = ["strategy", *[rd["name"] for rd in roads]]
     rows = []
-    for s in strategies:
+    for s in r["strategies"]:
         row = [f"`{s}`"]
         for rd in roads:
             n = summ[s]["narrowest_gate"][rd["name"]]
@@ -236,29 +263,40 @@ def _safety_lines(r: dict[str, Any]) -> list[str]:
                 cell += f" [{_cm(n['believed_c'])}]"
             row.append(cell)
         rows.append(row)
-    lines += _table(head, rows)
-    lines += [f"![gates](figures/{FIGURES['gates']})", ""]
-    lines += _claims(r)
-    lines += _mechanisms(r)
-    lines += [
+    return lines + _table(head, rows)
+
+
+def _gate_run_lines(r: dict[str, Any]) -> list[str]:
+    """The "Every gate run" subsection: per road, a table of clearance c [cm] × strategy with each
+    run's status and judged penetration [m] (an empty cell where the run is missing)."""
+    sf = r["safety"]
+    lines = [
         "### Every gate run",
         "",
         "Status and judged penetration [m] (`–`: not converged, not judged):",
         "",
     ]
     by = {(x["road"], x["c"], x["strategy"]): x for x in sf["runs"] if x["family"] == "gate"}
-    for rd in roads:
+    for rd in sf["roads"]:
         rows = []
-        for c in clearances:
+        for c in r["config"]["clearances"]:
             row = [f"{100 * c:g}"]
-            for s in strategies:
+            for s in r["strategies"]:
                 x = by.get((rd["name"], c, s))
                 row.append(_cell(x) if x else "")
             rows.append(row)
-        lines += [f"**{rd['name']}**", "", *_table(["c [cm]", *strategies], rows)]
-    lines += ["### Bundled examples", "", "Status, penetration / wheel exit / clearance [m]:", ""]
-    examples = sorted({x["road"] for x in sf["runs"] if x["family"] == "example"})
-    ex = {(x["road"], x["strategy"]): x for x in sf["runs"] if x["family"] == "example"}
+        lines += [f"**{rd['name']}**", "", *_table(["c [cm]", *r["strategies"]], rows)]
+    return lines
+
+
+def _example_run_lines(r: dict[str, Any]) -> list[str]:
+    """The "Bundled examples" subsection: a table of example × strategy with each run's status and,
+    if judged, its penetration / wheel exit / clearance [m] (an empty cell where the run is missing)."""
+    runs = r["safety"]["runs"]
+    strategies = r["strategies"]
+    lines = ["### Bundled examples", "", "Status, penetration / wheel exit / clearance [m]:", ""]
+    examples = sorted({x["road"] for x in runs if x["family"] == "example"})
+    ex = {(x["road"], x["strategy"]): x for x in runs if x["family"] == "example"}
     rows = []
     for name in examples:
         row = [name]
@@ -273,8 +311,7 @@ def _safety_lines(r: dict[str, Any]) -> list[str]:
                 + (f" {j['penetration']:.3f} / {j['wheel_exit']:.3f} / {j['min_clearance']:.3f}" if j else "")
             )
         rows.append(row)
-    lines += _table(["example", *strategies], rows)
-    return lines
+    return lines + _table(["example", *strategies], rows)
 
 
 def _road_text(rd: dict[str, Any]) -> str:
@@ -421,10 +458,40 @@ def _mechanisms(r: dict[str, Any]) -> list[str]:
 
 
 def _speed_lines(r: dict[str, Any]) -> list[str]:
-    sp = r["speed"]
-    res = sp["results"]
-    horizons = sp["horizons"]
-    lines = [
+    """Section 2 of the report (speed): the set-up, the median-time table and its figure, the details
+    table and the split figure, then the targets."""
+    intro = _speed_intro(r["speed"])
+    key, names = _speed_index(r)
+    return [
+        *intro,
+        *_speed_median_table(r["speed"]["horizons"], key, names),
+        f"![time against horizon](figures/{FIGURES['speed']})",
+        "",
+        *_speed_detail_table(r["speed"]["horizons"], key, names),
+        f"![split](figures/{FIGURES['split']})",
+        "",
+        *_speed_target_lines(r["speed"], key),
+    ]
+
+
+_SpeedKey = tuple[str, str, float]
+
+
+def _speed_index(r: dict[str, Any]) -> tuple[dict[_SpeedKey, dict[str, Any]], list[tuple[str, str]]]:
+    """The speed results by (strategy, qp_solver, horizon [m]), and the (strategy, qp_solver) pairs in
+    table order: the active-set runs first, each group in the order of ``r["strategies"]``."""
+    res = r["speed"]["results"]
+    key = {(x["strategy"], x["qp_solver"], x["horizon"]): x for x in res}
+    names = sorted(
+        {(x["strategy"], x["qp_solver"]) for x in res},
+        key=lambda k: (k[1] != "active-set", r["strategies"].index(k[0])),
+    )
+    return key, names
+
+
+def _speed_intro(sp: dict[str, Any]) -> list[str]:
+    """The heading of section 2 and the paragraph that says what was timed and how."""
+    return [
         "## 2. Speed",
         "",
         f"Δs = {sp['step']} m; road: {sp['scenario']} (every horizon starts with the parked car and a "
@@ -436,24 +503,36 @@ def _speed_lines(r: dict[str, Any]) -> list[str]:
         "`busplan.verify` as `plan()` makes it (pose spacing 0.1 m), a part of geometry.",
         "",
     ]
-    key = {(x["strategy"], x["qp_solver"], x["horizon"]): x for x in res}
-    names = sorted(
-        {(x["strategy"], x["qp_solver"]) for x in res},
-        key=lambda k: (k[1] != "active-set", r["strategies"].index(k[0])),
-    )
+
+
+def _speed_label(s: str, q: str) -> str:
+    """A strategy's row label: its name in backticks, `` (osqp)`` appended for the OSQP runs."""
+    return f"`{s}`" + (" (osqp)" if q == "osqp" else "")
+
+
+def _speed_median_table(
+    horizons: Sequence[float], key: dict[_SpeedKey, dict[str, Any]], names: Sequence[tuple[str, str]]
+) -> list[str]:
+    """The table of median times [ms], cold / prebuilt corridors, per strategy (rows) and horizon
+    (columns; an empty cell where the run is missing)."""
     rows = []
     for s, q in names:
-        label = f"`{s}`" + (" (osqp)" if q == "osqp" else "")
-        cells = [label]
+        cells = [_speed_label(s, q)]
         for h in horizons:
             x = key.get((s, q, h))
             cells.append(
                 _ms(x["cold_s"]["median"]) + (" / " + _ms(x["prebuilt_corridors_s"]["median"])) if x else ""
             )
         rows.append(cells)
-    lines += ["Median time [ms], cold / prebuilt corridors:", ""]
-    lines += _table(["strategy", *[f"{h:g} m" for h in horizons]], rows)
-    lines += [f"![time against horizon](figures/{FIGURES['speed']})", ""]
+    lines = ["Median time [ms], cold / prebuilt corridors:", ""]
+    return lines + _table(["strategy", *[f"{h:g} m" for h in horizons]], rows)
+
+
+def _speed_detail_table(
+    horizons: Sequence[float], key: dict[_SpeedKey, dict[str, Any]], names: Sequence[tuple[str, str]]
+) -> list[str]:
+    """The details table: one row per strategy and horizon that ran, with stations, statuses, SQP
+    iterations, the cold time's spread, the prebuilt, corridor and judge times and the split [ms]."""
     rows = []
     for s, q in names:
         for h in horizons:
@@ -464,7 +543,7 @@ def _speed_lines(r: dict[str, Any]) -> list[str]:
             sp_ = x["split_prebuilt_s"]
             rows.append(
                 [
-                    f"`{s}`" + (" (osqp)" if q == "osqp" else ""),
+                    _speed_label(s, q),
                     f"{h:g}",
                     str(x["stations"]),
                     ",".join(x["status"]),
@@ -478,8 +557,8 @@ def _speed_lines(r: dict[str, Any]) -> list[str]:
                     f"{x['per_station_ms']:.3f} / {x['per_station_prebuilt_ms']:.3f}",
                 ]
             )
-    lines += ["Details (times in ms):", ""]
-    lines += _table(
+    lines = ["Details (times in ms):", ""]
+    return lines + _table(
         [
             "strategy",
             "horizon [m]",
@@ -495,39 +574,76 @@ def _speed_lines(r: dict[str, Any]) -> list[str]:
         ],
         rows,
     )
-    lines += [f"![split](figures/{FIGURES['split']})", ""]
+
+
+def _speed_target_lines(sp: dict[str, Any], key: dict[_SpeedKey, dict[str, Any]]) -> list[str]:
+    """The "Targets" subsection: the 100 m cold-time target, the speed-up over finite differences,
+    whether the cost per station is flat, and the OSQP runs against the active-set time (each bullet
+    only where the run has the numbers), then a blank line."""
     t = sp["targets"]
-    lines += ["### Targets", ""]
-    if t.get("cold_100m_ms") is not None:
-        lines.append(
-            f"- arc-circle cold at 100 m ≤ {t['cold_100m_target_ms']:g} ms: "
-            f"**{'met' if t['cold_100m_met'] else 'not met'}** "
-            f"({t['cold_100m_ms']:.1f} ms cold, {t['prebuilt_100m_ms']:.1f} ms with prebuilt corridors)."
-        )
+    return [
+        "### Targets",
+        "",
+        *_cold_target_lines(t),
+        *_speedup_target_lines(t),
+        *_per_station_lines(sp["results"]),
+        *_osqp_lines(sp["results"], key),
+        "",
+    ]
+
+
+def _cold_target_lines(t: dict[str, Any]) -> list[str]:
+    """The bullet on the arc-circle cold time at 100 m [ms] against its target (none if not measured)."""
+    if t.get("cold_100m_ms") is None:
+        return []
+    return [
+        f"- arc-circle cold at 100 m ≤ {t['cold_100m_target_ms']:g} ms: "
+        f"**{'met' if t['cold_100m_met'] else 'not met'}** "
+        f"({t['cold_100m_ms']:.1f} ms cold, {t['prebuilt_100m_ms']:.1f} ms with prebuilt corridors)."
+    ]
+
+
+def _speedup_target_lines(t: dict[str, Any]) -> list[str]:
+    """The bullet on the arc-circle speed-up over finite differences per horizon, with the paths'
+    largest lateral difference [m] (none if not measured)."""
     su = t.get("speedup_vs_finite_difference", {})
-    if su:
-        cells = [
-            f"{h} m: {v['cold']:.2f}× cold, {v['prebuilt']:.2f}× prebuilt, paths differ by "
-            f"{_m(v['max_lateral_difference_m'])} m" + ("" if v["same_result"] else " (not the same result)")
-            for h, v in su.items()
-        ]
-        lines.append(
-            f"- arc-circle ≥ {t['speedup_target']:g}× faster than finite-difference at the same result: "
-            f"**{'met' if t['speedup_met'] else 'not met'}** (" + "; ".join(cells) + ")."
-        )
+    if not su:
+        return []
+    cells = [
+        f"{h} m: {v['cold']:.2f}× cold, {v['prebuilt']:.2f}× prebuilt, paths differ by "
+        f"{_m(v['max_lateral_difference_m'])} m" + ("" if v["same_result"] else " (not the same result)")
+        for h, v in su.items()
+    ]
+    return [
+        f"- arc-circle ≥ {t['speedup_target']:g}× faster than finite-difference at the same result: "
+        f"**{'met' if t['speedup_met'] else 'not met'}** (" + "; ".join(cells) + ")."
+    ]
+
+
+def _per_station_lines(res: Sequence[dict[str, Any]]) -> list[str]:
+    """The bullet on the arc-circle (active-set) cold cost per station [ms] over the horizons, flat if
+    within a factor 2 (none with fewer than two horizons)."""
     arc = sorted(
         (x for x in res if x["strategy"] == "arc-circle" and x["qp_solver"] == "active-set"),
         key=lambda x: x["horizon"],
     )
-    if len(arc) > 1:
-        per = ", ".join(f"{x['horizon']:g} m {x['per_station_ms']:.2f}" for x in arc)
-        flat = max(x["per_station_ms"] for x in arc) <= 2.0 * min(x["per_station_ms"] for x in arc)
-        lines.append(
-            f"- cost per station (arc-circle, cold, ms per station): {per}: "
-            + ("**flat** within a factor 2." if flat else "**not flat**: the QP solve grows faster than N.")
-        )
-    osqp = [x for x in res if x["qp_solver"] == "osqp"]
-    for x in osqp:
+    if len(arc) <= 1:
+        return []
+    per = ", ".join(f"{x['horizon']:g} m {x['per_station_ms']:.2f}" for x in arc)
+    flat = max(x["per_station_ms"] for x in arc) <= 2.0 * min(x["per_station_ms"] for x in arc)
+    return [
+        f"- cost per station (arc-circle, cold, ms per station): {per}: "
+        + ("**flat** within a factor 2." if flat else "**not flat**: the QP solve grows faster than N.")
+    ]
+
+
+def _osqp_lines(res: Sequence[dict[str, Any]], key: dict[_SpeedKey, dict[str, Any]]) -> list[str]:
+    """One bullet per OSQP run that has an arc-circle active-set run of the same horizon: its cold time
+    [ms], the ratio to the active-set time and its QP solve time [ms]."""
+    lines = []
+    for x in res:
+        if x["qp_solver"] != "osqp":
+            continue
         base = key.get(("arc-circle", "active-set", x["horizon"]))
         if base is not None:
             lines.append(
@@ -535,7 +651,6 @@ def _speed_lines(r: dict[str, Any]) -> list[str]:
                 f"({x['cold_s']['median'] / base['cold_s']['median']:.1f}× the active-set time), "
                 f"{_ms(x['split_prebuilt_s']['solve'])} ms of it in the QP solve."
             )
-    lines.append("")
     return lines
 
 

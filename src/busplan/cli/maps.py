@@ -8,9 +8,15 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import IO, Annotated
+from typing import IO, TYPE_CHECKING, Annotated, Any
 
 import typer
+
+if TYPE_CHECKING:
+    from busplan.maps.labelling import MapWindow
+    from busplan.maps.lanelet2 import Lanelet2Map, Route
+    from busplan.maps.settings import ImportSettings
+    from busplan.world.scenario import Scenario
 
 MapArg = Annotated[
     Path, typer.Argument(metavar="MAP.osm", readable=False, help="Lanelet2 map (OSM XML, lat/lon nodes)")
@@ -25,68 +31,70 @@ OriginOpt = Annotated[
 ]
 
 
+# The options of import-lanelet2 that take more than a line.
+RouteOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--route",
+        metavar="ID,ID,...",
+        help="lanelet ids in driving order, each a successor of the one before (-ID: against the "
+        "drawn direction)",
+    ),
+]
+ScenarioOutOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "-o",
+        "--output",
+        metavar="SCENARIO.toml",
+        help="scenario file to write [default: lanelet2-FIRST-LAST.toml]",
+    ),
+]
+LowCurbStripOpt = Annotated[
+    float,
+    typer.Option(
+        "--low-curb-strip",
+        metavar="M",
+        help="sweepable strip beyond a low curb where no area is mapped [m]",
+    ),
+]
+CurbWithoutSubtypeOpt = Annotated[
+    str,
+    typer.Option("--curb-without-subtype", metavar="high|low", help="how a curbstone without subtype counts"),
+]
+LowCurbsAsHighOpt = Annotated[
+    bool, typer.Option("--low-curbs-as-high", help="count low curbs as high: nothing is sweepable")
+]
+AdjacentOpt = Annotated[
+    bool,
+    typer.Option("--adjacent", help="also make the lanes beside the route (same direction) drivable"),
+]
+PlotOpt = Annotated[
+    Path | None,
+    typer.Option("--plot", metavar="FIG", help="also plan the scenario and draw the plan over the map"),
+]
+
+
 def import_lanelet2(
     map_file: MapArg,
-    route: Annotated[
-        str | None,
-        typer.Option(
-            "--route",
-            metavar="ID,ID,...",
-            help="lanelet ids in driving order, each a successor of the one before (-ID: against the "
-            "drawn direction)",
-        ),
-    ] = None,
+    route: RouteOpt = None,
     from_id: Annotated[int | None, typer.Option("--from", metavar="ID", help="first lanelet")] = None,
     to_id: Annotated[int | None, typer.Option("--to", metavar="ID", help="last lanelet")] = None,
-    output: Annotated[
-        Path | None,
-        typer.Option(
-            "-o",
-            "--output",
-            metavar="SCENARIO.toml",
-            help="scenario file to write [default: lanelet2-FIRST-LAST.toml]",
-        ),
-    ] = None,
+    output: ScenarioOutOpt = None,
     origin: OriginOpt = None,
-    low_curb_strip: Annotated[
-        float,
-        typer.Option(
-            "--low-curb-strip",
-            metavar="M",
-            help="sweepable strip beyond a low curb where no area is mapped [m]",
-        ),
-    ] = 2.0,
-    curb_without_subtype: Annotated[
-        str,
-        typer.Option(
-            "--curb-without-subtype", metavar="high|low", help="how a curbstone without subtype counts"
-        ),
-    ] = "high",
-    low_curbs_as_high: Annotated[
-        bool, typer.Option("--low-curbs-as-high", help="count low curbs as high: nothing is sweepable")
-    ] = False,
-    adjacent: Annotated[
-        bool,
-        typer.Option("--adjacent", help="also make the lanes beside the route (same direction) drivable"),
-    ] = False,
+    low_curb_strip: LowCurbStripOpt = 2.0,
+    curb_without_subtype: CurbWithoutSubtypeOpt = "high",
+    low_curbs_as_high: LowCurbsAsHighOpt = False,
+    adjacent: AdjacentOpt = False,
     name: Annotated[str | None, typer.Option("--name", help="scenario name [default: from the ids]")] = None,
-    plot: Annotated[
-        Path | None,
-        typer.Option("--plot", metavar="FIG", help="also plan the scenario and draw the plan over the map"),
-    ] = None,
+    plot: PlotOpt = None,
 ) -> None:
     """Import a bus route from a Lanelet2 map as a scenario file (then: busplan check / plan)."""
-    from busplan.cli.common import check_output_path, fail, user_errors
-    from busplan.io.files import atomic_write
-    from busplan.judge.verify import report_text
+    from busplan.cli.common import user_errors
     from busplan.maps.lanelet2 import Lanelet2Map, parse_ids, parse_origin
     from busplan.maps.settings import DEFAULT_ORIGIN, ImportSettings
-    from busplan.maps.toml_writer import dumps
 
-    if (route is None) == (from_id is None and to_id is None):
-        fail("give the route either as --route ID,ID,... or as --from ID --to ID (one of the two)")
-    if route is None and (from_id is None or to_id is None):
-        fail("--from and --to go together: give both lanelet ids")
+    _check_route_options(route, from_id, to_id)
     with user_errors():
         org = parse_origin(origin) if origin is not None else DEFAULT_ORIGIN
         settings = ImportSettings(
@@ -97,68 +105,140 @@ def import_lanelet2(
             adjacent=adjacent,
         )
         ids = parse_ids(route) if route is not None else None
-        for target in (output, plot):
-            if target is not None:
-                check_output_path(target, map_file)
-        if output is not None and output.suffix.lower() != ".toml":
-            fail(f"{output}: the scenario is written as TOML; give a file name ending in .toml")
+        _check_import_outputs(map_file, output, plot)
         lmap = Lanelet2Map.load(map_file, org)
         for note in lmap.notes:
             typer.echo(f"note: {note}", err=True)
-        if ids is not None:
-            r = lmap.route_along(ids)
-        elif from_id is not None and to_id is not None:
-            r = lmap.route_between(from_id, to_id)
-        out = output or Path(f"lanelet2-{r.ids[0]}-{r.ids[-1]}.toml")
-        check_output_path(out, map_file)
+        r = _select_route(lmap, ids, from_id, to_id)
+        out = _scenario_path(map_file, output, r)
         doc, scenario, window = lmap.build(r, settings, name=name)
-        options = [f"--route {r.label()}"]
-        if org != DEFAULT_ORIGIN:
-            options.append(f"--origin {org[0]:g},{org[1]:g}")
-        if low_curb_strip != ImportSettings.low_curb_strip:
-            options.append(f"--low-curb-strip {low_curb_strip:g}")
-        if curb_without_subtype != ImportSettings.curb_without_subtype:
-            options.append(f"--curb-without-subtype {curb_without_subtype}")
-        options += ["--low-curbs-as-high"] * low_curbs_as_high + ["--adjacent"] * adjacent
-        header = (
-            f"Imported by: busplan import-lanelet2 {map_file.name} {' '.join(options)}\n"
-            "Edit freely; 'busplan check' validates the file."
-        )
-        data = dumps(doc, header=header).encode("utf-8")
+        _write_scenario(out, doc, _import_header(map_file, r, settings))
+    _echo_import_summary(out, r, doc, scenario)
+    for note in window.notes:
+        typer.echo(f"note: {note}")
+    if plot is not None:
+        _plan_and_plot(scenario, window, settings, plot)
 
-        def write(fh: IO[bytes]) -> None:
-            fh.write(data)
 
-        atomic_write(out, write)
+def _check_route_options(route: str | None, from_id: int | None, to_id: int | None) -> None:
+    """Exit 2 unless the route is given exactly one way: ``--route`` alone, or ``--from`` with ``--to``.
+
+    Guarantees on return: either ``route`` is set, or both ``from_id`` and ``to_id`` are.
+    """
+    from busplan.cli.common import fail
+
+    if (route is None) == (from_id is None and to_id is None):
+        fail("give the route either as --route ID,ID,... or as --from ID --to ID (one of the two)")
+    if route is None and (from_id is None or to_id is None):
+        fail("--from and --to go together: give both lanelet ids")
+
+
+def _check_import_outputs(map_file: Path, output: Path | None, plot: Path | None) -> None:
+    """Validate the given output paths before the map is read.
+
+    Guarantees: neither the scenario file nor the figure is the map and both are writable, and the
+    scenario file ends in ``.toml``; raises a busplan error, or exits 2, otherwise.
+    """
+    from busplan.cli.common import check_output_path, fail
+
+    for target in (output, plot):
+        if target is not None:
+            check_output_path(target, map_file)
+    if output is not None and output.suffix.lower() != ".toml":
+        fail(f"{output}: the scenario is written as TOML; give a file name ending in .toml")
+
+
+def _select_route(lmap: Lanelet2Map, ids: list[int] | None, from_id: int | None, to_id: int | None) -> Route:
+    """The route: along the listed lanelet ``ids`` if given, else the one from ``from_id`` to ``to_id``
+    (both set then, :func:`_check_route_options`); raises a map error if there is no such route."""
+    if ids is not None:
+        return lmap.route_along(ids)
+    assert from_id is not None and to_id is not None  # _check_route_options
+    return lmap.route_between(from_id, to_id)
+
+
+def _scenario_path(map_file: Path, output: Path | None, route: Route) -> Path:
+    """The scenario file to write: ``output``, or ``lanelet2-FIRST-LAST.toml`` in the working directory
+    (checked: not the map, writable)."""
+    from busplan.cli.common import check_output_path
+
+    out = output or Path(f"lanelet2-{route.ids[0]}-{route.ids[-1]}.toml")
+    check_output_path(out, map_file)
+    return out
+
+
+def _import_header(map_file: Path, route: Route, settings: ImportSettings) -> str:
+    """The scenario file's header comment: the command line that reproduces the import (only the
+    options that differ from their defaults), and a note that the file may be edited."""
+    from busplan.maps.settings import DEFAULT_ORIGIN, ImportSettings
+
+    org = settings.origin
+    options = [f"--route {route.label()}"]
+    if org != DEFAULT_ORIGIN:
+        options.append(f"--origin {org[0]:g},{org[1]:g}")
+    if settings.low_curb_strip != ImportSettings.low_curb_strip:
+        options.append(f"--low-curb-strip {settings.low_curb_strip:g}")
+    if settings.curb_without_subtype != ImportSettings.curb_without_subtype:
+        options.append(f"--curb-without-subtype {settings.curb_without_subtype}")
+    options += ["--low-curbs-as-high"] * settings.low_curbs_as_high + ["--adjacent"] * settings.adjacent
+    return (
+        f"Imported by: busplan import-lanelet2 {map_file.name} {' '.join(options)}\n"
+        "Edit freely; 'busplan check' validates the file."
+    )
+
+
+def _write_scenario(out: Path, doc: dict[str, Any], header: str) -> None:
+    """Write the scenario document ``doc`` as TOML (UTF-8) with ``header`` to ``out``, atomically (the
+    file is complete or untouched)."""
+    from busplan.io.files import atomic_write
+    from busplan.maps.toml_writer import dumps
+
+    data = dumps(doc, header=header).encode("utf-8")
+
+    def write(fh: IO[bytes]) -> None:
+        fh.write(data)
+
+    atomic_write(out, write)
+
+
+def _echo_import_summary(out: Path, route: Route, doc: dict[str, Any], scenario: Scenario) -> None:
+    """Print the ``wrote ...`` line: the route, the reference's length [m] and net turn [deg], and the
+    number of regions per label."""
+    import numpy as np
+
+    from busplan.maps.reference import turn_angle
+
     counts = {
         label: sum(1 for reg in doc["regions"] if reg["label"] == label)
         for label in ("drivable", "sweepable", "obstacle")
     }
     ref = scenario.reference
-    import numpy as np
-
-    from busplan.maps.reference import turn_angle
-
     turn = math.degrees(turn_angle(ref.position(np.linspace(0.0, ref.length, 400))))
     typer.echo(
-        f"wrote {out}: route {r.label()}, reference {ref.length:.1f} m turning {turn:+.0f}°, regions "
+        f"wrote {out}: route {route.label()}, reference {ref.length:.1f} m turning {turn:+.0f}°, regions "
         + ", ".join(f"{k} {v}" for k, v in counts.items())
     )
-    for note in window.notes:
-        typer.echo(f"note: {note}")
-    if plot is not None:
-        from busplan.maps.figure import figure_route
-        from busplan.planning.planner import plan as run_plan
-        from busplan.viz.plotting import save_figure
 
-        with user_errors():
+
+def _plan_and_plot(scenario: Scenario, window: MapWindow, settings: ImportSettings, plot: Path) -> None:
+    """``--plot``: plan the imported scenario, draw the plan over the map to ``plot`` and print the
+    outcome (status, the judge's clearance [m] and report); errors exit 2."""
+    from busplan.cli.common import user_errors
+    from busplan.judge.verify import report_text
+    from busplan.maps.figure import figure_route
+    from busplan.planning.planner import plan as run_plan
+    from busplan.planning.session import planning_session
+    from busplan.viz.plotting import save_figure
+
+    with user_errors():
+        with planning_session():
             result = run_plan(scenario)
-            save_figure(figure_route(scenario, result, window, settings), plot)
-        typer.echo(f"planned: {result.status.value}: {result.message}")
-        v = result.verdict
-        if v is not None:
-            typer.echo(f"  clearance {v.min_clearance:.3f} m, {report_text(v)}")
-        typer.echo(f"wrote {plot}")
+        save_figure(figure_route(scenario, result, window, settings), plot)
+    typer.echo(f"planned: {result.status.value}: {result.message}")
+    v = result.verdict
+    if v is not None:
+        typer.echo(f"  clearance {v.min_clearance:.3f} m, {report_text(v)}")
+    typer.echo(f"wrote {plot}")
 
 
 def routes(

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -104,113 +105,25 @@ class ReferencePath:
 
         Raises :class:`GeometryError` for fewer than 2 distinct points, NaN/inf, repeated
         consecutive points, waypoints that double back (a cusp), or curvature above ``max_curvature``.
+
+        Steps (the method is in the module docstring): check the waypoints (:func:`_checked_waypoints`),
+        interpolate them in the chord-length parameter t (:func:`_chord_spline`), integrate the true arc
+        length s(t) (:func:`_arc_length_at`), invert it on a uniform grid of s (:func:`_uniform_grid`,
+        :func:`_invert_arc_length`), re-interpolate in s (:func:`_arc_length_table`), and reject sharp
+        turns (:func:`_check_curvature`, :func:`_check_heading_jumps`).
         """
-        try:
-            pts = np.asarray(xy, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise GeometryError(f"reference points must be numbers: {exc}") from None
-        if pts.size == 0:
-            raise GeometryError("a reference path needs at least 2 points, got 0")
-        if pts.ndim != 2 or pts.shape[1] != 2:
-            raise GeometryError(f"reference points must be an N×2 array of [x, y], got shape {pts.shape}")
-        if len(pts) < 2:
-            raise GeometryError(f"a reference path needs at least 2 points, got {len(pts)}")
-        bad = ~np.isfinite(pts).all(axis=1)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise GeometryError(f"reference point {i} is not finite: {pts[i].tolist()}")
-        chord = np.hypot(*np.diff(pts, axis=0).T)
-        scale = max(float(np.ptp(pts, axis=0).max()), 1.0)
-        rep = chord <= 1e-9 * scale
-        if rep.all():
-            raise GeometryError("a reference path needs at least 2 distinct points; all points coincide")
-        if rep.any():
-            i = int(np.flatnonzero(rep)[0])
-            raise GeometryError(
-                f"reference points {i} and {i + 1} coincide at {pts[i].tolist()}: "
-                "a repeated point leaves no direction; remove it"
-            )
+        pts, chord = _checked_waypoints(xy)
         if not (np.isfinite(max_curvature) and max_curvature > 0):
             raise GeometryError(f"max_curvature must be positive and finite, got {max_curvature}")
-
-        t = np.concatenate([[0.0], np.cumsum(chord)])
-        bc = "not-a-knot" if len(pts) >= 4 else "natural"
-        spline = CubicSpline.interpolate(t, pts, bc)
-
-        def d1(u: FloatArray) -> FloatArray:
-            return spline(u, 1)
-
-        # true arc length at each chord knot (Gauss-Legendre per interval, sub-divided)
-        sub = 8
-        tt = np.linspace(0.0, 1.0, sub + 1)
-        a = (t[:-1, None] + np.diff(t)[:, None] * tt[None, :-1]).ravel()
-        b = (t[:-1, None] + np.diff(t)[:, None] * tt[None, 1:]).ravel()
-        mid, half = 0.5 * (a + b), 0.5 * (b - a)
-        nodes = mid[:, None] + half[:, None] * _GAUSS_X[None, :]
-        speed = np.linalg.norm(d1(nodes.ravel()), axis=1).reshape(nodes.shape)
-        seg_len = (speed * _GAUSS_W[None, :]).sum(axis=1) * half
-        s_fine = np.concatenate([[0.0], np.cumsum(seg_len)])
-        t_fine = np.concatenate([a, b[-1:]])
-        length = float(s_fine[-1])
-
-        # Resample at uniform arc length: invert s(t) by Newton on the chord-length spline.
-        h = min(0.1, length / 50.0)
-        n = max(int(np.ceil(length / h)), 2)
-        h = length / n
-        s_grid = np.linspace(0.0, length, n + 1)
-        t_grid = np.interp(s_grid, s_fine, t_fine)
-        seg = np.clip(np.searchsorted(s_fine, s_grid, side="right") - 1, 0, len(a) - 1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for _ in range(4):
-                # s(t) = s_fine[seg] + ∫_{a[seg]}^{t} |γ'| dt, evaluated with Gauss-Legendre
-                lo = a[seg]
-                mid_t, half_t = 0.5 * (lo + t_grid), 0.5 * (t_grid - lo)
-                nd = mid_t[:, None] + half_t[:, None] * _GAUSS_X[None, :]
-                sp = np.linalg.norm(d1(nd.ravel()), axis=1).reshape(nd.shape)
-                s_now = s_fine[seg] + (sp * _GAUSS_W[None, :]).sum(axis=1) * half_t
-                t_grid = t_grid - (s_now - s_grid) / np.linalg.norm(d1(t_grid), axis=1)
-        tangent = d1(t_grid)
-        speed = np.linalg.norm(tangent, axis=1)
-        stalled = ~(np.isfinite(speed) & (speed > 1e-6))
-        if stalled.any():
-            # the interpolating spline stops (speed 0) where the waypoints turn back on themselves
-            i = int(np.flatnonzero(stalled)[0])
-            raise GeometryError(
-                f"the reference path reverses direction (a cusp) near s = {s_grid[i]:.2f} m: "
-                "the waypoints double back on themselves; a path must run one way"
-            )
-        xy_grid = spline(t_grid)
-        tangent /= speed[:, None]
-        # Hermite-clamped cubic in s through the resampled points with exact unit tangents at the
-        # ends, so the straight extensions join with continuous heading.
-        spl_s = CubicSpline.interpolate(s_grid, xy_grid, "clamped", (tangent[0], tangent[-1]))
-        coef = spl_s.coef  # (n, 4, 2), low order first
-        raw = np.arctan2(tangent[:, 1], tangent[:, 0])
-        heading = np.unwrap(raw)
-        table = _Table(h=h, knots=s_grid, coef=coef, heading=heading)
+        spline, t = _chord_spline(pts, chord)
+        fine = _arc_length_at(spline, t)
+        length = float(fine.s[-1])
+        h, n, s_grid = _uniform_grid(length)
+        t_grid = _invert_arc_length(spline, fine, s_grid)
+        table = _arc_length_table(spline, t_grid, s_grid, h)
         path = cls(table, pts.copy(), extension)
-
-        s_chk = np.linspace(0.0, length, max(4 * n, 200))
-        kappa = np.abs(path.curvature(s_chk))
-        worst = int(np.argmax(kappa))
-        if kappa[worst] > max_curvature:
-            raise GeometryError(
-                f"the reference path's curvature reaches {kappa[worst]:.3g} 1/m at s = {s_chk[worst]:.2f} m "
-                f"(limit {max_curvature:g} 1/m, radius {1 / max_curvature:.2g} m): the waypoints zig-zag "
-                "or turn sharply between two points; add or smooth waypoints there"
-            )
-        # |ψ(s + h) − ψ(s)| ≤ h·max|κ|: a larger jump between neighbouring samples is a turn too sharp
-        # for the curvature samples above to see, e.g. collinear waypoints that fold back (κ = 0
-        # everywhere but at the fold).
-        jump = np.abs(np.diff(heading))
-        worst_jump = int(np.argmax(jump))
-        if jump[worst_jump] > 1.5 * max_curvature * h + 1e-9:
-            what = "reverses direction (a cusp)" if jump[worst_jump] > 0.5 * np.pi else "turns sharply"
-            raise GeometryError(
-                f"the reference path {what} near s = {s_grid[worst_jump]:.2f} m: its heading changes by "
-                f"{jump[worst_jump]:.3g} rad within {h:.3g} m (limit {max_curvature:g} 1/m); "
-                "the waypoints double back or zig-zag there; remove or smooth them"
-            )
+        _check_curvature(path, length, n, max_curvature)
+        _check_heading_jumps(table, max_curvature)
         return path
 
     # ------------------------------------------------------------------ evaluation
@@ -441,6 +354,171 @@ class ReferencePath:
             px, py, s, e_y, tangent, iterations + more,
         )  # fmt: skip
         return s, e_y, tangent
+
+
+# ---------------------------------------------------------------------- construction steps
+def _checked_waypoints(xy: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Step 1 of :meth:`ReferencePath.from_points`: the waypoints as an (N, 2) float array [m] and the
+    chord lengths |p_{i+1} − p_i| (N − 1,) [m] between consecutive ones.
+
+    Guarantees N ≥ 2, every coordinate finite and every chord > 1e-9·max(extent, 1 m) (no repeated
+    consecutive point); otherwise raises :class:`GeometryError` naming the first offending point.
+    """
+    try:
+        pts = np.asarray(xy, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise GeometryError(f"reference points must be numbers: {exc}") from None
+    if pts.size == 0:
+        raise GeometryError("a reference path needs at least 2 points, got 0")
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise GeometryError(f"reference points must be an N×2 array of [x, y], got shape {pts.shape}")
+    if len(pts) < 2:
+        raise GeometryError(f"a reference path needs at least 2 points, got {len(pts)}")
+    bad = ~np.isfinite(pts).all(axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise GeometryError(f"reference point {i} is not finite: {pts[i].tolist()}")
+    chord = np.hypot(*np.diff(pts, axis=0).T)
+    scale = max(float(np.ptp(pts, axis=0).max()), 1.0)
+    rep = chord <= 1e-9 * scale
+    if rep.all():
+        raise GeometryError("a reference path needs at least 2 distinct points; all points coincide")
+    if rep.any():
+        i = int(np.flatnonzero(rep)[0])
+        raise GeometryError(
+            f"reference points {i} and {i + 1} coincide at {pts[i].tolist()}: "
+            "a repeated point leaves no direction; remove it"
+        )
+    return pts, chord
+
+
+def _chord_spline(pts: FloatArray, chord: FloatArray) -> tuple[CubicSpline, FloatArray]:
+    """Step 2: the C2 cubic spline γ(t) through the waypoints in the chord-length parameter t [m]
+    (not-a-knot from 4 points, natural below), and its knots t_i = Σ_{k<i} chord_k (N,) [m]."""
+    t = np.concatenate([[0.0], np.cumsum(chord)])
+    bc = "not-a-knot" if len(pts) >= 4 else "natural"
+    return CubicSpline.interpolate(t, pts, bc), t
+
+
+def _speed(spline: CubicSpline, u: FloatArray) -> FloatArray:
+    """|γ'(u)| of the chord-length spline at the parameters u (any shape) [m/m]."""
+    return np.linalg.norm(spline(u.ravel(), 1), axis=1).reshape(u.shape)
+
+
+class _FineArcLength(NamedTuple):
+    """The chord-length spline's knot intervals cut into 8 equal sub-intervals [a_k, b_k] of t [m],
+    and the true arc length s at their ends."""
+
+    a: FloatArray  # (8(N − 1),) start of each sub-interval in t [m]
+    s: FloatArray  # (8(N − 1) + 1,) arc length s(t) at a_0, a_1, ..., and at the last b [m]
+    t: FloatArray  # (8(N − 1) + 1,) the parameters a_0, a_1, ..., b_last themselves [m]
+
+
+def _arc_length_at(spline: CubicSpline, t: FloatArray) -> _FineArcLength:
+    """Step 3: the true arc length s(t) = ∫_0^t |γ'(u)| du [m] at the ends of 8 sub-intervals of every
+    knot interval, by 5-point Gauss–Legendre quadrature on each (s increases strictly with t while the
+    spline moves; s(t_end) is the path length)."""
+    sub = 8
+    tt = np.linspace(0.0, 1.0, sub + 1)
+    a = (t[:-1, None] + np.diff(t)[:, None] * tt[None, :-1]).ravel()
+    b = (t[:-1, None] + np.diff(t)[:, None] * tt[None, 1:]).ravel()
+    mid, half = 0.5 * (a + b), 0.5 * (b - a)
+    nodes = mid[:, None] + half[:, None] * _GAUSS_X[None, :]
+    speed = _speed(spline, nodes)
+    seg_len = (speed * _GAUSS_W[None, :]).sum(axis=1) * half
+    s_fine = np.concatenate([[0.0], np.cumsum(seg_len)])
+    t_fine = np.concatenate([a, b[-1:]])
+    return _FineArcLength(a, s_fine, t_fine)
+
+
+def _uniform_grid(length: float) -> tuple[float, int, FloatArray]:
+    """Step 4: the uniform station grid of the path: spacing h = length/n ≤ min(0.1, length/50) [m],
+    n ≥ 2 cells, and the n + 1 stations s_j = j·h from 0 to ``length`` [m]."""
+    h = min(0.1, length / 50.0)
+    n = max(int(np.ceil(length / h)), 2)
+    h = length / n
+    return h, n, np.linspace(0.0, length, n + 1)
+
+
+def _invert_arc_length(spline: CubicSpline, fine: _FineArcLength, s_grid: FloatArray) -> FloatArray:
+    """Step 5: the chord-length parameters t_j [m] with s(t_j) = s_j at the stations ``s_grid`` [m]:
+    linear interpolation of the fine table, then 4 Newton steps t ← t − (s(t) − s_j)/|γ'(t)|, s(t)
+    from the sub-interval's start by 5-point Gauss–Legendre. NaN/inf where the spline stalls (|γ'| = 0,
+    caught by :func:`_arc_length_table`)."""
+    a, s_fine = fine.a, fine.s
+    t_grid = np.interp(s_grid, s_fine, fine.t)
+    seg = np.clip(np.searchsorted(s_fine, s_grid, side="right") - 1, 0, len(a) - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(4):
+            # s(t) = s_fine[seg] + ∫_{a[seg]}^{t} |γ'| dt, evaluated with Gauss-Legendre
+            lo = a[seg]
+            mid_t, half_t = 0.5 * (lo + t_grid), 0.5 * (t_grid - lo)
+            nd = mid_t[:, None] + half_t[:, None] * _GAUSS_X[None, :]
+            sp = _speed(spline, nd)
+            s_now = s_fine[seg] + (sp * _GAUSS_W[None, :]).sum(axis=1) * half_t
+            t_grid = t_grid - (s_now - s_grid) / np.linalg.norm(spline(t_grid, 1), axis=1)
+    return t_grid
+
+
+def _arc_length_table(spline: CubicSpline, t_grid: FloatArray, s_grid: FloatArray, h: float) -> _Table:
+    """Step 6: the path's table in arc length: the points γ(t_j) re-interpolated by a cubic in s, clamped
+    to the exact unit tangents at both ends (so the straight extensions join with continuous heading),
+    and the unwrapped heading ψ_j = atan2 of the unit tangent [rad] at the stations.
+
+    Raises :class:`GeometryError` where |γ'(t_j)| ≤ 1e-6 or is not finite: the waypoints double back (a
+    cusp)."""
+    tangent = spline(t_grid, 1)
+    speed = np.linalg.norm(tangent, axis=1)
+    stalled = ~(np.isfinite(speed) & (speed > 1e-6))
+    if stalled.any():
+        # the interpolating spline stops (speed 0) where the waypoints turn back on themselves
+        i = int(np.flatnonzero(stalled)[0])
+        raise GeometryError(
+            f"the reference path reverses direction (a cusp) near s = {s_grid[i]:.2f} m: "
+            "the waypoints double back on themselves; a path must run one way"
+        )
+    xy_grid = spline(t_grid)
+    tangent /= speed[:, None]
+    # Hermite-clamped cubic in s through the resampled points with exact unit tangents at the
+    # ends, so the straight extensions join with continuous heading.
+    spl_s = CubicSpline.interpolate(s_grid, xy_grid, "clamped", (tangent[0], tangent[-1]))
+    coef = spl_s.coef  # (n, 4, 2), low order first
+    raw = np.arctan2(tangent[:, 1], tangent[:, 0])
+    heading = np.unwrap(raw)
+    return _Table(h=h, knots=s_grid, coef=coef, heading=heading)
+
+
+def _check_curvature(path: ReferencePath, length: float, n: int, max_curvature: float) -> None:
+    """Step 7: |κ(s)| ≤ ``max_curvature`` [1/m] at max(4n, 200) evenly spaced stations of [0, length] [m];
+    otherwise raises :class:`GeometryError` with the station of the peak."""
+    s_chk = np.linspace(0.0, length, max(4 * n, 200))
+    kappa = np.abs(path.curvature(s_chk))
+    worst = int(np.argmax(kappa))
+    if kappa[worst] > max_curvature:
+        raise GeometryError(
+            f"the reference path's curvature reaches {kappa[worst]:.3g} 1/m at s = {s_chk[worst]:.2f} m "
+            f"(limit {max_curvature:g} 1/m, radius {1 / max_curvature:.2g} m): the waypoints zig-zag "
+            "or turn sharply between two points; add or smooth waypoints there"
+        )
+
+
+def _check_heading_jumps(table: _Table, max_curvature: float) -> None:
+    """Step 8: |ψ_{j+1} − ψ_j| ≤ 1.5·max_curvature·h + 1e-9 [rad] between neighbouring stations;
+    otherwise raises :class:`GeometryError` (a cusp above π/2, else a sharp turn).
+
+    |ψ(s + h) − ψ(s)| ≤ h·max|κ|: a larger jump between neighbouring samples is a turn too sharp for the
+    curvature samples of :func:`_check_curvature` to see, e.g. collinear waypoints that fold back (κ = 0
+    everywhere but at the fold)."""
+    h, s_grid = table.h, table.knots
+    jump = np.abs(np.diff(table.heading))
+    worst_jump = int(np.argmax(jump))
+    if jump[worst_jump] > 1.5 * max_curvature * h + 1e-9:
+        what = "reverses direction (a cusp)" if jump[worst_jump] > 0.5 * np.pi else "turns sharply"
+        raise GeometryError(
+            f"the reference path {what} near s = {s_grid[worst_jump]:.2f} m: its heading changes by "
+            f"{jump[worst_jump]:.3g} rad within {h:.3g} m (limit {max_curvature:g} 1/m); "
+            "the waypoints double back or zig-zag there; remove or smooth them"
+        )
 
 
 @kernel()

@@ -273,6 +273,25 @@ class Pairs(NamedTuple):
     margin: float
 
 
+class _Chain(NamedTuple):
+    """The pieces of ∂G inside the rectangles of :meth:`Rects.chain_bound`, each in its rectangle's
+    frame [m], sorted by rectangle, then by boundary segment (ring order)."""
+
+    m: int  # number of rectangles
+    body: IntArray  # position of each piece's rectangle among them
+    seg: IntArray  # the boundary segment each piece is cut from
+    px: FloatArray  # segment start p [m]
+    py: FloatArray
+    dx: FloatArray  # segment direction d = b − a [m]
+    dy: FloatArray
+    ax: FloatArray  # piece start (the segment clipped to the closed rectangle) [m]
+    ay: FloatArray
+    bx: FloatArray  # piece end [m]
+    by: FloatArray
+    kx: FloatArray  # the outside corner c of the piece's rectangle [m]
+    ky: FloatArray
+
+
 def _in_frame(
     cx: FloatArray, cy: FloatArray, c: FloatArray, s: FloatArray, segs: Segments, seg: IntArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -457,19 +476,27 @@ class Rects:
         p ∈ P ∖ G, straight across the chord line, the chain is at most dist(p, chord line) + σ away,
         and the feet of the triangle (c, chord) fall on the chord (its angles there are acute): δ(P, G) ≤
         dist(c, chord line) + σ."""
+        chain = self._chain_pieces(idx, pairs, segs, corner_out)
+        pieces = np.bincount(chain.body, minlength=chain.m)
+        bad, side = self._cuts_one_corner(chain)
+        not_chain, toward = _chain_turns(chain, side, pieces)
+        bad |= not_chain
+        dist = _convex_bound(chain)
+        bulge, not_graph = _concave_bound(chain, toward)
+        bad |= not_graph
+        bound = np.where(toward, bulge, dist)
+        return np.where((corner_out.sum(axis=1) == 1) & ~bad & (pieces > 0), bound, np.inf)
+
+    def _chain_pieces(self, idx: IntArray, pairs: Pairs, segs: Segments, corner_out: Mask) -> _Chain:
+        """Step 1 of :meth:`chain_bound`: the pieces of ∂G inside the rectangles ``idx`` (the pairs'
+        segments clipped to each closed rectangle, Liang–Barsky) in the rectangle's frame [m], sorted by
+        rectangle, then by segment index (ring order), with the rectangle's first outside corner c."""
         pos = np.full(len(self), -1)
         pos[idx] = np.arange(len(idx))
         sel = pos[pairs.rect] >= 0
         sub = Pairs(pairs.rect[sel], pairs.seg[sel], pairs.margin)
         px, py, dx, dy = self._frame(sub, segs)
-        t0, t1 = np.zeros(len(px)), np.ones(len(px))  # Liang–Barsky clip of each segment to P
-        for q, d, h in ((px, dx, self.half_a), (py, dy, self.half_b)):
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                ta, tb = (-h - q) / d, (h - q) / d
-            flat = d == 0.0
-            inside = np.abs(q) <= h
-            t0 = np.maximum(t0, np.where(flat, np.where(inside, -np.inf, np.inf), np.minimum(ta, tb)))
-            t1 = np.minimum(t1, np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(ta, tb)))
+        t0, t1 = _clip_to_rect(px, py, dx, dy, self.half_a, self.half_b)
         hit = np.flatnonzero(t0 <= t1)
         hit = hit[np.lexsort((sub.seg[hit], pos[sub.rect[hit]]))]  # by rectangle, then ring order
         body, seg = pos[sub.rect[hit]], sub.seg[hit]
@@ -477,8 +504,16 @@ class Rects:
         ax, ay = px + t0[hit] * dx, py + t0[hit] * dy
         bx, by = px + t1[hit] * dx, py + t1[hit] * dy
         kx, ky = self.local[np.argmax(corner_out, axis=1)].T
-        kx, ky = kx[body], ky[body]
-        m = len(idx)
+        return _Chain(len(idx), body, seg, px, py, dx, dy, ax, ay, bx, by, kx[body], ky[body])
+
+    def _cuts_one_corner(self, chain: _Chain) -> tuple[Mask, FloatArray]:
+        """Step 2 of :meth:`chain_bound`: per rectangle, whether its pieces fail to cut off the corner c
+        alone (len m, True: no bound), and per piece the side of its line c lies on (sign, −1, 0 or 1).
+
+        Not failed guarantees: no piece end within ``_FAR`` of the two edges away from c; the angles the
+        pieces subtend at c sum to ≤ π/2 + ``_FAR`` [rad]; c strictly on the same side of every piece."""
+        body, m, px, py, dx, dy = chain.body, chain.m, chain.px, chain.py, chain.dx, chain.dy
+        kx, ky, ax, ay, bx, by = chain.kx, chain.ky, chain.ax, chain.ay, chain.bx, chain.by
         bad = np.zeros(m, dtype=bool)
         sx, sy = np.sign(kx), np.sign(ky)
         for ex, ey in ((ax, ay), (bx, by)):
@@ -492,42 +527,92 @@ class Rects:
         np.minimum.at(lo_side, body, side)
         np.maximum.at(hi_side, body, side)
         bad |= (lo_side != hi_side) | (lo_side == 0.0)
-        linked = np.abs(bx[:-1] - ax[1:]) + np.abs(by[:-1] - ay[1:]) <= _FAR
-        nxt = (body[1:] == body[:-1]) & (seg[1:] == seg[:-1] + 1) & linked
-        pieces = np.bincount(body, minlength=m)
-        bad |= np.bincount(body[:-1][nxt], minlength=m) != pieces - 1  # not one chain of ring segments
-        turn = (dx[:-1] * dy[1:] - dy[:-1] * dx[1:]) * side[:-1]
-        toward, away = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
-        toward[body[:-1][nxt & (turn > 0.0)]] = True
-        away[body[:-1][nxt & (turn < 0.0)]] = True
-        bad |= toward & away
-        dist = np.full(m, np.inf)  # turning away from c (or straight): dist(c, chain)
-        np.minimum.at(dist, body, _to_segment(-ux, -uy, bx - ax, by - ay, (bx - ax) ** 2 + (by - ay) ** 2))
-        # turning toward c: dist(c, chord line) + the chain's sagitta beyond its chord
-        start = np.flatnonzero(np.diff(body, prepend=-1))
-        end = np.append(start[1:], len(body)) - 1
-        ox, oy, wx, wy = np.zeros(m), np.zeros(m), np.zeros(m), np.ones(m)
-        ox[body[start]], oy[body[start]] = ax[start], ay[start]
-        wx[body[start]], wy[body[start]] = bx[end] - ax[start], by[end] - ay[start]
-        norm = np.hypot(wx, wy)
-        bad |= norm == 0.0
-        norm[norm == 0.0] = 1.0
+        return bad, side
 
-        def across(qx: FloatArray, qy: FloatArray) -> FloatArray:
-            """Signed distance of points of each piece's rectangle from its chord line [m]."""
-            b = body
-            return np.asarray((wx[b] * (qy - oy[b]) - wy[b] * (qx - ox[b])) / norm[b])
 
-        c_side = across(kx, ky)
-        bad[body[c_side == 0.0]] = True
-        beyond = np.maximum(-np.sign(c_side) * across(ax, ay), -np.sign(c_side) * across(bx, by))
-        sagitta = np.zeros(m)
-        np.maximum.at(sagitta, body, np.maximum(beyond, 0.0))
-        chord = np.zeros(m)
-        chord[body] = np.abs(c_side)
-        bad[body[toward[body] & (dx * wx[body] + dy * wy[body] <= 0.0)]] = True  # not a graph over the chord
-        bound = np.where(toward, chord + sagitta, dist)
-        return np.where((corner_out.sum(axis=1) == 1) & ~bad & (pieces > 0), bound, np.inf)
+# ---------------------------------------------------------------------------------------- chain bound
+def _clip_to_rect(
+    px: FloatArray, py: FloatArray, dx: FloatArray, dy: FloatArray, half_a: float, half_b: float
+) -> tuple[FloatArray, FloatArray]:
+    """Liang–Barsky clip of the segments p + t·d, t ∈ [0, 1] (rectangle frame [m]), to the closed
+    rectangle |x| ≤ half_a, |y| ≤ half_b [m]: the parameter range [t0, t1] inside it (t0 > t1: the
+    segment misses the rectangle)."""
+    t0, t1 = np.zeros(len(px)), np.ones(len(px))
+    for q, d, h in ((px, dx, half_a), (py, dy, half_b)):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            ta, tb = (-h - q) / d, (h - q) / d
+        flat = d == 0.0
+        inside = np.abs(q) <= h
+        t0 = np.maximum(t0, np.where(flat, np.where(inside, -np.inf, np.inf), np.minimum(ta, tb)))
+        t1 = np.minimum(t1, np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(ta, tb)))
+    return t0, t1
+
+
+def _links(chain: _Chain) -> Mask:
+    """Per pair of consecutive pieces (len − 1): the same rectangle, consecutive ring segments, and the
+    first's end within ``_FAR`` [m] (L1) of the second's start."""
+    body, seg = chain.body, chain.seg
+    linked = np.abs(chain.bx[:-1] - chain.ax[1:]) + np.abs(chain.by[:-1] - chain.ay[1:]) <= _FAR
+    return np.asarray((body[1:] == body[:-1]) & (seg[1:] == seg[:-1] + 1) & linked)
+
+
+def _chain_turns(chain: _Chain, side: FloatArray, pieces: IntArray) -> tuple[Mask, Mask]:
+    """Step 3 of :meth:`Rects.chain_bound`, per rectangle (``pieces``: its number of pieces): whether
+    its pieces are not one chain of linked ring segments (:func:`_links`) turning one way only (True:
+    no bound), and whether the chain turns toward c (G not convex there: :func:`_concave_bound`).
+
+    The turn of consecutive pieces k, k + 1 is d_k × d_{k+1} [m²] times c's ``side`` of piece k: > 0
+    toward c, < 0 away from it; a chain with both is not certified."""
+    body, m, dx, dy = chain.body, chain.m, chain.dx, chain.dy
+    nxt = _links(chain)
+    bad = np.bincount(body[:-1][nxt], minlength=m) != pieces - 1  # not one chain of ring segments
+    turn = (dx[:-1] * dy[1:] - dy[:-1] * dx[1:]) * side[:-1]
+    toward, away = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
+    toward[body[:-1][nxt & (turn > 0.0)]] = True
+    away[body[:-1][nxt & (turn < 0.0)]] = True
+    return np.asarray(bad | (toward & away)), toward
+
+
+def _convex_bound(chain: _Chain) -> FloatArray:
+    """Step 4 of :meth:`Rects.chain_bound`, a chain turning away from c (or straight): dist(c, chain) =
+    min over the pieces of |c − piece| [m] per rectangle (inf without pieces)."""
+    ax, ay, bx, by = chain.ax, chain.ay, chain.bx, chain.by
+    ux, uy = ax - chain.kx, ay - chain.ky
+    dist = np.full(chain.m, np.inf)  # turning away from c (or straight): dist(c, chain)
+    np.minimum.at(dist, chain.body, _to_segment(-ux, -uy, bx - ax, by - ay, (bx - ax) ** 2 + (by - ay) ** 2))
+    return dist
+
+
+def _concave_bound(chain: _Chain, toward: Mask) -> tuple[FloatArray, Mask]:
+    """Step 5 of :meth:`Rects.chain_bound`, a chain turning toward c: dist(c, chord line) + σ [m] per
+    rectangle (σ ≥ 0: the largest distance of a piece end beyond the chord, away from c), and where it
+    is not certified (True: a zero-length chord, c on the chord line, or a chain turning toward c with a
+    piece that does not advance along its chord, so not a graph over it)."""
+    body, m, ax, ay, bx, by = chain.body, chain.m, chain.ax, chain.ay, chain.bx, chain.by
+    start = np.flatnonzero(np.diff(body, prepend=-1))
+    end = np.append(start[1:], len(body)) - 1
+    ox, oy, wx, wy = np.zeros(m), np.zeros(m), np.zeros(m), np.ones(m)
+    ox[body[start]], oy[body[start]] = ax[start], ay[start]
+    wx[body[start]], wy[body[start]] = bx[end] - ax[start], by[end] - ay[start]
+    norm = np.hypot(wx, wy)
+    bad = norm == 0.0
+    norm[norm == 0.0] = 1.0
+
+    def across(qx: FloatArray, qy: FloatArray) -> FloatArray:
+        """Signed distance of points of each piece's rectangle from its chord line [m]."""
+        b = body
+        return np.asarray((wx[b] * (qy - oy[b]) - wy[b] * (qx - ox[b])) / norm[b])
+
+    c_side = across(chain.kx, chain.ky)
+    bad[body[c_side == 0.0]] = True
+    beyond = np.maximum(-np.sign(c_side) * across(ax, ay), -np.sign(c_side) * across(bx, by))
+    sagitta = np.zeros(m)
+    np.maximum.at(sagitta, body, np.maximum(beyond, 0.0))
+    chord = np.zeros(m)
+    chord[body] = np.abs(c_side)
+    back = chain.dx * wx[body] + chain.dy * wy[body] <= 0.0  # a piece not advancing along the chord
+    bad[body[toward[body] & back]] = True  # not a graph over the chord
+    return chord + sagitta, bad
 
 
 def _rect_distance(

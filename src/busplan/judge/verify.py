@@ -69,6 +69,7 @@ from busplan.core.errors import BusplanError, TimeLimitError
 from busplan.core.vehicle import Bus
 from busplan.judge.geometry import (
     Depth,
+    Pairs,
     Rects,
     Region,
     max_depth,
@@ -163,10 +164,14 @@ class Verdict:
 
     @property
     def max_overhang_exit(self) -> float | None:
+        """δ(body, drivable) over the poses [m]: how far the body leaves drivable space (measured on
+        first read); None without report figures."""
         return None if self.figures is None else self.figures.values()[0]
 
     @property
     def swept_area_outside_drivable(self) -> float | None:
+        """Area [m²] the body sweeps outside drivable space moving continuously along the path
+        (measured on first read); None without report figures."""
         return None if self.figures is None else self.figures.values()[1]
 
     def to_dict(self) -> dict[str, Any]:
@@ -410,83 +415,183 @@ def verify(
     Raises :class:`VerificationError` for invalid poses or options, or a scenario without allowed or
     drivable space.
     """
-
-    def on_time(stage: str) -> None:
-        if time.perf_counter() > deadline:
-            raise TimeLimitError(f"time limit reached while the judge checked the path ({stage})")
-
-    on_time("start")
+    _on_time(deadline, "start")
     xa, ya, ha = _as_poses(x, y, heading)
     spacing = _positive("spacing", spacing)
-    if not isinstance(tolerance, int | float) or not math.isfinite(tolerance) or tolerance < 0:
-        raise VerificationError(f"tolerance must be a finite number ≥ 0, got {tolerance!r}")
-    bus = scenario.bus
-    judged = judged_space(scenario)
-    allowed_geom = judged.space.drivable if sweepable_is_obstacle else judged.space.allowed
-    for name, g in (("allowed (drivable or sweepable)", allowed_geom), ("drivable", judged.space.drivable)):
-        if g.is_empty:
-            raise VerificationError(f"scenario {scenario.name!r} has no {name} space to judge the path in")
-    allowed, drivable = judged.allowed_for(sweepable_is_obstacle), judged.drivable
-
+    _check_tolerance(tolerance)
+    allowed, drivable = _judged_regions(scenario, sweepable_is_obstacle)
     arcs = _arcs(xa, ya, ha)
-    sx, sy, sh, ss, curv, first = _sample(xa, ya, ha, arcs, spacing)
-    bodies = Rects(bus.outline(), sx, sy, sh)
-    wheels = Rects(bus.wheelbase_outline(), sx, sy, sh)
-    n = len(sx)
+    samples = _Samples.along(xa, ya, ha, arcs, spacing, scenario.bus)
+    _on_time(deadline, "sampling")
+
     problems: list[str] = []
-    on_time("sampling")
-
-    def where(i: int, point: tuple[float, float] | None = None) -> str:
-        px, py = point if point is not None else (sx[i], sy[i])
-        return f"at path length {ss[i]:.2f} m (x={px:.2f}, y={py:.2f})"
-
-    def depth_problem(what: str, depth: Depth, rects: Rects, out: NDArray[np.intp], region: Region) -> None:
-        if depth.value <= tolerance or depth.pose is None:
-            return
-        bad = out[not_within(rects.polygons(out), np.arange(len(out)), region.geom, tolerance)[0]]
-        if bad.size == 0:  # only the deepest pose, within the buffer's chord error of the tolerance
-            bad = np.array([depth.pose])
-        span = f"at path length {ss[bad[0]]:.2f} m"
-        if bad.size > 1:
-            span = f"between path length {ss[bad.min()]:.2f} m and {ss[bad.max()]:.2f} m"
-        problems.append(
-            f"{what} by {depth.value:.3f} m {where(depth.pose, depth.point)}; {bad.size} of {n} "
-            f"judged poses exceed the tolerance {tolerance:g} m, {span}"
-        )
-
-    # obstacle space: penetration and clearance (the bodies are inside allowed space iff no boundary
-    # segment meets them and their centres are in it; the pairs within the clearance margin hold them all)
-    near_allowed = bodies.pairs(allowed, _CLEARANCE_MARGIN)
-    body_out = np.flatnonzero(~bodies.inside(allowed, near_allowed))
-    pen = max_depth(bodies, body_out, allowed, near_allowed)
-    clearance = 0.0 if body_out.size else bodies.clearance(allowed, near_allowed)
-    depth_problem("body penetrates obstacle space", pen, bodies, body_out, allowed)
-    on_time("obstacle space")
-
-    # drivable space: wheels (inside the body, so the body's boundary pairs hold theirs), overhang, swept
-    near_drivable = bodies.pairs(drivable, 0.0)
-    wheel_out = np.flatnonzero(~wheels.inside(drivable, near_drivable))
-    wheel = max_depth(wheels, wheel_out, drivable, near_drivable)
-    if require_wheels_in_drivable:
-        depth_problem("wheelbase leaves drivable space", wheel, wheels, wheel_out, drivable)
-    on_time("drivable space")
-
-    def measure_report() -> tuple[float, float]:
-        off_road = ~bodies.inside(drivable, near_drivable)
-        overhang = max_depth(bodies, np.flatnonzero(off_road), drivable, near_drivable).value
-        return overhang, swept_area(bodies, sx, sy, sh, curv, bus.outline(), off_road, drivable)
-
-    kin = _kinematics(arcs, ha, bus)
+    pen, clearance = _obstacle_space(samples, allowed, tolerance, problems)
+    _on_time(deadline, "obstacle space")
+    wheel, near_drivable = _drivable_space(samples, drivable, tolerance, require_wheels_in_drivable, problems)
+    _on_time(deadline, "drivable space")
+    kin = _kinematics(arcs, ha, scenario.bus)
     if check_kinematics:
-        problems.extend(f"{text}, {where(int(first[i]))}" for i, text in kin.violations)
+        problems.extend(f"{text}, {samples.where(int(samples.first[i]))}" for i, text in kin.violations)
 
     safe = (
         pen.value <= tolerance
         and (not require_wheels_in_drivable or wheel.value <= tolerance)
         and (not check_kinematics or not kin.violations)
     )
+    figures = ReportFigures(_report_measure(samples, drivable, near_drivable)) if report else None
+    return _verdict(bool(safe), pen, clearance, wheel, kin, problems, figures)
+
+
+# ---------------------------------------------------------------------------------------- verify steps
+def _on_time(deadline: float, stage: str) -> None:
+    """Raises :class:`TimeLimitError` naming ``stage`` once ``time.perf_counter()`` is past ``deadline``."""
+    if time.perf_counter() > deadline:
+        raise TimeLimitError(f"time limit reached while the judge checked the path ({stage})")
+
+
+def _check_tolerance(tolerance: float) -> None:
+    """The judge's tolerance [m] is a finite number ≥ 0, else :class:`VerificationError`."""
+    if not isinstance(tolerance, int | float) or not math.isfinite(tolerance) or tolerance < 0:
+        raise VerificationError(f"tolerance must be a finite number ≥ 0, got {tolerance!r}")
+
+
+def _judged_regions(scenario: Scenario, sweepable_is_obstacle: bool) -> tuple[Region, Region]:
+    """The judge's own prepared (allowed, drivable) regions of ``scenario`` (:mod:`busplan.judge.space`;
+    allowed = drivable with ``sweepable_is_obstacle``). Raises :class:`VerificationError` if either is
+    empty."""
+    judged = judged_space(scenario)
+    allowed_geom = judged.space.drivable if sweepable_is_obstacle else judged.space.allowed
+    for name, g in (("allowed (drivable or sweepable)", allowed_geom), ("drivable", judged.space.drivable)):
+        if g.is_empty:
+            raise VerificationError(f"scenario {scenario.name!r} has no {name} space to judge the path in")
+    return judged.allowed_for(sweepable_is_obstacle), judged.drivable
+
+
+@dataclass(frozen=True, eq=False)
+class _Samples:
+    """The judged poses: samples of the interpolating arcs (:func:`_sample`) and the bus's body and
+    wheelbase rectangles at them.
+
+    x, y [m], heading [rad], s: path length from the first pose [m], curvature: κ of each sample's arc
+    [1/m]; first: the index of the sample of every given pose."""
+
+    bus: Bus
+    x: FloatArray
+    y: FloatArray
+    heading: FloatArray
+    s: FloatArray
+    curvature: FloatArray
+    first: NDArray[np.intp]
+    bodies: Rects
+    wheels: Rects
+
+    @classmethod
+    def along(
+        cls, x: FloatArray, y: FloatArray, heading: FloatArray, arcs: _Arcs, spacing: float, bus: Bus
+    ) -> _Samples:
+        """The samples at ≤ ``spacing`` [m] of arc length along ``arcs`` (the given poses among them)."""
+        sx, sy, sh, ss, curv, first = _sample(x, y, heading, arcs, spacing)
+        bodies = Rects(bus.outline(), sx, sy, sh)
+        wheels = Rects(bus.wheelbase_outline(), sx, sy, sh)
+        return cls(bus, sx, sy, sh, ss, curv, first, bodies, wheels)
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def where(self, i: int, point: tuple[float, float] | None = None) -> str:
+        """Where sample i is, "at path length … m (x=…, y=…)", with ``point`` [m] (default: its position)."""
+        px, py = point if point is not None else (self.x[i], self.y[i])
+        return f"at path length {self.s[i]:.2f} m (x={px:.2f}, y={py:.2f})"
+
+    def depth_problem(
+        self, what: str, depth: Depth, rects: Rects, out: NDArray[np.intp], region: Region, tolerance: float
+    ) -> str | None:
+        """The problem text of a depth measure above ``tolerance`` [m] (None when within it): where the
+        deepest point is, and the span of the samples (among ``out``, those whose rectangle leaves
+        ``region``) that exceed the tolerance."""
+        if depth.value <= tolerance or depth.pose is None:
+            return None
+        bad = out[not_within(rects.polygons(out), np.arange(len(out)), region.geom, tolerance)[0]]
+        if bad.size == 0:  # only the deepest pose, within the buffer's chord error of the tolerance
+            bad = np.array([depth.pose])
+        span = f"at path length {self.s[bad[0]]:.2f} m"
+        if bad.size > 1:
+            span = f"between path length {self.s[bad.min()]:.2f} m and {self.s[bad.max()]:.2f} m"
+        return (
+            f"{what} by {depth.value:.3f} m {self.where(depth.pose, depth.point)}; {bad.size} of {len(self)} "
+            f"judged poses exceed the tolerance {tolerance:g} m, {span}"
+        )
+
+
+def _obstacle_space(
+    samples: _Samples, allowed: Region, tolerance: float, problems: list[str]
+) -> tuple[Depth, float]:
+    """Obstacle space: the penetration δ(body, allowed) [m] (certified bracket, :func:`max_depth`) and the
+    exact minimum clearance [m] of the bodies (0 when one leaves allowed space); appends the
+    penetration's problem to ``problems`` when it exceeds ``tolerance`` [m].
+
+    The bodies are inside allowed space iff no boundary segment meets them and their centres are in it;
+    the pairs within the clearance margin hold them all."""
+    bodies = samples.bodies
+    near_allowed = bodies.pairs(allowed, _CLEARANCE_MARGIN)
+    body_out = np.flatnonzero(~bodies.inside(allowed, near_allowed))
+    pen = max_depth(bodies, body_out, allowed, near_allowed)
+    clearance = 0.0 if body_out.size else bodies.clearance(allowed, near_allowed)
+    what = "body penetrates obstacle space"
+    problem = samples.depth_problem(what, pen, bodies, body_out, allowed, tolerance)
+    if problem is not None:
+        problems.append(problem)
+    return pen, clearance
+
+
+def _drivable_space(
+    samples: _Samples, drivable: Region, tolerance: float, require_wheels: bool, problems: list[str]
+) -> tuple[Depth, Pairs]:
+    """Drivable space: the wheel exit δ(wheelbase, drivable) [m] and the pairs of bodies and drivable
+    boundary segments that meet them (margin 0; the wheelbase lies inside the body, so they hold the
+    wheelbase's too); appends the wheel exit's problem when ``require_wheels`` and it exceeds
+    ``tolerance`` [m]."""
+    near_drivable = samples.bodies.pairs(drivable, 0.0)
+    wheels = samples.wheels
+    wheel_out = np.flatnonzero(~wheels.inside(drivable, near_drivable))
+    wheel = max_depth(wheels, wheel_out, drivable, near_drivable)
+    if require_wheels:
+        what = "wheelbase leaves drivable space"
+        problem = samples.depth_problem(what, wheel, wheels, wheel_out, drivable, tolerance)
+        if problem is not None:
+            problems.append(problem)
+    return wheel, near_drivable
+
+
+def _report_measure(
+    samples: _Samples, drivable: Region, near_drivable: Pairs
+) -> Callable[[], tuple[float, float]]:
+    """The measurement of the report figures (:class:`ReportFigures`): (max_overhang_exit
+    δ(body, drivable) [m], swept_area_outside_drivable [m²]), run when first read."""
+
+    def measure_report() -> tuple[float, float]:
+        s, bodies = samples, samples.bodies
+        off_road = ~bodies.inside(drivable, near_drivable)
+        overhang = max_depth(bodies, np.flatnonzero(off_road), drivable, near_drivable).value
+        outline = s.bus.outline()
+        return overhang, swept_area(bodies, s.x, s.y, s.heading, s.curvature, outline, off_road, drivable)
+
+    return measure_report
+
+
+def _verdict(
+    safe: bool,
+    pen: Depth,
+    clearance: float,
+    wheel: Depth,
+    kin: _Kinematics,
+    problems: list[str],
+    figures: ReportFigures | None,
+) -> Verdict:
+    """The verdict of the measures: penetration and wheel exit [m] (worst point only when penetrating),
+    clearance [m], the kinematic maxima, and the problems in the order found."""
     return Verdict(
-        safe=bool(safe),
+        safe=safe,
         penetration=pen.value,
         min_clearance=clearance,
         wheel_exit=wheel.value,
@@ -495,5 +600,5 @@ def verify(
         max_heading_mismatch=kin.max_heading_mismatch,
         problems=tuple(problems),
         worst_penetration_at=pen.point if pen.value > 0 else None,
-        figures=ReportFigures(measure_report) if report else None,
+        figures=figures,
     )

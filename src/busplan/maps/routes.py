@@ -132,13 +132,25 @@ def candidate_routes(
     """The candidate routes of ``lmap`` (module docstring), sorted by |turn| then length."""
     cfg = search or RouteSearch()
     imp = settings or ImportSettings(origin=lmap.origin)
-    crossing = {int(ll.id): len(lmap.graph.conflicting(ll)) > 0 for ll in lmap.map.laneletLayer}
-    lengths: dict[tuple[int, bool], float] = {}
-    cache: dict[str, RouteCandidate | None] = {}
+    qualifying = _Qualifier(lmap, cfg, imp)
+    found = _minimal_candidates(lmap, qualifying, cfg.max_lanelets)
+    return _lead_out(lmap, found, cfg, imp)
 
-    def qualifying(chain: Sequence[Any]) -> RouteCandidate | None:
+
+class _Qualifier:
+    """Which lanelet chains qualify as candidates (intersection, length and turn rules); call it with a
+    chain. Lanelet lengths [m] and the candidates, by route label, are computed once and cached."""
+
+    def __init__(self, lmap: Lanelet2Map, cfg: RouteSearch, imp: ImportSettings) -> None:
+        self.lmap, self.cfg, self.imp = lmap, cfg, imp
+        self.crossing = {int(ll.id): len(lmap.graph.conflicting(ll)) > 0 for ll in lmap.map.laneletLayer}
+        self.lengths: dict[tuple[int, bool], float] = {}
+        self.cache: dict[str, RouteCandidate | None] = {}
+
+    def __call__(self, chain: Sequence[Any]) -> RouteCandidate | None:
         """The candidate of ``chain`` if it meets the intersection, length and turn rules, else None."""
-        if len(chain) < 2 or not any(crossing[int(ll.id)] for ll in chain):
+        cfg, lengths, cache = self.cfg, self.lengths, self.cache
+        if len(chain) < 2 or not any(self.crossing[int(ll.id)] for ll in chain):
             return None
         keys = [(int(ll.id), bool(ll.inverted())) for ll in chain]
         for key, ll in zip(keys, chain, strict=True):
@@ -149,11 +161,19 @@ def candidate_routes(
         route = Route(tuple(chain))
         label = route.label()
         if label not in cache:
-            cand = describe(lmap, route, imp, straight_start=cfg.straight_start)
+            cand = describe(self.lmap, route, self.imp, straight_start=cfg.straight_start)
             ok = cand is not None and cand.length >= cfg.min_length and abs(cand.turn) >= cfg.min_turn
             cache[label] = cand if ok else None
         return cache[label]
 
+
+def _minimal_candidates(
+    lmap: Lanelet2Map, qualifying: _Qualifier, max_lanelets: int
+) -> dict[str, RouteCandidate]:
+    """The minimal qualifying chains, by route label (first found kept): a depth-first walk of the
+    following relations from every passable lanelet in both directions, of chains of at most
+    ``max_lanelets`` distinct lanelets, that stops at the first qualifying chain of each branch and
+    keeps it if neither it without its first nor without its last lanelet qualifies."""
     found: dict[str, RouteCandidate] = {}
     starts = [x for ll in lmap.map.laneletLayer for x in (ll, ll.invert()) if lmap.rules.canPass(x)]
     for start in starts:
@@ -165,10 +185,19 @@ def candidate_routes(
                 if qualifying(chain[1:]) is None and qualifying(chain[:-1]) is None:
                     found.setdefault(cand.route.label(), cand)
                 continue
-            if len(chain) < cfg.max_lanelets:
+            if len(chain) < max_lanelets:
                 for nxt in lmap.graph.following(chain[-1], False):
                     if all(nxt.id != ll.id for ll in chain):
                         stack.append([*chain, nxt])
+    return found
+
+
+def _lead_out(
+    lmap: Lanelet2Map, found: dict[str, RouteCandidate], cfg: RouteSearch, imp: ImportSettings
+) -> list[RouteCandidate]:
+    """The candidates ``found``, each extended by ``cfg.lead_out`` [m] where the longer route still
+    turns enough, without those turning more than ``cfg.max_turn`` [deg], deduplicated by route label,
+    sorted by |turn| (largest first) then length, and cut to ``cfg.limit``."""
     out: dict[str, RouteCandidate] = {}
     for cand in found.values():
         longer = describe(lmap, extend(lmap, cand.route, cfg.lead_out), imp)

@@ -16,6 +16,7 @@ from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from shapely.geometry.base import BaseGeometry
 
 from busplan.core.errors import GeometryError, ScenarioError, SettingsError
 from busplan.core.geometry import FloatArray, ReferencePath
@@ -24,6 +25,7 @@ from busplan.planning.corridor_cuts import (
     TOL,
     Boundary,
     Deadline,
+    Edges,
     Frame,
     clear_cells,
     edge_feet,
@@ -90,8 +92,9 @@ class Corridors:
     A point p = γ(s) + t·n(s) satisfies the corridor at s if lower(s) ≤ t ≤ upper(s). A station
     (or cell) with no admissible interval is *closed*: lower = +inf, upper = −inf, so lower > upper.
 
-    Build with :meth:`build`; the algorithm is in its docstring. Attributes: ``stations`` (n+1,) the
-    grid s_min = s_0 < … < s_n = s_max [m]; ``spacing`` h [m], the actual grid step; ``settings``.
+    Build with :meth:`build`; the algorithm is in the docstrings of its steps. Attributes: ``stations``
+    (n+1,) the grid s_min = s_0 < … < s_n = s_max [m]; ``spacing`` h [m], the actual grid step;
+    ``settings``.
     """
 
     def __init__(
@@ -127,51 +130,14 @@ class Corridors:
         settings: CorridorSettings = CorridorSettings(),
         deadline: float = math.inf,
     ) -> Corridors:
-        """Cut the normals of ``path`` on stations s_min..s_max [m] with ``space``.
+        """Cut the normals of ``path`` on stations s_min..s_max [m] with ``space``, in four steps:
 
-        1. Normal segments. At each station s_j the segment {γ(s_j) + t·n(s_j)}, t ∈ [−R_r, R_l],
-           with R = lateral_range on the outside of the curve and min(R, μ/|κ(s_j)|) on the inside
-           (left if κ > 0, right if κ < 0), is cut with ``space.allowed`` (BODY) and
-           ``space.drivable`` (WHEELS), all stations at once: its crossings with the region's
-           boundary edges split it, and each piece is kept iff its midpoint is inside the region.
-           The boundary rings (exteriors and holes) are split into edges of length ≤ h/2, and each
-           vertex v gets its foot points on the path, one per stretch of the path within reach (so
-           a road that comes back near itself sees the vertex in each branch): the bracket
-           [s_j, s_{j+1}) with d_j(v) ≥ 0 > d_{j+1}(v), d_j(v) = (v − γ(s_j))·τ(s_j), then the exact
-           projection (``to_road``). Since d_j decreases with j wherever κ·e < 1, an edge can cross
-           only the normals between its ends' brackets; a crossing is interpolated from the d_j of
-           the edge's ends, exact to rounding (details in :mod:`busplan.planning.corridor_cuts`). The kept
-           pieces give disjoint intervals [t_lo, t_hi] (pieces closer than 1e-9 m are merged).
-           Where the region reaches the end of the segment the bound is that end (finite).
-        2. Choice of the interval (the "side" rule), BODY:
-           - the interval containing t = 0 (the reference), if any;
-           - otherwise (something on the reference) the interval nearest to 0, distance
-             d = max(t_lo, −t_hi); ties (within 1e-9 m) go to the wider interval, then to the left one;
-           - an obstacle region with side="left" (it must stay on the bus's left: the bus passes to
-             its right) admits, at stations where its polygon crosses the normal segment, only
-             intervals with t_hi ≤ its smallest t there; side="right" only intervals with t_lo ≥ its
-             largest t. Among the admitted intervals the nearest to 0 is taken as above; if none is
-             admitted, the station is closed.
-           WHEELS: among the drivable intervals clipped to the chosen body interval (those that
-           overlap it), the one containing, else nearest to, the body's held point
-           clip(0, body t_lo, body t_hi); closed where the body is closed. (Clipping, not a
-           containment test: where a drivable edge is also the allowed edge, the two are computed
-           apart and may differ by ~1e-8 m either way.)
-        3. Cells. The bound on the open cell (s_j, s_{j+1}) × (lower, upper) starts as the tightest
-           of its two stations, [max(lo_j, lo_{j+1}), min(hi_j, hi_{j+1})], and is then cleared of
-           every piece of the region's boundary inside it: the edges of step 1, mapped to (s, t)
-           by the exact projections of their ends (both in the same branch), are cut at
-           the cell ends. A piece with t-range [a, b] (widened by δ below) that enters the cell
-           interval tightens it: reaching the upper bound → upper = a − δ; reaching the lower bound
-           → lower = b + δ; reaching both (something crosses the corridor between the stations)
-           → the cell is closed; reaching neither (an island in the cell) → the side of the
-           interval's midpoint it lies on. The cell interval then holds no boundary point, so it
-           is free. δ bounds the bend of a straight edge in (s, t): with q = 1 − κt,
-           δ = 2|κ| (q_max² Δs² + 2 Δt²) / (8 q_min) for a piece of extents Δs, Δt (0 on straight
-           roads; 2e-5 m for Δs = 0.05 m at κ = 0.05 1/m).
-        4. Window: :meth:`bounds` takes the tightest cell bound over [s − w, s + w], precomputed by
-           a sliding max/min over cells (numpy's sliding_window_view, :func:`_sliding`), so a
-           query is O(1).
+        1. normal segments: per station the intervals [t_lo, t_hi] [m] of its normal inside allowed
+           (BODY) and drivable (WHEELS) space (:func:`_station_grid`, :func:`_boundary_edges`);
+        2. the "side" rule: per station one body and one wheel interval (:func:`_side_caps`,
+           :func:`_choose_intervals`);
+        3. cells: per cell the interval of its two stations, cleared of the boundary (:func:`_cell_bounds`);
+        4. window: the sliding max/min over a window's cells, for O(1) queries (:func:`_kind_bounds`).
 
         Conservativeness: every (s, t) with lower < t < upper returned by :meth:`bounds` is in the
         region, exactly on straight roads and to leading order in κh² on curves (the tests check
@@ -194,61 +160,21 @@ class Corridors:
         """
         clock = Deadline(deadline, float(s_min))
         clock.check("start", float(s_min))
-        if not (np.isfinite(s_min) and np.isfinite(s_max) and s_min < s_max):
-            raise SettingsError(f"corridor stations need finite s_min < s_max, got [{s_min!r}, {s_max!r}] m")
+        stations = _station_grid(s_min, s_max, settings.spacing)
         sides = _side_regions(regions)
-        n = max(1, int(np.ceil((s_max - s_min) / settings.spacing - 1e-9)))
-        stations = np.linspace(float(s_min), float(s_max), n + 1)
-        R, mu = settings.lateral_range, settings.singular_margin
-        frame = Frame.of(path, stations, R, mu)
-        lo_cap = np.full(n + 1, -np.inf)
-        hi_cap = np.full(n + 1, np.inf)
-        for region in sides:
-            st, t = segment_cuts(region.polygon, frame)
-            if region.side == "left":
-                np.minimum.at(hi_cap, st, t)
-            else:
-                np.maximum.at(lo_cap, st, t)
+        frame = Frame.of(path, stations, settings.lateral_range, settings.singular_margin)
+        lo_cap, hi_cap = _side_caps(sides, frame, len(stations))
         clock.check("side regions", float(s_min))
-
         geoms = (space.allowed, space.drivable)  # BODY, WHEELS
-        max_edge = 0.5 * frame.h
-        ring = Boundary.of(geoms, max_edge)
-        feet = find_feet(ring, frame, path, R + 2.0 * max_edge, mu, clock)
-        edges = edge_feet(ring, feet, frame, path, max_edge, R, mu)
+        ring, edges = _boundary_edges(geoms, path, frame, settings, clock)
         clock.check("edge feet", float(s_max))
-        (st, lo, hi), (st_w, lo_w, hi_w) = station_intervals(geoms, ring, edges, frame)
-        zero = np.zeros(n + 1)
-        ok = (hi <= hi_cap[st] + TOL) & (lo >= lo_cap[st] - TOL)
-        body_lo, body_hi = _choose(st, lo, hi, ok, zero, n + 1)
-        open_ = body_lo <= body_hi
-        held = np.clip(zero, np.where(open_, body_lo, 0.0), np.where(open_, body_hi, 0.0))
-        # the wheelbase is part of the body: drivable intervals are clipped to the body's, so that a
-        # drivable edge on the body's edge, computed ~1e-8 m apart, neither pokes out nor is rejected
-        lo_w, hi_w = np.maximum(lo_w, body_lo[st_w]), np.minimum(hi_w, body_hi[st_w])
-        ok = open_[st_w] & (lo_w < hi_w)
-        wheel_lo, wheel_hi = _choose(st_w, lo_w, hi_w, ok, held, n + 1)
+        body, wheels = station_intervals(geoms, ring, edges, frame)
+        st_lo, st_hi = _choose_intervals(body, wheels, lo_cap, hi_cap)
         clock.check("station intervals", float(s_max))
-
-        st_lo, st_hi = np.stack([body_lo, wheel_lo]), np.stack([body_hi, wheel_hi])
-        cl = np.maximum(st_lo[:, :-1], st_lo[:, 1:])
-        cu = np.minimum(st_hi[:, :-1], st_hi[:, 1:])
-        clear_cells(ring, edges, frame, cl, cu, mu)
-        closed = cl > cu
-        cl[closed], cu[closed] = np.inf, -np.inf
-
-        q = settings.window / frame.h
-        m = int(np.floor(q + q + 1e-9)) + 1  # cells in the shortest window
-        pad = int(np.ceil(q)) + 2
+        cl, cu = _cell_bounds(ring, edges, frame, st_lo, st_hi, settings.singular_margin)
+        m, pad = _window_cells(settings.window, frame.h)
         bounds = {
-            kind: _KindBounds(
-                lower=_frozen(st_lo[i]),
-                upper=_frozen(st_hi[i]),
-                cell_lower=_frozen(cl[i]),
-                cell_upper=_frozen(cu[i]),
-                win_lower=_sliding(cl[i], m, pad, -np.inf, np.max),
-                win_upper=_sliding(cu[i], m, pad, np.inf, np.min),
-            )
+            kind: _kind_bounds(st_lo[i], st_hi[i], cl[i], cu[i], m, pad)
             for i, kind in enumerate((CorridorKind.BODY, CorridorKind.WHEELS))
         }
         return cls(_frozen(stations), settings, bounds, m, pad, space)
@@ -300,6 +226,152 @@ class Corridors:
             self.settings.window / h, self._pad, self._m, flat, float(delta), lower, upper,
         )  # fmt: skip
         return lower.reshape(s.shape), upper.reshape(s.shape)
+
+
+# ---------------------------------------------------------------------- construction steps
+def _station_grid(s_min: float, s_max: float, spacing: float) -> FloatArray:
+    """The stations s_min = s_0 < … < s_n = s_max [m] of the corridor grid: n = ⌈(s_max − s_min)/h − 1e-9⌉
+    ≥ 1 equal cells of the largest width ≤ h = ``spacing`` [m] that divides [s_min, s_max].
+
+    Raises :class:`SettingsError` unless s_min < s_max, both finite."""
+    if not (np.isfinite(s_min) and np.isfinite(s_max) and s_min < s_max):
+        raise SettingsError(f"corridor stations need finite s_min < s_max, got [{s_min!r}, {s_max!r}] m")
+    n = max(1, int(np.ceil((s_max - s_min) / spacing - 1e-9)))
+    return np.linspace(float(s_min), float(s_max), n + 1)
+
+
+def _side_caps(sides: Sequence[Region], frame: Frame, n_stations: int) -> tuple[FloatArray, FloatArray]:
+    """The limits the obstacles with a side put on the body interval, per station [m]: (lo_cap, hi_cap).
+
+    An obstacle with side="left" (it must stay on the bus's left) crossing a station's normal segment
+    caps the interval's t_hi at its smallest t there; side="right" caps t_lo at its largest t. Without
+    such an obstacle: (−inf, +inf)."""
+    lo_cap = np.full(n_stations, -np.inf)
+    hi_cap = np.full(n_stations, np.inf)
+    for region in sides:
+        st, t = segment_cuts(region.polygon, frame)
+        if region.side == "left":
+            np.minimum.at(hi_cap, st, t)
+        else:
+            np.maximum.at(lo_cap, st, t)
+    return lo_cap, hi_cap
+
+
+def _boundary_edges(
+    geoms: tuple[BaseGeometry, BaseGeometry],
+    path: ReferencePath,
+    frame: Frame,
+    settings: CorridorSettings,
+    clock: Deadline,
+) -> tuple[Boundary, Edges]:
+    """Step 1 of :meth:`Corridors.build`, normal segments: the boundary rings of ``geoms`` (allowed
+    space for BODY, drivable space for WHEELS) in edges of length ≤ h/2 [m], and the edges mapped to
+    (s, t) by the exact projections of their ends, one per branch of the path within reach, ready to
+    cut the normals (:func:`~busplan.planning.corridor_cuts.station_intervals`).
+
+    At each station s_j the segment {γ(s_j) + t·n(s_j)}, t ∈ [−R_r, R_l], with R = lateral_range on the
+    outside of the curve and min(R, μ/|κ(s_j)|) on the inside (left if κ > 0, right if κ < 0), is cut
+    with ``space.allowed`` (BODY) and ``space.drivable`` (WHEELS), all stations at once: its crossings
+    with the region's boundary edges split it, and each piece is kept iff its midpoint is inside the
+    region. The boundary rings (exteriors and holes) are split into edges of length ≤ h/2, and each
+    vertex v gets its foot points on the path, one per stretch of the path within reach (so a road that
+    comes back near itself sees the vertex in each branch): the bracket [s_j, s_{j+1}) with
+    d_j(v) ≥ 0 > d_{j+1}(v), d_j(v) = (v − γ(s_j))·τ(s_j), then the exact projection (``to_road``).
+    Since d_j decreases with j wherever κ·e < 1, an edge can cross only the normals between its ends'
+    brackets; a crossing is interpolated from the d_j of the edge's ends, exact to rounding (details in
+    :mod:`busplan.planning.corridor_cuts`). The kept pieces give disjoint intervals [t_lo, t_hi] [m]
+    (pieces closer than 1e-9 m are merged). Where the region reaches the end of the segment the bound
+    is that end (finite). The deadline is checked during the foot-point search.
+    """
+    R, mu = settings.lateral_range, settings.singular_margin
+    max_edge = 0.5 * frame.h
+    ring = Boundary.of(geoms, max_edge)
+    feet = find_feet(ring, frame, path, R + 2.0 * max_edge, mu, clock)
+    return ring, edge_feet(ring, feet, frame, path, max_edge, R, mu)
+
+
+def _choose_intervals(
+    body: tuple[NDArray[np.intp], FloatArray, FloatArray],
+    wheels: tuple[NDArray[np.intp], FloatArray, FloatArray],
+    lo_cap: FloatArray,
+    hi_cap: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Step 2 of :meth:`Corridors.build`, the "side" rule: per station the chosen (lower, upper) [m] of
+    the body (row 0) and the wheels (row 1), (+inf, −inf) where closed; shape (2, n + 1) each. ``body``
+    and ``wheels``: the allowed and drivable intervals (station, t_lo, t_hi) of the normals [m]
+    (:func:`~busplan.planning.corridor_cuts.station_intervals`).
+
+    BODY: the interval containing t = 0 (the reference), if any; otherwise (something on the
+    reference) the interval nearest to 0, distance d = max(t_lo, −t_hi); ties (within 1e-9 m) go to the
+    wider interval, then to the left one. Only intervals within the side caps (:func:`_side_caps`, to
+    ``TOL``) are admitted; if none is, the station is closed.
+
+    WHEELS: among the drivable intervals clipped to the chosen body interval (those that overlap it),
+    the one containing, else nearest to, the body's held point clip(0, body t_lo, body t_hi); closed
+    where the body is closed. (Clipping, not a containment test: where a drivable edge is also the
+    allowed edge, the two are computed apart and may differ by ~1e-8 m either way.)"""
+    (st, lo, hi), (st_w, lo_w, hi_w) = body, wheels
+    n_stations = len(lo_cap)
+    zero = np.zeros(n_stations)
+    ok = (hi <= hi_cap[st] + TOL) & (lo >= lo_cap[st] - TOL)
+    body_lo, body_hi = _choose(st, lo, hi, ok, zero, n_stations)
+    open_ = body_lo <= body_hi
+    held = np.clip(zero, np.where(open_, body_lo, 0.0), np.where(open_, body_hi, 0.0))
+    # the wheelbase is part of the body: drivable intervals are clipped to the body's, so that a
+    # drivable edge on the body's edge, computed ~1e-8 m apart, neither pokes out nor is rejected
+    lo_w, hi_w = np.maximum(lo_w, body_lo[st_w]), np.minimum(hi_w, body_hi[st_w])
+    ok = open_[st_w] & (lo_w < hi_w)
+    wheel_lo, wheel_hi = _choose(st_w, lo_w, hi_w, ok, held, n_stations)
+    return np.stack([body_lo, wheel_lo]), np.stack([body_hi, wheel_hi])
+
+
+def _cell_bounds(
+    ring: Boundary, edges: Edges, frame: Frame, st_lo: FloatArray, st_hi: FloatArray, mu: float
+) -> tuple[FloatArray, FloatArray]:
+    """Step 3 of :meth:`Corridors.build`: the (lower, upper) [m] of every open cell (s_j, s_{j+1}), shape
+    (2, n) each (rows BODY, WHEELS), (+inf, −inf) where closed.
+
+    The bound starts as the tightest of the cell's two stations, [max(lo_j, lo_{j+1}),
+    min(hi_j, hi_{j+1})], and is then cleared of every piece of the region's boundary inside it: the
+    edges of step 1, mapped to (s, t) by the exact projections of their ends (both in the same branch),
+    are cut at the cell ends. A piece with t-range [a, b] (widened by δ below) that enters the cell
+    interval tightens it: reaching the upper bound → upper = a − δ; reaching the lower bound →
+    lower = b + δ; reaching both (something crosses the corridor between the stations) → the cell is
+    closed; reaching neither (an island in the cell) → the side of the interval's midpoint it lies on.
+    The cell interval then holds no boundary point, so it is free. δ bounds the bend of a straight edge
+    in (s, t): with q = 1 − κt, δ = 2|κ| (q_max² Δs² + 2 Δt²) / (8 q_min) for a piece of extents Δs, Δt
+    (0 on straight roads; 2e-5 m for Δs = 0.05 m at κ = 0.05 1/m) (:func:`clear_cells`)."""
+    cl = np.maximum(st_lo[:, :-1], st_lo[:, 1:])
+    cu = np.minimum(st_hi[:, :-1], st_hi[:, 1:])
+    clear_cells(ring, edges, frame, cl, cu, mu)
+    closed = cl > cu
+    cl[closed], cu[closed] = np.inf, -np.inf
+    return cl, cu
+
+
+def _window_cells(window: float, h: float) -> tuple[int, int]:
+    """The cells m in the shortest window [s − w, s + w] (w = ``window`` [m], cells of h [m]):
+    m = ⌊2w/h + 1e-9⌋ + 1, and the padding ⌈w/h⌉ + 2 of the sliding arrays at each end."""
+    q = window / h
+    m = int(np.floor(q + q + 1e-9)) + 1  # cells in the shortest window
+    pad = int(np.ceil(q)) + 2
+    return m, pad
+
+
+def _kind_bounds(
+    lower: FloatArray, upper: FloatArray, cell_lower: FloatArray, cell_upper: FloatArray, m: int, pad: int
+) -> _KindBounds:
+    """Step 4 of :meth:`Corridors.build`, for one kind: its station and cell bounds [m], read-only, and
+    the padded sliding max of the cell lower bounds and min of the upper bounds over m cells
+    (numpy's sliding_window_view, :func:`_sliding`), so that :meth:`Corridors.bounds` is O(1)."""
+    return _KindBounds(
+        lower=_frozen(lower),
+        upper=_frozen(upper),
+        cell_lower=_frozen(cell_lower),
+        cell_upper=_frozen(cell_upper),
+        win_lower=_sliding(cell_lower, m, pad, -np.inf, np.max),
+        win_upper=_sliding(cell_upper, m, pad, np.inf, np.min),
+    )
 
 
 @kernel("R1, R1, f8, f8, f8, f8, i8, i8, F1, f8, F1, F1")

@@ -92,48 +92,12 @@ class PlannerSettings:
     judge_report: bool = True
 
     def __post_init__(self) -> None:
-        def positive(name: str) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-                raise SettingsError(f"planner setting {name} must be a positive number, got {v!r}")
-
-        def non_negative(name: str) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-                raise SettingsError(f"planner setting {name} must be a number ≥ 0, got {v!r}")
-
-        for name in ("step", "tol_lateral", "tol_heading", "corridor_spacing", "lateral_range"):
-            positive(name)
-        for name in ("osqp_eps", "judge_spacing"):
-            positive(name)
-        for name in ("w_center", "w_smooth", "w_overhang", "clearance_margin", "wheel_margin"):
-            non_negative(name)
-        for name, least in (("edge_points", 2), ("wheelbase_points", 2), ("face_points", 0)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < least:
-                raise SettingsError(f"planner setting {name} must be an integer ≥ {least}, got {v!r}")
-        for name in ("max_iterations", "osqp_max_iter"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise SettingsError(f"planner setting {name} must be an integer ≥ 1, got {v!r}")
-        if self.time_limit is not None:
-            positive("time_limit")
-        for name in ("wheelbase_constraint", "overhang_cost", "sweepable_is_obstacle", "judge_report"):
-            if not isinstance(getattr(self, name), bool):
-                raise SettingsError(
-                    f"planner setting {name} must be true or false, got {getattr(self, name)!r}"
-                )
-        from busplan.planning.distortion import BODY_MODELS
-
-        if self.qp_solver not in ("active-set", "osqp"):
-            raise SettingsError(
-                f"planner setting qp_solver must be 'active-set' or 'osqp', got {self.qp_solver!r}"
-            )
-
-        if self.body_model not in BODY_MODELS:
-            raise SettingsError(
-                f"planner setting body_model must be one of {', '.join(BODY_MODELS)}, got {self.body_model!r}"
-            )
+        """Check every field (the first invalid one raises :class:`SettingsError`): numbers, counts
+        and limits, switches, then the choices of QP solver and body model."""
+        _check_numbers(self)
+        _check_counts_and_limits(self)
+        _check_switches(self)
+        _check_choices(self)
 
     def with_overrides(self, overrides: dict[str, Any], *, source: str = "planner") -> PlannerSettings:
         """A copy with fields replaced; string values (from ``--set key=value``) are parsed by the
@@ -153,6 +117,72 @@ class PlannerSettings:
             return replace(self, **values)
         except SettingsError as exc:
             raise SettingsError(f"{source}: {exc}") from None
+
+
+# ---------------------------------------------------------------------- checks of the fields
+def _positive(settings: PlannerSettings, name: str) -> None:
+    """Field ``name`` is a finite number > 0 (not a bool)."""
+    v = getattr(settings, name)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+        raise SettingsError(f"planner setting {name} must be a positive number, got {v!r}")
+
+
+def _non_negative(settings: PlannerSettings, name: str) -> None:
+    """Field ``name`` is a finite number ≥ 0 (not a bool)."""
+    v = getattr(settings, name)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+        raise SettingsError(f"planner setting {name} must be a number ≥ 0, got {v!r}")
+
+
+def _check_numbers(settings: PlannerSettings) -> None:
+    """The step, tolerances and spacings [m, rad] and OSQP's eps are positive; the weights and the
+    margins [m] are ≥ 0."""
+    for name in ("step", "tol_lateral", "tol_heading", "corridor_spacing", "lateral_range"):
+        _positive(settings, name)
+    for name in ("osqp_eps", "judge_spacing"):
+        _positive(settings, name)
+    for name in ("w_center", "w_smooth", "w_overhang", "clearance_margin", "wheel_margin"):
+        _non_negative(settings, name)
+
+
+def _check_counts_and_limits(settings: PlannerSettings) -> None:
+    """Point counts are integers ≥ 2 (edge and wheelbase points) or ≥ 0 (face points); iteration
+    limits are integers ≥ 1; time_limit, if set, is positive [s]."""
+    for name, least in (("edge_points", 2), ("wheelbase_points", 2), ("face_points", 0)):
+        v = getattr(settings, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < least:
+            raise SettingsError(f"planner setting {name} must be an integer ≥ {least}, got {v!r}")
+    for name in ("max_iterations", "osqp_max_iter"):
+        v = getattr(settings, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise SettingsError(f"planner setting {name} must be an integer ≥ 1, got {v!r}")
+    if settings.time_limit is not None:
+        _positive(settings, "time_limit")
+
+
+def _check_switches(settings: PlannerSettings) -> None:
+    """The on/off settings are bools."""
+    for name in ("wheelbase_constraint", "overhang_cost", "sweepable_is_obstacle", "judge_report"):
+        if not isinstance(getattr(settings, name), bool):
+            raise SettingsError(
+                f"planner setting {name} must be true or false, got {getattr(settings, name)!r}"
+            )
+
+
+def _check_choices(settings: PlannerSettings) -> None:
+    """qp_solver is "active-set" or "osqp"; body_model is one of
+    :data:`busplan.planning.distortion.BODY_MODELS`."""
+    from busplan.planning.distortion import BODY_MODELS
+
+    if settings.qp_solver not in ("active-set", "osqp"):
+        raise SettingsError(
+            f"planner setting qp_solver must be 'active-set' or 'osqp', got {settings.qp_solver!r}"
+        )
+
+    if settings.body_model not in BODY_MODELS:
+        raise SettingsError(
+            f"planner setting body_model must be one of {', '.join(BODY_MODELS)}, got {settings.body_model!r}"
+        )
 
 
 def _parse(key: str, raw: str, current: Any, source: str) -> Any:

@@ -352,6 +352,7 @@ class ReplanEntry:
     record: ReplanRecord
 
     def to_dict(self) -> dict[str, Any]:
+        """The entry of a drive log's ``replans``: t_s, s, status, warm and time_s."""
         r = self.record
         return {
             "t_s": round(self.t_s, 6),
@@ -405,10 +406,12 @@ class DriveResult:
 
     @property
     def max_lateral_error(self) -> float:
+        """max ``tracking_error`` over the logged poses [m] (0 if none)."""
         return float(self.tracking_error.max()) if self.tracking_error.size else 0.0
 
     @property
     def rms_lateral_error(self) -> float:
+        """sqrt(mean ``tracking_error``²) over the logged poses [m] (0 if none)."""
         e = self.tracking_error
         return float(np.sqrt(np.mean(e * e))) if e.size else 0.0
 
@@ -466,98 +469,177 @@ def drive(
     """
     sim = sim or SimSettings()
     op = OnlinePlanner(scenario, settings, online, planner=planner)
-    ref, bus, step = scenario.reference, scenario.bus, op.settings.step
-    pending = sorted(events, key=lambda e: e[0])
-    world = scenario
-    rate = sim.steering_rate if sim.steering_rate is not None else 0.99 * bus.max_curvature_rate
-    limit = 0.999 * bus.max_curvature
-    controller = RearWheelFeedback(sim.lateral_gain, sim.heading_gain, limit)
-    x0, y0, h0 = scenario.start_pose()
-    state = BusState(x0, y0, h0, float(scenario.start.curvature))
-    sensor = PoseSensor(sim, state)
+    loop = _DriveLoop(scenario, op, sim, events, progress)
+    reached = loop.run()
+    loop.close_log()
+    return loop.result(reached)
 
-    replans: list[ReplanEntry] = []
-    log: list[tuple[float, float, float, float, float, float, float, int]] = []  # x y h k t dist s plan
-    plans: list[Rollout] = []
-    t = travelled = 0.0
-    s_true = 0.0  # station of the rear axle at the last logged pose
-    stop_reason = ""
 
-    def replan() -> Rollout | None:
-        current = op.replan(sensor.measure(), state.curvature)
-        rec = op.last
+#: A logged pose: x [m], y [m], heading [rad], curvature [1/m], t [s], distance travelled [m],
+#: station s of the rear axle [m], index of the plan tracked (−1: none).
+_LogRow = tuple[float, float, float, float, float, float, float, int]
+
+
+class _DriveLoop:
+    """The state of one closed-loop drive (:func:`drive`): the true bus and its sensor, the online
+    planner, the scene (changed by the pending events), the clock and the logs.
+
+    Use once: :meth:`run`, then :meth:`close_log`, then :meth:`result`.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        op: OnlinePlanner,
+        sim: SimSettings,
+        events: Sequence[tuple[float, Scenario]],
+        progress: Callable[[DriveProgress], None] | None,
+    ) -> None:
+        self.op, self.sim, self.progress = op, sim, progress
+        self.ref, bus, self.step = scenario.reference, scenario.bus, op.settings.step
+        self.pending = sorted(events, key=lambda e: e[0])
+        self.world = scenario
+        self.rate = sim.steering_rate if sim.steering_rate is not None else 0.99 * bus.max_curvature_rate
+        self.limit = 0.999 * bus.max_curvature
+        self.controller = RearWheelFeedback(sim.lateral_gain, sim.heading_gain, self.limit)
+        x0, y0, h0 = scenario.start_pose()
+        self.state = BusState(x0, y0, h0, float(scenario.start.curvature))
+        self.sensor = PoseSensor(sim, self.state)
+        self.replans: list[ReplanEntry] = []
+        self.log: list[_LogRow] = []
+        self.plans: list[Rollout] = []
+        self.t = self.travelled = 0.0  # simulated time [s], distance travelled [m]
+        self.s_true = 0.0  # station of the rear axle at the last logged pose [m]
+        self.to_go = math.inf  # odometry's bound on the distance to the end of the plan [m]
+        self.stop_reason = ""
+        self.track: PlanTrack | None = None  # the plan being followed
+
+    def replan(self) -> Rollout | None:
+        """Replan from the measured pose; log the attempt and report progress (if attempted). Returns
+        the path to follow (the previous one if it was kept), None if the planner has none."""
+        current = self.op.replan(self.sensor.measure(), self.state.curvature)
+        rec = self.op.last
         if rec is not None and rec.attempted:
-            replans.append(ReplanEntry(t, rec))
-            if progress is not None:
-                progress(DriveProgress(rec.s, op.route_end, t, len(replans), rec))
+            self.replans.append(ReplanEntry(self.t, rec))
+            if self.progress is not None:
+                self.progress(DriveProgress(rec.s, self.op.route_end, self.t, len(self.replans), rec))
         return current.path if current is not None else None
 
-    def record() -> None:
-        nonlocal s_true
-        s_true = float(road_from_pose(ref, state.x, state.y, state.heading, s_true)[0])
-        log.append((state.x, state.y, state.heading, state.curvature, t, travelled, s_true, len(plans) - 1))
+    def record(self) -> None:
+        """Log the true pose now, with its station on the reference (searched from the last one)."""
+        st = self.state
+        self.s_true = float(road_from_pose(self.ref, st.x, st.y, st.heading, self.s_true)[0])
+        self.log.append(
+            (st.x, st.y, st.heading, st.curvature, self.t, self.travelled, self.s_true, len(self.plans) - 1)
+        )
 
-    path = replan()
-    if path is None:
-        rec = op.last
-        stop_reason = rec.message if rec is not None else "no plan"
-    else:
-        plans.append(path)
-    record()
-    track = PlanTrack(path) if path is not None else None
-    next_log, next_replan = sim.log_spacing, sim.replan_spacing
-    max_travel = 3.0 * ref.length + 10.0
-    reached = False
-    to_go = math.inf
-    while track is not None:
-        while pending and s_true >= pending[0][0]:
-            world = pending.pop(0)[1]
-            op.update_scenario(world)
-        measured = sensor.measure()
-        foot = track.locate(measured[0], measured[1])
-        # distance to go: measured, but never more than odometry allows since the plan was taken up,
-        # so that localisation noise makes the bus stop early, never late
-        remaining = min(track.remaining(foot.sigma), to_go)
-        if remaining <= _END_TOLERANCE:
-            reached = True
-            break
-        if travelled > max_travel:
-            stop_reason = f"the bus travelled {travelled:.0f} m without reaching the end of its plan"
-            break
+    def _no_plan_reason(self) -> str:
+        """Why the planner has no plan to follow: its last record's message."""
+        rec = self.op.last
+        return rec.message if rec is not None else "no plan"
+
+    def run(self) -> bool:
+        """Take up the first plan and drive, following the plans, until the bus reaches the end of the
+        one it follows (returns True) or stops for another reason in :attr:`stop_reason` (False)."""
+        path = self.replan()
+        if path is None:
+            self.stop_reason = self._no_plan_reason()
+        else:
+            self.plans.append(path)
+        self.record()
+        self.track = PlanTrack(path) if path is not None else None
+        return self._follow(self.track) if self.track is not None else False
+
+    def _follow(self, track: PlanTrack) -> bool:
+        """The loop of :meth:`run` from the first plan ``track`` on: apply the due events, measure,
+        stop at the end of the plan (True) or after too long a travel (False), else advance one step,
+        log every ``log_spacing`` [m] and replan every ``replan_spacing`` [m] (False if no plan)."""
+        sim = self.sim
+        next_log, next_replan = sim.log_spacing, sim.replan_spacing
+        max_travel = 3.0 * self.ref.length + 10.0
+        while True:
+            self._apply_events()
+            measured = self.sensor.measure()
+            foot = track.locate(measured[0], measured[1])
+            # distance to go: measured, but never more than odometry allows since the plan was taken up,
+            # so that localisation noise makes the bus stop early, never late
+            remaining = min(track.remaining(foot.sigma), self.to_go)
+            if remaining <= _END_TOLERANCE:
+                return True
+            if self.travelled > max_travel:
+                self.stop_reason = (
+                    f"the bus travelled {self.travelled:.0f} m without reaching the end of its plan"
+                )
+                return False
+            self._advance(track, measured, remaining)
+            if self.travelled >= next_log - 1e-9:
+                self.record()
+                next_log += sim.log_spacing
+            if self.travelled >= next_replan - 1e-9:
+                next_replan += sim.replan_spacing
+                new = self._replan_on_the_way(track)
+                if new is None:
+                    return False
+                track = self.track = new
+
+    def _apply_events(self) -> None:
+        """Switch the world (and tell the planner) for every pending event whose station [m] the rear
+        axle has passed at the last logged pose."""
+        while self.pending and self.s_true >= self.pending[0][0]:
+            self.world = self.pending.pop(0)[1]
+            self.op.update_scenario(self.world)
+
+    def _advance(self, track: PlanTrack, measured: tuple[float, float, float], remaining: float) -> None:
+        """Move the bus one step of at most ``sim_step`` [m] (never past ``remaining`` [m]) at the
+        cruise speed, braking to stop at the end of the plan (≥ 0.05 m/s), steered by the controller on
+        the ``measured`` pose; advance the clock, the odometry and the sensor."""
+        sim = self.sim
         ds = min(sim.sim_step, remaining)
         v = min(sim.speed, math.sqrt(2.0 * sim.deceleration * max(remaining - 0.5 * ds, 0.0)))
         v = max(v, 0.05)
-        command, _ = controller.command(
+        command, _ = self.controller.command(
             track, measured, lag_distance=v * sim.steering_lag, preview=v * sim.pose_delay
         )
-        state = step_bus(state, command, ds, v, lag=sim.steering_lag, rate=rate, limit=limit)
-        travelled += ds
-        to_go = remaining - ds
-        t += ds / v
-        sensor.advance(t, state, ds)
-        if travelled >= next_log - 1e-9:
-            record()
-            next_log += sim.log_spacing
-        if travelled >= next_replan - 1e-9:
-            next_replan += sim.replan_spacing
-            new = replan()
-            if new is None:
-                rec = op.last
-                stop_reason = rec.message if rec is not None else "no plan"
-                break
-            if new is not track.path:
-                plans.append(new)
-                track = PlanTrack(new, before=track)
-                to_go = math.inf
-    if log and travelled > log[-1][5] + 1e-9:
-        last = travelled - log[-1][5]
-        if len(log) >= 2 and last < 0.5 * sim.log_spacing and sim.log_spacing + last <= 0.5:
-            log.pop()  # a very short last arc overstates the curvature rate (docs/drive-log-format.md)
-        record()
-    completed = reached and track is not None and track.path.s[-1] >= op.route_end - step - 1e-6
-    if reached and not completed:
-        stop_reason = _stop_reason(replans, track)
-    return _result(world, op, log, plans, replans, completed, stop_reason)
+        self.state = step_bus(
+            self.state, command, ds, v, lag=sim.steering_lag, rate=self.rate, limit=self.limit
+        )
+        self.travelled += ds
+        self.to_go = remaining - ds
+        self.t += ds / v
+        self.sensor.advance(self.t, self.state, ds)
+
+    def _replan_on_the_way(self, track: PlanTrack) -> PlanTrack | None:
+        """Replan while driving: the track to follow next (``track`` if the plan was kept; a new plan
+        resets the odometry bound), or None, with :attr:`stop_reason` set, if the planner has none."""
+        new = self.replan()
+        if new is None:
+            self.stop_reason = self._no_plan_reason()
+            return None
+        if new is track.path:
+            return track
+        self.plans.append(new)
+        follow = PlanTrack(new, before=track)
+        self.to_go = math.inf
+        return follow
+
+    def close_log(self) -> None:
+        """Log the final pose if the bus moved since the last one, replacing the last logged pose by it
+        if that would leave a very short last arc (which overstates the curvature rate)."""
+        log, sim = self.log, self.sim
+        if log and self.travelled > log[-1][5] + 1e-9:
+            last = self.travelled - log[-1][5]
+            if len(log) >= 2 and last < 0.5 * sim.log_spacing and sim.log_spacing + last <= 0.5:
+                log.pop()  # a very short last arc overstates the curvature rate (docs/drive-log-format.md)
+            self.record()
+
+    def result(self, reached: bool) -> DriveResult:
+        """The drive's result: completed if the bus ``reached`` the end of a plan that ends at the end of
+        the route (within one station step), else stopped with the reason (:func:`_result` judges it)."""
+        track = self.track
+        completed = reached and track is not None and track.path.s[-1] >= self.op.route_end - self.step - 1e-6
+        if reached and not completed:
+            self.stop_reason = _stop_reason(self.replans, track)
+        return _result(self.world, self.op, self.log, self.plans, self.replans, completed, self.stop_reason)
 
 
 def _stop_reason(replans: list[ReplanEntry], track: PlanTrack | None) -> str:

@@ -12,12 +12,15 @@ the target, then renamed over it.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.text import Text
 from numpy.typing import NDArray
 from PIL import Image
 
@@ -31,6 +34,7 @@ from busplan.viz.plotting import (
     draw_regions,
     scene_legend_handles,
 )
+from busplan.world.scenario import Scenario
 
 PLAN_COLOUR = "#1f4fb4"
 TRACE_COLOUR = "black"
@@ -71,35 +75,71 @@ def animate_drive(
     if out.suffix.lower() != ".gif":
         raise InputFileError(f"{out}: an animation must be a .gif, got {out.suffix or '(no extension)'!r}")
     check_writable(out)
+    scene = _Scene.draw(result.world, figsize, dpi)
+    frames = frame_indices(result.driven.distance, frame_spacing, max_frames)
+    images = _render_frames(scene, result, frames)
+    for a in scene.ax.patches[:]:
+        a.remove()
+    return _write_gif(out, images, fps)
 
-    world, bus, d = result.world, result.world.bus, result.driven
-    bounds = np.array([r.polygon.bounds for r in world.regions])
-    lo, hi = bounds[:, :2].min(axis=0), bounds[:, 2:].max(axis=0)
-    if figsize is None:  # about 6.5 inch of axes width, the height to the scene's aspect
-        span = hi - lo + 2.0
-        figsize = (9.0, float(np.clip(6.5 * span[1] / span[0] + 1.3, 3.0, 8.0)))
-    fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    draw_regions(ax, world)
-    draw_reference(ax, world.reference)
-    ax.set_xlim(lo[0] - 1.0, hi[0] + 1.0)
-    ax.set_ylim(lo[1] - 1.0, hi[1] + 1.0)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    handles = [
-        *scene_legend_handles(),
-        Line2D([], [], color=PLAN_COLOUR, linewidth=2.0, label="planned path ahead"),
-        Line2D([], [], color=TRACE_COLOUR, linewidth=1.0, label="driven (rear axle)"),
-        *bus_legend_handles("bus body"),
-    ]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
-    (trace,) = ax.plot([], [], color=TRACE_COLOUR, linewidth=1.0, zorder=6, animated=True)
-    (ahead,) = ax.plot([], [], color=PLAN_COLOUR, linewidth=2.0, zorder=6, animated=True)
-    title = ax.set_title("", fontsize=9)
-    title.set_animated(True)
-    frames = frame_indices(d.distance, frame_spacing, max_frames)
+
+@dataclass
+class _Scene:
+    """The animation's figure: the static scene drawn once, and the artists each frame moves.
+
+    ``trace`` (driven rear-axle trace), ``ahead`` (planned path ahead) and ``title`` are animated
+    (drawn only by :func:`_render_frames`); the axes hold the regions, the reference and the legend.
+    """
+
+    fig: Figure
+    canvas: FigureCanvasAgg
+    ax: Axes
+    trace: Line2D
+    ahead: Line2D
+    title: Text
+
+    @classmethod
+    def draw(cls, world: Scenario, figsize: tuple[float, float] | None, dpi: int) -> _Scene:
+        """Draw the static scene of ``world`` (regions, reference, axes [m] to the regions' bounds plus
+        1 m, legend) on a new figure of ``figsize`` [inch] (default: 9 inch wide, the height to the
+        scene's aspect, 3–8 inch) and ``dpi``, with the moving artists empty; nothing is rendered yet."""
+        bounds = np.array([r.polygon.bounds for r in world.regions])
+        lo, hi = bounds[:, :2].min(axis=0), bounds[:, 2:].max(axis=0)
+        if figsize is None:  # about 6.5 inch of axes width, the height to the scene's aspect
+            span = hi - lo + 2.0
+            figsize = (9.0, float(np.clip(6.5 * span[1] / span[0] + 1.3, 3.0, 8.0)))
+        fig = Figure(figsize=figsize, dpi=dpi, layout="constrained")
+        canvas = FigureCanvasAgg(fig)
+        ax = fig.subplots()
+        draw_regions(ax, world)
+        draw_reference(ax, world.reference)
+        ax.set_xlim(lo[0] - 1.0, hi[0] + 1.0)
+        ax.set_ylim(lo[1] - 1.0, hi[1] + 1.0)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        handles = [
+            *scene_legend_handles(),
+            Line2D([], [], color=PLAN_COLOUR, linewidth=2.0, label="planned path ahead"),
+            Line2D([], [], color=TRACE_COLOUR, linewidth=1.0, label="driven (rear axle)"),
+            *bus_legend_handles("bus body"),
+        ]
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
+        (trace,) = ax.plot([], [], color=TRACE_COLOUR, linewidth=1.0, zorder=6, animated=True)
+        (ahead,) = ax.plot([], [], color=PLAN_COLOUR, linewidth=2.0, zorder=6, animated=True)
+        title = ax.set_title("", fontsize=9)
+        title.set_animated(True)
+        return cls(fig, canvas, ax, trace, ahead, title)
+
+
+def _render_frames(scene: _Scene, result: DriveResult, frames: NDArray[np.intp]) -> list[Image.Image]:
+    """The frames at the logged poses ``frames``, each quantised to 128 colours.
+
+    Lays the static scene out once, then blits: each frame bakes the faint footprint of the body into
+    the background (so the swept area accumulates) and draws the moving artists over it. The bus
+    body patches of the last frame are removed; the footprints stay on the axes.
+    """
+    canvas, fig, ax, bus, d = scene.canvas, scene.fig, scene.ax, result.world.bus, result.driven
     canvas.draw()  # the static scene, laid out once
     fig.set_layout_engine("none")
     background = canvas.copy_from_bbox(fig.bbox)
@@ -112,27 +152,39 @@ def animate_drive(
             ax.draw_artist(a)
         background = canvas.copy_from_bbox(fig.bbox)
         moving = draw_bus(ax, bus, d.x[i], d.y[i], d.heading[i], animated=True)
-        trace.set_data(d.x[: i + 1], d.y[: i + 1])
-        p_index = int(result.plan_index[i])
-        if p_index >= 0:
-            p = result.plans[p_index]
-            sel = p.s >= d.s[i] - 1e-9
-            ahead.set_data(p.x[sel], p.y[sel])
-        else:
-            ahead.set_data([], [])
-        title.set_text(
-            f"{result.scenario}: s = {d.s[i]:.1f} m, t = {result.time_s[i]:.1f} s, "
-            f"tracking error {1e3 * result.tracking_error[i]:.0f} mm — {result.status.value}"
-        )
-        for a in (*moving, trace, ahead):
+        _update_frame(scene, result, i)
+        for a in (*moving, scene.trace, scene.ahead):
             ax.draw_artist(a)
-        fig.draw_artist(title)
+        fig.draw_artist(scene.title)
         rgba = np.asarray(canvas.buffer_rgba())
         images.append(Image.fromarray(rgba[..., :3]).quantize(colors=128, method=Image.Quantize.MEDIANCUT))
         for a in moving:
             a.remove()
-    for a in ax.patches[:]:
-        a.remove()
+    return images
+
+
+def _update_frame(scene: _Scene, result: DriveResult, i: int) -> None:
+    """Set the moving lines and the title to logged pose ``i``: the trace up to it, the tracked plan
+    from the bus's arc length on (nothing before the first plan), and s [m], t [s] and the tracking
+    error [mm] in the title."""
+    d = result.driven
+    scene.trace.set_data(d.x[: i + 1], d.y[: i + 1])
+    p_index = int(result.plan_index[i])
+    if p_index >= 0:
+        p = result.plans[p_index]
+        sel = p.s >= d.s[i] - 1e-9
+        scene.ahead.set_data(p.x[sel], p.y[sel])
+    else:
+        scene.ahead.set_data([], [])
+    scene.title.set_text(
+        f"{result.scenario}: s = {d.s[i]:.1f} m, t = {result.time_s[i]:.1f} s, "
+        f"tracking error {1e3 * result.tracking_error[i]:.0f} mm — {result.status.value}"
+    )
+
+
+def _write_gif(out: Path, images: list[Image.Image], fps: int) -> Path:
+    """Write ``images`` as one looping GIF at ``fps`` frames per second to ``out``, atomically (a
+    temporary file next to it, renamed over it); returns the path."""
     return atomic_write(
         out,
         lambda fh: images[0].save(
