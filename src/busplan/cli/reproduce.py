@@ -39,6 +39,8 @@ def table(results: dict[str, dict[str, Any]]) -> str:
 
 
 def register(app: typer.Typer) -> None:
+    """Add the ``reproduce`` command to ``app``."""
+
     @app.command()
     def reproduce(
         out: Annotated[Path, typer.Option("--out", metavar="DIR", help="output directory")] = Path("results"),

@@ -107,11 +107,14 @@ class StationGrid:
 
     @classmethod
     def build(cls, path: ReferencePath, s0: float, step: float, n: int) -> StationGrid:
+        """The grid of ``n`` intervals of Δs = ``step`` [m] from ``s0`` [m] on ``path``, with γ, t, ψ and
+        κ_r evaluated at every station."""
         s = s0 + step * np.arange(n + 1)
         return cls(path, s0, step, n, path.position(s), path.tangent(s), path.heading(s), path.curvature(s))
 
     @property
     def stations(self) -> FloatArray:
+        """s_i = s0 + i·Δs for i = 0..N, (N+1,) [m]."""
         return np.asarray(self.s0 + self.step * np.arange(self.n + 1), dtype=np.float64)
 
 

@@ -46,6 +46,7 @@ class PointSet:
 
     @staticmethod
     def concat(*sets: PointSet) -> PointSet:
+        """The points of ``sets`` in one set, in the given order."""
         return PointSet(*(np.concatenate([getattr(p, f.name) for p in sets]) for f in fields(PointSet)))
 
 
@@ -122,6 +123,7 @@ class Bus:
 
     @property
     def half_width(self) -> float:
+        """w/2, the body's half width [m]."""
         return 0.5 * self.width
 
     def as_dict(self) -> dict[str, float]:

@@ -26,10 +26,12 @@ class JudgedSpace:
 
     @cached_property
     def allowed(self) -> Region:
+        """The judge's region of ``space.allowed`` (where the body may be)."""
         return Region(self.space.allowed)
 
     @cached_property
     def drivable(self) -> Region:
+        """The judge's region of ``space.drivable`` (where the wheels may be)."""
         return Region(self.space.drivable)
 
     def allowed_for(self, sweepable_is_obstacle: bool) -> Region:

@@ -98,6 +98,7 @@ class Route:
 
     @property
     def ids(self) -> tuple[int, ...]:
+        """The lanelet ids in driving order, unsigned (:meth:`label` marks the inverted ones)."""
         return tuple(int(ll.id) for ll in self.lanelets)
 
     def label(self) -> str:
@@ -105,6 +106,7 @@ class Route:
         return ",".join(_signed(ll) for ll in self.lanelets)
 
     def centrelines(self) -> list[FloatArray]:
+        """The centreline of each lanelet as an n×2 array [m], in driving order."""
         return [points_xy(ll.centerline) for ll in self.lanelets]
 
 

@@ -51,7 +51,9 @@ class BodyModel(Protocol):
     """How a planner linearises the road-aligned offsets of body points."""
 
     @property
-    def name(self) -> str: ...
+    def name(self) -> str:
+        """The strategy's name (one of :data:`BODY_MODELS`)."""
+        ...
 
     def offsets(
         self,
@@ -114,6 +116,8 @@ class ArcCircle:
         px: FloatArray,
         py: FloatArray,
     ) -> PointOffsets:
+        """The exact ŝ and ê_y (:func:`exact_offsets`), a = 1 and b of :func:`arc_circle_slope` with
+        κ = κ_r(s̄)."""
         s_hat, e_hat = exact_offsets(path, s, e_y, e_psi, px, py)
         kappa = path.curvature(s)[:, None]
         b = arc_circle_slope(kappa, s_hat - s[:, None], py[None, :], e_psi[:, None])
@@ -142,6 +146,8 @@ class FiniteDifference:
         px: FloatArray,
         py: FloatArray,
     ) -> PointOffsets:
+        """The exact ŝ and ê_y (:func:`exact_offsets`), and a, b from central differences of T with
+        steps ``h_y`` and ``h_psi``, taken at fixed ŝ (six more projections per point)."""
         s_hat, e_hat = exact_offsets(path, s, e_y, e_psi, px, py)
 
         def diff(dy: float, dpsi: float, dx: float, h: float) -> tuple[FloatArray, FloatArray]:
@@ -188,6 +194,7 @@ class ExactLine:
         px: FloatArray,
         py: FloatArray,
     ) -> PointOffsets:
+        """The exact ŝ and ê_y, a = cos ē_ψ / cos φ and b = x_q / cos φ, cos φ clipped below at 0.05."""
         s_hat, e_hat, cos_phi = path.body_feet(s, e_y, e_psi, px, py)  # φ: heading relative to the road at ŝ
         c = np.maximum(cos_phi, 0.05)
         return PointOffsets(s_hat, e_hat, np.cos(e_psi)[:, None] / c, px[None, :] / c)
@@ -229,6 +236,8 @@ class RigidFrenet:
         px: FloatArray,
         py: FloatArray,
     ) -> PointOffsets:
+        """The rigid rectangle's offsets: ŝ = s + x_q cos e_ψ − y_q sin e_ψ,
+        ê_y = e_y + x_q sin e_ψ + y_q cos e_ψ, a = 1, b = x_q cos e_ψ − y_q sin e_ψ."""
         return _rigid(s, e_y, e_psi, px, py)
 
 
@@ -260,6 +269,8 @@ class Lima2017:
         px: FloatArray,
         py: FloatArray,
     ) -> PointOffsets:
+        """Each part's side lines at the outer grid stations s_k: ŝ = s_k, ê_y = ê(s_k), a = 1,
+        b = (s_k − s)/cos² e_ψ ∓ w sin e_ψ. Raises ValueError unless there is one point per ``ends``."""
         if len(px) != len(self.ends):
             raise ValueError(f"Lima2017 constrains its own {len(self.ends)} points, got {len(px)}")
         s_hat, e_hat = exact_offsets(path, s, e_y, e_psi, px, py)

@@ -57,6 +57,7 @@ class CornerTrack:
     distance: FloatArray
 
     def minimum(self, s_from: float, s_to: float) -> float:
+        """The smallest distance [m] at stations ŝ ∈ [s_from, s_to] [m] (ValueError if none is there)."""
         inside = (self.s >= s_from) & (self.s <= s_to)
         return float(self.distance[inside].min())
 
@@ -115,6 +116,9 @@ def _paper(sc: Scenario, **overrides: Any) -> PlannerSettings:
 
 
 def u_road(progress: Progress = _quiet) -> dict[str, Any]:
+    """Result 1: Lima 2017 and arc-circle on the U-road, without the wheelbase constraint and the
+    overhang cost: each plan's status and the front-right corner's minimum distance to the road limit
+    along the curve [m] (None unless solved)."""
     sc = load_scenario(EXAMPLES / "u_road.toml")
     s0, s1 = _curve_span(sc)
     out: dict[str, Any] = {}
@@ -143,6 +147,9 @@ TURN_RUNS: dict[str, dict[str, Any]] = {
 
 
 def turn(progress: Progress = _quiet) -> dict[str, Any]:
+    """Result 2: the turn with each of :data:`TURN_RUNS`: status, max overhang exit [m], swept area
+    outside the drivable space [m²] and wheel exit [m], judged without requiring the wheels in the
+    drivable space; and Lima 2017's closed form for the turn's radius (rounded to 1 m) and a 3.5 m lane."""
     sc = load_scenario(EXAMPLES / "turn.toml")
     out: dict[str, Any] = {}
     plans = {}
@@ -169,6 +176,8 @@ def turn(progress: Progress = _quiet) -> dict[str, Any]:
 
 
 def tight_passage(progress: Progress = _quiet) -> dict[str, Any]:
+    """Result 3: the tight passage with three labels and with binary labelling: both statuses, the
+    binary plan's message, and the three-label plan's min clearance and max overhang exit [m]."""
     sc = load_scenario(EXAMPLES / "tight_passage.toml")
     progress("tight passage: three labels")
     three = plan(sc, _paper(sc))
@@ -186,6 +195,8 @@ def tight_passage(progress: Progress = _quiet) -> dict[str, Any]:
 
 
 def sqp_convergence(progress: Progress = _quiet) -> dict[str, Any]:
+    """Result 4: the SQP's iteration count and, for every iterate, the front-right corner's depth
+    outside the allowed space and the judge's body penetration [m]."""
     sc = load_scenario(EXAMPLES / "sqp_convergence.toml")
     progress("SQP convergence")
     p = plan(sc, _paper(sc))

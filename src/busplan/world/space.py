@@ -39,12 +39,15 @@ class LabelledSpace:
 
     @cached_property
     def sweepable(self) -> BaseGeometry:
+        """allowed − drivable; empty under the binary labelling (``swept_as_obstacle`` given)."""
         if self.swept_as_obstacle is not None:
             return shapely.Polygon()
         return self.allowed.difference(self.drivable)
 
     @cached_property
     def obstacles(self) -> BaseGeometry:
+        """The obstacle polygons' union; under the binary labelling with the sweepable union outside
+        the drivable space added."""
         if self.swept_as_obstacle is None:
             return self.obstacle_union
         return self.obstacle_union.union(self.swept_as_obstacle.difference(self.drivable))
