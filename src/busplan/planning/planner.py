@@ -16,7 +16,7 @@ from busplan.core.kernels import CompileReport, compile_all, ensure_compiled, no
 from busplan.planning import sqp
 from busplan.planning.corridors import Corridors
 from busplan.planning.plan import Diagnosis, Plan, PlanStatus
-from busplan.planning.prepare import ClosedError, build_corridors, prepare, resolve_settings
+from busplan.planning.prepare import ClosedError, build_corridors, prepare, release, resolve_settings
 from busplan.planning.settings import PlannerSettings
 from busplan.qp.problem import ActiveRows
 from busplan.world.scenario import Scenario, StartState
@@ -53,9 +53,8 @@ def plan(
         u_0 must equal the start curvature.
     warm_start: the ``active_set`` of an earlier plan of the same scene and settings (e.g. the plan
         being followed, over a window that started earlier): the first QP's active-set method starts
-        from those of its constraints that lie in this window, and its solver keeps what it kept from
-        this thread's earlier plans. It changes the time of each QP, and its answer only to rounding
-        (the method is exact). A plan without it is cold: its result depends on its inputs alone.
+        from those of its constraints that lie in this window. It changes the time of each QP, not
+        its answer (the method is exact).
     initial_trust: the SQP's first trust radius [m] (|e_y − ē_y| ≤ r, |e_ψ − ē_ψ| ≤ r/10; default ∞),
         e.g. the ``trust_radius`` an earlier plan ended with: an SQP that needed its trust region to
         settle (a mode that oscillates from iterate to iterate) then does not replay the oscillation
@@ -66,6 +65,10 @@ def plan(
         a converged one reads the same bounds and is at its fixed point. Like ``initial_trust`` this
         may make the SQP settle at a neighbouring fixed point of the one a cold start would reach
         (the corridor bounds are piecewise constant in s): the plan the bus already follows.
+
+    Plans of one scenario object reuse their QP solver's caches (:class:`busplan.planning.prepare.
+    SolverCache`), which change results only to rounding: a plan of a freshly loaded scenario
+    depends on its inputs alone, whatever thread or process it runs in.
     """
     cfg = resolve_settings(scenario, settings)
     ensure_compiled(notify_stderr)  # once per process: compiles (saying so) only what is not cached
@@ -73,18 +76,8 @@ def plan(
     timing = {"geometry": 0.0, "assembly": 0.0, "solve": 0.0}
     deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
     try:
-        cold = warm_start is None
-        prob = prepare(
-            scenario,
-            cfg,
-            corridors,
-            s_start,
-            horizon,
-            start or scenario.start,
-            fixed_curvature,
-            deadline,
-            cold,
-        )
+        begin = start or scenario.start
+        prob = prepare(scenario, cfg, corridors, s_start, horizon, begin, fixed_curvature, deadline)
     except ClosedError as closed:
         return sqp.failed(scenario, PlanStatus.INFEASIBLE, closed.diagnosis, t_start, timing)
     except TimeLimitError as late:
@@ -100,7 +93,10 @@ def plan(
     if warm_start is not None and cfg.qp_solver == "active-set":
         rows, sides = prob.structure.locate(warm_start, prob.grid.stations, cfg.step)
         prob.workspace.prefer(rows, sides)
-    return sqp.run(prob, initial_curvature, t_start, timing, initial_trust, warm_anchors)
+    try:
+        return sqp.run(prob, initial_curvature, t_start, timing, initial_trust, warm_anchors)
+    finally:
+        release(prob)
 
 
 def warm_up() -> CompileReport:

@@ -54,6 +54,8 @@ class Problem:
     z0: FloatArray
     u0: float
     fixed: FloatArray  # curvatures u_0..u_{k−1} held fixed [1/m] (k ≥ 1: u_0 is the start curvature)
+    pattern_key: tuple[object, ...]  # the QP pattern's key and the pattern, given back when the plan ends
+    pattern: Pattern
 
 
 def resolve_settings(scenario: Scenario, settings: PlannerSettings | None) -> PlannerSettings:
@@ -113,14 +115,11 @@ def prepare(
     start: StartState,
     fixed: FloatArray | None,
     deadline: float = math.inf,
-    cold: bool = True,
 ) -> Problem:
     """The :class:`Problem` of a plan of ``scenario`` from station ``s_start`` [m] over ``horizon``
     [m] (default: until the front bumper reaches the end of the reference); raises
-    :class:`ClosedError` where the plan cannot start, TimeLimitError past ``deadline``.
-
-    cold: the plan starts from nothing (its solver keeps nothing of earlier plans, so its result
-    depends on its inputs alone); False for a plan warm-started from an earlier one."""
+    :class:`ClosedError` where the plan cannot start, TimeLimitError past ``deadline``. The QP
+    pattern is taken from the scenario's :class:`SolverCache`; give it back with :func:`release`."""
     n = _station_count(scenario, cfg, s_start, horizon, start)
     grid = StationGrid.build(scenario.reference, s_start, cfg.step, n)
     spec = body_spec(
@@ -140,9 +139,10 @@ def prepare(
         corridors = build_corridors(scenario, cfg, deadline=deadline)
     n_corner = 4 if corners is not None else 0
     weights = CostWeights(cfg.w_center, cfg.w_smooth, cfg.w_overhang if corners is not None else 0.0)
-    lay, structure, P, dual = qp_pattern(
-        n, len(body), len(wheels) if wheels is not None else 0, n_corner, cfg.step, weights, cold=cold
+    key, pattern = qp_pattern(
+        scenario, n, len(body), len(wheels) if wheels is not None else 0, n_corner, cfg.step, weights
     )
+    lay, structure, P, dual = pattern
     workspace = QPWorkspace(structure, P, _osqp_settings(cfg), method=cfg.qp_solver, dual=dual)
     z0 = np.array([start.lateral_offset, start.heading_error])
     fixed_prefix = np.array([start.curvature]) if fixed is None else np.asarray(fixed, dtype=float)[:n]
@@ -150,7 +150,7 @@ def prepare(
         raise ValueError("fixed_curvature must start with the start curvature")
     return Problem(
         scenario, cfg, grid, corridors, body, wheels, corners, px, py, spec.margin, lay, structure, workspace,
-        spec.model, z0, start.curvature, fixed_prefix,
+        spec.model, z0, start.curvature, fixed_prefix, key, pattern,
     )  # fmt: skip
 
 
@@ -215,41 +215,61 @@ def _osqp_settings(cfg: PlannerSettings) -> dict[str, float | int | bool]:
     }
 
 
-class _Patterns(threading.local):
-    """The QP patterns of this thread's recent plans (a replanning loop plans the same window size
-    every cycle): the layout, structure and cost matrix, which are read-only, and an active-set
-    solver, whose per-bound-pattern matrices are a cache that only this thread's plans, one at a
-    time, ever use. Another thread has its own."""
+#: One cached QP pattern: its layout, structure, cost matrix and active-set solver.
+Pattern = tuple[Layout, QPStructure, sp.csc_matrix, DualActiveSet]
+
+
+class SolverCache:
+    """The QP patterns of a scenario's recent plans, kept in its memo (a replanning loop plans the
+    same window size every cycle): the layout, structure and cost matrix, which are read-only, and
+    an active-set solver, whose per-bound-pattern matrices and KKT shortcut are caches that change its
+    results only to rounding. A plan takes a pattern and gives it back when it ends, so two plans of
+    one scenario at the same time never share a solver (the second makes its own). Plans of a
+    freshly loaded scenario start from nothing: their results depend on their inputs alone."""
+
+    KEPT = 8
 
     def __init__(self) -> None:
-        self.kept: OrderedDict[tuple[object, ...], tuple[Layout, QPStructure, sp.csc_matrix, DualActiveSet]]
-        self.kept = OrderedDict()
+        self._lock = threading.Lock()
+        self._kept: OrderedDict[tuple[object, ...], Pattern] = OrderedDict()
+
+    def take(self, key: tuple[object, ...]) -> Pattern | None:
+        """The pattern kept under ``key``, now the caller's alone, or None."""
+        with self._lock:
+            return self._kept.pop(key, None)
+
+    def give_back(self, key: tuple[object, ...], pattern: Pattern) -> None:
+        """Keep ``pattern`` for the next plan of its shape (the oldest beyond KEPT are dropped)."""
+        with self._lock:
+            self._kept[key] = pattern
+            while len(self._kept) > self.KEPT:
+                self._kept.popitem(last=False)
 
 
-_PATTERNS = _Patterns()
-_PATTERNS_KEPT = 8
+def solver_cache(scenario: Scenario) -> SolverCache:
+    """The :class:`SolverCache` of ``scenario`` (made on first use, kept in its memo)."""
+    found = scenario.memo.get(SolverCache)
+    if not isinstance(found, SolverCache):
+        found = scenario.memo.setdefault(SolverCache, SolverCache())
+    return found
 
 
 def qp_pattern(
-    n: int, n_body: int, n_wheels: int, n_corner: int, step: float, weights: CostWeights, *, cold: bool = True
-) -> tuple[Layout, QPStructure, sp.csc_matrix, DualActiveSet]:
-    """The layout, row structure, cost matrix and active-set solver of a QP with n stations and these
-    point counts, kept per thread for the next plans of the same shape (:class:`_Patterns`). For a
-    ``cold`` plan the solver starts a new problem (:meth:`DualActiveSet.new_problem`): what it kept
-    from earlier plans (the KKT shortcut's elimination order) would carry their rounding into this
-    one; a warm-started plan keeps it, as it continues an earlier plan."""
+    scenario: Scenario, n: int, n_body: int, n_wheels: int, n_corner: int, step: float, weights: CostWeights
+) -> tuple[tuple[object, ...], Pattern]:
+    """The key and the pattern (layout, row structure, cost matrix, active-set solver) of a QP with n
+    stations and these point counts: the one an earlier plan of ``scenario`` gave back, or a new one.
+    The caller gives it back with :func:`release` when its plan ends."""
     key = (n, n_body, n_wheels, n_corner, step, weights)
-    kept = _PATTERNS.kept
-    hit = kept.get(key)
+    hit = solver_cache(scenario).take(key)
     if hit is not None:
-        kept.move_to_end(key)
-        if cold:
-            hit[3].new_problem()
-        return hit
+        return key, hit
     lay = Layout(n, n_corner)
     structure = build_structure(lay, n_body, n_wheels)
     P = cost_matrix(lay, step, weights)
-    kept[key] = (lay, structure, P, DualActiveSet(P, structure.matrix(np.zeros(structure.nnz))))
-    while len(kept) > _PATTERNS_KEPT:
-        kept.popitem(last=False)
-    return kept[key]
+    return key, (lay, structure, P, DualActiveSet(P, structure.matrix(np.zeros(structure.nnz))))
+
+
+def release(prob: Problem) -> None:
+    """Give the plan's QP pattern back to its scenario's cache for the next plan of the same shape."""
+    solver_cache(prob.scenario).give_back(prob.pattern_key, prob.pattern)

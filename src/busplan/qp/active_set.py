@@ -218,12 +218,6 @@ class DualActiveSet:
         self._kkt: dict[bytes, _KKTPattern] = {}
         self._shortcut = _Shortcut()
 
-    def new_problem(self) -> None:
-        """Start a new sequence of QPs (a new plan): forget the KKT shortcut's kept pattern, whose
-        elimination order would otherwise carry the rounding of earlier plans into this one. The
-        per-bound-pattern matrices stay (their values are replaced at every solve)."""
-        self._shortcut = _Shortcut()
-
     def _kkt_pattern(self, eq: NDArray[np.bool_]) -> _KKTPattern:
         """K₀'s patterns for this set of equality rows (cached): see :class:`_KKTPattern`."""
         key = eq.tobytes()
