@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, NoReturn
 
 import typer
 
-from busplan.core.errors import BusplanError, InputFileError
+from busplan.core.errors import BusplanError, InputFileError, SettingsError
 from busplan.io.files import check_writable
 
 if TYPE_CHECKING:
@@ -120,3 +120,18 @@ def describe_scenario(sc: Scenario) -> str:
 ScenarioArg = Annotated[
     Path, typer.Argument(metavar="SCENARIO", readable=False, help="scenario file (.toml or .json)")
 ]
+
+
+def parse_overrides(settings: list[str] | None) -> dict[str, str]:
+    """The ``--set KEY=VALUE`` items as a mapping key → raw value string.
+
+    Keys are stripped of surrounding blanks, values kept verbatim (a later item wins for a repeated
+    key); raises :class:`SettingsError` for an item without ``=`` or with a blank key.
+    """
+    overrides: dict[str, str] = {}
+    for item in settings or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise SettingsError(f"--set expects KEY=VALUE, got {item!r}")
+        overrides[key.strip()] = value
+    return overrides

@@ -64,7 +64,7 @@ def drive_command(
 
     Exit 0 completed and judged safe, 1 stopped, collided or unsafe, 2 invalid input.
     """
-    from busplan.cli.common import user_errors
+    from busplan.cli.common import parse_overrides, user_errors
     from busplan.planning.online import OnlineSettings
     from busplan.planning.planner import resolve_settings
     from busplan.tools.simulate import SimSettings, drive
@@ -73,7 +73,7 @@ def drive_command(
     with user_errors():
         _check_outputs(scenario, output, animate)
         sc = load_scenario(scenario)
-        overrides = _parse_overrides(settings)
+        overrides = parse_overrides(settings)
         cfg = resolve_settings(sc, None).with_overrides(overrides, source="--set")
         online = OnlineSettings(horizon=horizon, tracking_margin=tracking_margin)
         sim = SimSettings(
@@ -110,23 +110,6 @@ def _check_outputs(scenario: Path, output: Path | None, animate: Path | None) ->
             check_output_path(out, scenario)
     if animate is not None and animate.suffix.lower() != ".gif":
         raise SettingsError(f"--animate: {animate}: the animation must be a .gif")
-
-
-def _parse_overrides(settings: list[str] | None) -> dict[str, str]:
-    """The ``--set KEY=VALUE`` items as a mapping key → raw value string.
-
-    Keys are stripped of surrounding blanks, values kept verbatim (a later item wins for a repeated
-    key); raises :class:`SettingsError` for an item without ``=`` or with a blank key.
-    """
-    from busplan.core.errors import SettingsError
-
-    overrides: dict[str, str] = {}
-    for item in settings or []:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise SettingsError(f"--set expects KEY=VALUE, got {item!r}")
-        overrides[key.strip()] = value
-    return overrides
 
 
 def _progress_reporter(quiet: bool) -> Callable[[DriveProgress], None]:

@@ -7,8 +7,7 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import ScenarioArg, check_figure_path, check_output_path, user_errors
-from busplan.core.errors import SettingsError
+from busplan.cli.common import ScenarioArg, check_figure_path, check_output_path, parse_overrides, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -43,13 +42,7 @@ def plan(
         if plot is not None:
             check_figure_path(plot, scenario)
         sc = load_scenario(scenario)
-        overrides: dict[str, str] = {}
-        for item in settings or []:
-            key, sep, value = item.partition("=")
-            if not sep or not key.strip():
-                raise SettingsError(f"--set expects KEY=VALUE, got {item!r}")
-            overrides[key.strip()] = value
-        cfg = resolve_settings(sc, None).with_overrides(overrides, source="--set")
+        cfg = resolve_settings(sc, None).with_overrides(parse_overrides(settings), source="--set")
         with planning_session():
             result = run_plan(sc, cfg)
         if output is not None:
