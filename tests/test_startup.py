@@ -146,3 +146,16 @@ def test_cubic_spline_rejects_bad_knots() -> None:
         CubicSpline.interpolate([0.0, 1.0, 1.0, 2.0], np.zeros((4, 2)), "natural")
     with pytest.raises(ValueError, match="unknown end condition"):
         CubicSpline.interpolate([0.0, 1.0], np.zeros((2, 2)), "periodic")
+
+
+def test_kernels_imported_by_other_modules_are_called_directly_once_bound() -> None:
+    """After warm-up, a kernel that another busplan module imported by name (the active-set solver's
+    compiled steps) is the numba dispatcher itself there, not the recording object that forwards."""
+    from numba.core.registry import CPUDispatcher
+
+    from busplan.qp import active_set, dual_steps
+
+    busplan.warm_up()
+    assert isinstance(active_set.row_l1, CPUDispatcher)
+    assert active_set.row_l1 is dual_steps.row_l1
+    assert active_set.dual_steps is dual_steps.dual_steps

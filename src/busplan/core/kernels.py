@@ -13,8 +13,9 @@ other argument types, as a plain ``numba.njit`` function does.
 
 Kernels call each other by their module-level names; when a module's kernels are turned into
 dispatchers, every kernel name in that module's namespace is rebound to its dispatcher (numba
-resolves those names when it compiles the caller). Python code elsewhere that imported a kernel by
-name keeps the recording object, which forwards each call to the dispatcher.
+resolves those names when it compiles the caller), and so are the names under which other busplan
+modules imported them. A reference held anywhere else (a test's, a local variable's) keeps the
+recording object, which forwards each call to the dispatcher.
 """
 
 from __future__ import annotations
@@ -146,6 +147,15 @@ def _bind_module(module_name: str) -> None:
                 if value._dispatcher is None:
                     _bind_module(value.__module__)
                 namespace[name] = value._dispatcher
+        # Python modules that imported this module's kernels by name (e.g. the active-set solver
+        # calling its compiled steps) call the dispatchers directly from now on, not through the
+        # recording object
+        for other_name, other in list(sys.modules.items()):
+            if other_name.startswith("busplan.") and other is not None:
+                space = vars(other)
+                for name, value in list(space.items()):
+                    if isinstance(value, Kernel) and value.__module__ == module_name:
+                        space[name] = value._dispatcher
 
 
 def all_kernels() -> list[Kernel]:

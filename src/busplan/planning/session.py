@@ -69,11 +69,6 @@ class _Hold:
                 if self.was_enabled:
                     gc.enable()
 
-    @property
-    def open(self) -> int:
-        """How many sessions are open now."""
-        return self.count
-
 
 _HOLD = _Hold()
 
