@@ -483,10 +483,15 @@ def test_karlsruhe_route_turns_and_plans_to_a_judged_safe_path(karlsruhe: Lanele
     assert plan.verdict.wheel_exit <= 1e-6
 
 
-def test_sweep_route_needs_the_low_curb(karlsruhe: Lanelet2Map) -> None:
-    """With three labels the body sweeps beyond the drivable lanelets (over a low curb) and the plan
-    is solved; counting sweepable space as obstacle, or low curbs as high, leaves no safe path."""
+def test_sweep_route_binary_labelling_is_refused_by_the_sqp_but_not_by_the_planner(
+    karlsruhe: Lanelet2Map,
+) -> None:
+    """With three labels the SQP's plan sweeps beyond the drivable lanelets (over a low curb). Counting
+    sweepable space as obstacle (or low curbs as high) the SQP along the reference finds no path, yet
+    one exists: the planner's global step finds a path the judge calls safe under that labelling, so
+    its body never leaves drivable space (this turn was once reported as possible only by sweeping)."""
     import busplan
+    from busplan.judge.verify import verify
 
     scenario = karlsruhe_scenario(karlsruhe, SWEEP_ROUTE)
     assert {r.label for r in scenario.regions} == set(Label)
@@ -494,11 +499,17 @@ def test_sweep_route_needs_the_low_curb(karlsruhe: Lanelet2Map) -> None:
     assert plan.status == busplan.PlanStatus.SOLVED, plan.message
     assert plan.verdict is not None and plan.verdict.max_overhang_exit > 0.01
 
+    sqp_only = busplan.PlannerSettings(sweepable_is_obstacle=True, global_step=False)
+    assert busplan.plan(scenario, sqp_only).status != busplan.PlanStatus.SOLVED
     binary = busplan.plan(scenario, busplan.PlannerSettings(sweepable_is_obstacle=True))
-    assert binary.status != busplan.PlanStatus.SOLVED
+    assert binary.status == busplan.PlanStatus.SOLVED, binary.message
+    assert binary.path is not None
+    v = verify(scenario, binary.path.x, binary.path.y, binary.path.heading, sweepable_is_obstacle=True)
+    assert v.safe and v.max_overhang_exit is not None and v.max_overhang_exit <= 1e-3
     high = karlsruhe_scenario(karlsruhe, SWEEP_ROUTE, low_curbs_as_high=True)
     assert not any(r.label == Label.SWEEPABLE for r in high.regions)
-    assert busplan.plan(high).status != busplan.PlanStatus.SOLVED
+    assert busplan.plan(high, busplan.PlannerSettings(global_step=False)).status != busplan.PlanStatus.SOLVED
+    assert busplan.plan(high).status == busplan.PlanStatus.SOLVED
 
 
 def test_import_reads_only_the_window_around_the_route(karlsruhe: Lanelet2Map) -> None:

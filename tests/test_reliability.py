@@ -430,7 +430,7 @@ def test_diagnosis_of_a_too_short_reference_and_a_start_curvature_beyond_the_lim
 def test_osqp_maximum_iterations_is_reported_not_trusted() -> None:
     """OSQP stopped by its iteration limit: not_converged, unverified, and the message says so."""
     sc = load_scenario(EXAMPLES / "tight_passage.toml")
-    result = busplan.plan(sc, PlannerSettings(qp_solver="osqp", osqp_max_iter=50))
+    result = busplan.plan(sc, PlannerSettings(qp_solver="osqp", osqp_max_iter=50, global_step=False))
     assert result.status is PlanStatus.NOT_CONVERGED and not result.verified and result.verdict is None
     assert "maximum iterations" in result.message
     assert not fz.check_plan(sc, result, elapsed=0.0)

@@ -742,8 +742,8 @@ def test_midpoint_grid_finds_exactly_the_points_in_each_box(spread: float) -> No
 def test_the_judge_rejects_a_plan_made_on_a_corrupted_planner_labelling(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """The planner's labelling is corrupted (monkeypatched to forget every obstacle), so the planner
-    drives through the stopped vehicle; the judge labels the scenario's polygons itself and refuses
+    """The planner's labelling is corrupted (monkeypatched to forget every obstacle), so the SQP
+    (without its global step) drives through the stopped vehicle; the judge labels the scenario's polygons itself and refuses
     the path (unsafe, never solved), and measures the body inside the vehicle."""
     import busplan
     from busplan.planning import prepare
@@ -759,7 +759,7 @@ def test_the_judge_rejects_a_plan_made_on_a_corrupted_planner_labelling(
         return label_space(kept, **kw)  # type: ignore[arg-type]
 
     monkeypatch.setattr(prepare, "label_space", forgetful)
-    fooled = busplan.plan(dataclasses.replace(sc))
+    fooled = busplan.plan(dataclasses.replace(sc), busplan.PlannerSettings(global_step=False))
     assert fooled.path is not None and fooled.status is busplan.PlanStatus.UNSAFE
     assert fooled.verdict is not None and not fooled.verdict.safe
     assert fooled.verdict.penetration > 0.5  # the body passes through the stopped vehicle

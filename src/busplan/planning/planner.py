@@ -15,6 +15,7 @@ from busplan.core.errors import TimeLimitError
 from busplan.core.kernels import CompileReport, compile_all, ensure_compiled, notify_stderr
 from busplan.planning import sqp
 from busplan.planning.corridors import Corridors
+from busplan.planning.global_step import global_step, needs_global_step
 from busplan.planning.plan import Diagnosis, Plan, PlanStatus
 from busplan.planning.prepare import ClosedError, build_corridors, prepare, release, resolve_settings
 from busplan.planning.settings import PlannerSettings
@@ -66,6 +67,11 @@ def plan(
         may make the SQP settle at a neighbouring fixed point of the one a cold start would reach
         (the corridor bounds are piecewise constant in s): the plan the bus already follows.
 
+    A full plan (from the start to the end of the reference, no held curvature) that finds no safe
+    path along the reference takes the global step (``PlannerSettings.global_step``,
+    :mod:`busplan.planning.global_step`): the SQP along a guide line, then a bounded search; a
+    refusal says what each of them found.
+
     Plans of one scenario object reuse their QP solver's caches (:class:`busplan.planning.prepare.
     SolverCache`), which change results only to rounding: a plan of a freshly loaded scenario
     depends on its inputs alone, whatever thread or process it runs in.
@@ -73,6 +79,39 @@ def plan(
     cfg = resolve_settings(scenario, settings)
     ensure_compiled(notify_stderr)  # once per process: compiles (saying so) only what is not cached
     t_start = time.perf_counter()
+    deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
+    first = _sqp_plan(
+        scenario, cfg, initial_curvature, corridors, s_start, horizon, start, fixed_curvature, warm_start,
+        initial_trust, warm_anchors, t_start,
+    )  # fmt: skip
+    whole = s_start == 0.0 and horizon is None and fixed_curvature is None and start in (None, scenario.start)
+    if whole and needs_global_step(scenario, first, cfg, deadline):
+        return global_step(scenario, cfg, first, _along, t_start, deadline)
+    return first
+
+
+def _along(scenario: Scenario, cfg: PlannerSettings) -> Plan:
+    """The SQP alone (no global step) from the scenario's start to the end of its reference."""
+    return _sqp_plan(
+        scenario, cfg, None, None, 0.0, None, None, None, None, math.inf, None, time.perf_counter()
+    )
+
+
+def _sqp_plan(
+    scenario: Scenario,
+    cfg: PlannerSettings,
+    initial_curvature: FloatArray | None,
+    corridors: Corridors | None,
+    s_start: float,
+    horizon: float | None,
+    start: StartState | None,
+    fixed_curvature: FloatArray | None,
+    warm_start: ActiveRows | None,
+    initial_trust: float,
+    warm_anchors: tuple[FloatArray, FloatArray] | None,
+    t_start: float,
+) -> Plan:
+    """The SQP of :func:`plan` (its arguments), without the global step."""
     timing = {"geometry": 0.0, "assembly": 0.0, "solve": 0.0}
     deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
     try:

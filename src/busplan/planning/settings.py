@@ -64,6 +64,16 @@ class PlannerSettings:
         swept_area_outside_drivable (default True); off, they are None (null in plan files) and the
         judge skips their construction, with the same safety verdict (busplan.OnlinePlanner's
         replans: OnlineSettings.judge_report).
+    global_step: when the SQP along the reference finds no safe path (infeasible, unsafe, or not
+        converged within its iterations), plan along a guide line found by dynamic programming over
+        lateral offsets (busplan.planning.guide), then, if that fails too, run the bounded path
+        search (busplan.planning.search); only full plans (from the start to the end of the
+        reference, no held curvature) take it (default True).
+    guide_spacing: station spacing Δ of the guide's lattice [m] (default 3).
+    guide_offset_step: offset spacing δ of the guide's lattice [m] (default 0.1).
+    guide_reach: the guide's lattice spans ±guide_reach around the reference [m] (default 6).
+    search_budget: wall time of the bounded path search [s] (default 1; 0 switches the search off).
+        It also ends at the time limit.
     """
 
     step: float = 0.5
@@ -90,6 +100,11 @@ class PlannerSettings:
     osqp_max_iter: int = 10000
     judge_spacing: float = 0.1
     judge_report: bool = True
+    global_step: bool = True
+    guide_spacing: float = 3.0
+    guide_offset_step: float = 0.1
+    guide_reach: float = 6.0
+    search_budget: float = 1.0
 
     def __post_init__(self) -> None:
         """Check every field (the first invalid one raises :class:`SettingsError`): numbers, counts
@@ -139,9 +154,9 @@ def _check_numbers(settings: PlannerSettings) -> None:
     margins [m] are ≥ 0."""
     for name in ("step", "tol_lateral", "tol_heading", "corridor_spacing", "lateral_range"):
         _positive(settings, name)
-    for name in ("osqp_eps", "judge_spacing"):
+    for name in ("osqp_eps", "judge_spacing", "guide_spacing", "guide_offset_step", "guide_reach"):
         _positive(settings, name)
-    for name in ("w_center", "w_smooth", "w_overhang", "clearance_margin", "wheel_margin"):
+    for name in ("w_center", "w_smooth", "w_overhang", "clearance_margin", "wheel_margin", "search_budget"):
         _non_negative(settings, name)
 
 
@@ -162,7 +177,13 @@ def _check_counts_and_limits(settings: PlannerSettings) -> None:
 
 def _check_switches(settings: PlannerSettings) -> None:
     """The on/off settings are bools."""
-    for name in ("wheelbase_constraint", "overhang_cost", "sweepable_is_obstacle", "judge_report"):
+    for name in (
+        "wheelbase_constraint",
+        "overhang_cost",
+        "sweepable_is_obstacle",
+        "judge_report",
+        "global_step",
+    ):
         if not isinstance(getattr(settings, name), bool):
             raise SettingsError(
                 f"planner setting {name} must be true or false, got {getattr(settings, name)!r}"
