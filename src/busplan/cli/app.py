@@ -3,8 +3,8 @@
 Every command lives in a module of its own in :mod:`busplan.cli` and is added here by its
 ``register``; the commands share :mod:`busplan.cli.common` and never import this module. Exit status:
 0 success, 2 for any user error (invalid input, unwritable output, bad usage), with
-``error: <message>`` on stderr and no traceback; ``plan``, ``verify`` and ``fuzz`` use 1 for their
-negative answers (no safe path, unsafe, violated invariants).
+``error: <message>`` on stderr and no traceback; ``plan``, ``verify``, ``witness`` and ``fuzz`` use 1 for
+their negative answers (no safe path, unsafe, no witness, violated invariants).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import sys
 
 import typer
 
-from busplan.cli import bench, check, drive, fuzz, maps, plan, reproduce, show, verify, warm_up
+from busplan.cli import bench, check, drive, fuzz, maps, plan, reproduce, show, verify, warm_up, witness
 from busplan.cli.common import EXIT_USER_ERROR, is_validation_error
 from busplan.core.errors import BusplanError
 
@@ -32,7 +32,7 @@ def _root() -> None:
     """Plan paths for 12 m city buses in tight urban streets (Oliveira et al., ITSC 2019)."""
 
 
-for _command in (check, show, plan, verify, warm_up, reproduce, bench, fuzz, drive, maps):
+for _command in (check, show, plan, verify, witness, warm_up, reproduce, bench, fuzz, drive, maps):
     _command.register(app)
 
 

@@ -33,11 +33,22 @@ def fuzz(
     ] = Path("results/fuzz"),
     workers: Annotated[int, typer.Option("--workers", min=1, help="planning processes")] = 1,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress lines on stderr")] = False,
+    witness_budget: Annotated[
+        float,
+        typer.Option(
+            "--witness-budget",
+            min=0.0,
+            metavar="SECONDS",
+            help="search every refusal for a safe path this long (0: no search)",
+        ),
+    ] = 5.0,
 ) -> None:
     """Plan N random but plausible scenarios and check the invariants with the Cartesian judge.
 
     Writes DIR/report.json, DIR/report.md, DIR/cases.jsonl and DIR/case-NNNNNN.json (the scenario of
     every violation and of the slowest plans: replay with `busplan plan DIR/case-NNNNNN.json`).
+    Every refusal is searched by the witness search (--witness-budget seconds at most); a witness
+    found is a false refusal, a violation.
     Exit 0 if no invariant was violated, 1 otherwise, 2 for invalid options or an unwritable DIR."""
     from busplan.cli.common import fail, user_errors
     from busplan.tools.fuzz import run_campaign, summary_line
@@ -56,12 +67,16 @@ def fuzz(
     command = "busplan " + shlex.join(["fuzz", "--n", str(n), "--seed", str(seed), "--out", str(out)])
     if workers > 1:
         command += f" --workers {workers}"
+    command += f" --witness-budget {witness_budget:g}"
     with user_errors():
-        report = run_campaign(n, seed, out, workers=workers, progress=progress, command=command)
+        report = run_campaign(
+            n, seed, out, workers=workers, progress=progress, command=command, witness_budget=witness_budget
+        )
     counts = ", ".join(f"{k} {v}" for k, v in report["status_counts"].items())
     typer.echo(f"{report['cases_run']} scenarios: {counts}")
     typer.echo(
-        f"false solved {report['false_solved']}, crashes {report['crashes']}, time-limit overruns "
+        f"false solved {report['false_solved']}, false refusals {report['false_refusals']} of "
+        f"{report['refusals_searched']} refusals searched, crashes {report['crashes']}, time-limit overruns "
         f"{report['time_limit_overruns']} of {report['time_limited_cases']}, violations "
         f"{len(report['violations'])}"
     )

@@ -20,7 +20,10 @@ centre of curvature, a start pose off the road...) is discarded and the next one
 - ``unverified``: a ``not_converged`` plan is never marked verified nor carries a verdict;
 - ``non_finite``: the plan file content has no NaN/inf (``allow_nan=False``) and no null in the path,
   the verdict or the timings (null is how NaN would be written);
-- ``diagnosis``: an ``infeasible`` plan names a constraint kind and a station range.
+- ``diagnosis``: an ``infeasible`` plan names a constraint kind and a station range;
+- ``false_refusal``: with a witness budget, every refusal (:func:`is_refusal`) is searched again by
+  the witness search (:mod:`busplan.tools.witness`); a witness (a path the judge calls safe) makes
+  the refusal false.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ from busplan.planning.plan import Plan, PlanStatus
 from busplan.planning.planner import plan as run_plan
 from busplan.planning.planner import resolve_settings, warm_up
 from busplan.planning.session import planning_session
+from busplan.tools.witness import find_witness
 from busplan.world.scenario import Scenario, scenario_from_dict
 
 FloatArray = NDArray[np.float64]
@@ -578,6 +582,9 @@ class CaseResult:
     message: str = ""
     features: tuple[str, ...] = ()
     attempts: int = 1
+    #: the witness search on a refusal: None (not run), "found" or "none"; and its wall time [s]
+    witness: str | None = None
+    witness_s: float = 0.0
 
 
 class _HangError(Exception):
@@ -605,9 +612,10 @@ def _watchdog(seconds: float) -> Iterator[None]:
         signal.signal(signal.SIGALRM, previous)
 
 
-def run_case(seed: int, index: int) -> CaseResult:
+def run_case(seed: int, index: int, witness_budget: float = 0.0) -> CaseResult:
     """Generate case ``index`` of campaign ``seed``, plan it and check every invariant. A plan that
-    raises is a ``crash``; one that runs longer than :data:`HANG_LIMIT` is a ``hang``."""
+    raises is a ``crash``; one that runs longer than :data:`HANG_LIMIT` is a ``hang``. With a
+    ``witness_budget`` [s], a plan that is not solved is searched by the witness search."""
     try:
         case = generate_case(seed, index)
     except Exception:  # a bug of the generator, not of the planner: reported, never fatal
@@ -652,6 +660,14 @@ def run_case(seed: int, index: int) -> CaseResult:
         violations = check_plan(case.scenario, result, elapsed=elapsed)
     except Exception:
         violations = [Violation("check_error", traceback.format_exc(limit=-6))]
+    witness, witness_s = None, 0.0
+    if witness_budget > 0 and is_refusal(result, limit):
+        report = find_witness(case.scenario, witness_budget)
+        witness, witness_s = ("found" if report.found else "none"), report.result.elapsed
+        if report.found:
+            violations.append(
+                Violation("false_refusal", f"{result.status.value}, but {report.result.reason}")
+            )
     return CaseResult(
         index,
         case.scenario.name,
@@ -663,10 +679,20 @@ def run_case(seed: int, index: int) -> CaseResult:
         result.message,
         case.features,
         case.attempts,
+        witness,
+        witness_s,
     )
 
 
-def _run_one(job: tuple[int, int]) -> CaseResult:
+def is_refusal(result: Plan, time_limit: float | None) -> bool:
+    """Whether a plan refuses the scenario: infeasible or unsafe, or not converged without a time
+    limit (a plan stopped by its time limit gave no answer rather than a negative one)."""
+    if result.status in (PlanStatus.INFEASIBLE, PlanStatus.UNSAFE):
+        return True
+    return result.status is PlanStatus.NOT_CONVERGED and time_limit is None
+
+
+def _run_one(job: tuple[int, int, float]) -> CaseResult:
     return run_case(*job)
 
 
@@ -690,19 +716,19 @@ def _prepare_out(out: Path) -> None:
     write_json(out / "report.json", {"complete": False, "cases_run": 0})
 
 
-def _jobs(seed: int, n: int) -> Iterator[tuple[int, int]]:
-    return ((seed, i) for i in range(n))
+def _jobs(seed: int, n: int, witness_budget: float) -> Iterator[tuple[int, int, float]]:
+    return ((seed, i, witness_budget) for i in range(n))
 
 
-def _results(seed: int, n: int, workers: int) -> Iterator[CaseResult]:
+def _results(seed: int, n: int, workers: int, witness_budget: float) -> Iterator[CaseResult]:
     if workers <= 1:
         warm_up()
-        yield from map(_run_one, _jobs(seed, n))
+        yield from map(_run_one, _jobs(seed, n, witness_budget))
         return
     # each worker compiles or loads the planner's kernels before its first case, so that no case's
     # time (and no time-limited case's overrun) includes them
     with multiprocessing.get_context("spawn").Pool(workers, initializer=warm_up) as pool:
-        results = pool.imap_unordered(_run_one, _jobs(seed, n))
+        results = pool.imap_unordered(_run_one, _jobs(seed, n, witness_budget))
         for _ in range(n):
             try:  # a worker that dies (e.g. a segfault) loses its cases: stop waiting for them
                 yield results.next(timeout=4.0 * HANG_LIMIT)
@@ -718,6 +744,7 @@ def run_campaign(
     workers: int = 1,
     progress: Progress | None = None,
     command: str = "",
+    witness_budget: float = 0.0,
 ) -> dict[str, Any]:
     """Plan cases 0..n−1 of campaign ``seed`` with ``workers`` processes; write ``out``/report.json,
     ``out``/report.md, ``out``/cases.jsonl (one line per case) and ``out``/case-NNNNNN.json for every
@@ -729,7 +756,7 @@ def run_campaign(
     done: list[CaseResult] = []
     counts: Counter[str] = Counter()
     n_viol = 0
-    for res in _results(seed, n, workers):
+    for res in _results(seed, n, workers, witness_budget):
         done.append(res)
         counts[res.status] += 1
         n_viol += bool(res.violations)
@@ -744,6 +771,7 @@ def run_campaign(
         lost = Violation("crash", "no result: the worker process died or hung on this case")
         done.append(CaseResult(i, case_name(seed, i), "crash", 0.0, 0, None, [lost]))
     report = _report(done, n, seed, workers, command, time.perf_counter() - t0, out, complete=True)
+    report["witness_budget_s"] = witness_budget
     for index in {v["case"] for v in report["violations"]} | {s["case"] for s in report["slowest"]}:
         with contextlib.suppress(RuntimeError):  # a case the generator could not make has no file
             write_json(out / f"case-{index:06d}.json", generate_case(seed, index).document)
@@ -756,6 +784,7 @@ def run_campaign(
                 "iterations": r.iterations,
                 "time_limit": r.time_limit,
                 "violations": [v.kind for v in r.violations],
+                "witness": r.witness,
             }
             fh.write(json.dumps(row) + "\n")
     Path(out / "cases.jsonl.tmp").replace(out / "cases.jsonl")
@@ -803,6 +832,10 @@ def _report(
         "status_counts": dict(sorted(Counter(r.status for r in done).items())),
         "violation_counts": dict(sorted(kinds.items())),
         "false_solved": kinds["false_solved"],
+        "false_refusals": kinds["false_refusal"],
+        "refusals_searched": sum(r.witness is not None for r in done),
+        "witness_time_s": round(sum(r.witness_s for r in done), 1),
+        "solved_share": round(sum(r.status == "solved" for r in done) / max(len(done), 1), 4),
         "crashes": kinds["crash"],
         "time_limited_cases": len(limited),
         "time_limit_overruns": kinds["time_limit"],
@@ -843,6 +876,14 @@ def report_markdown(rep: dict[str, Any]) -> str:
         *(f"| {k} | {v} |" for k, v in rep["status_counts"].items()),
         "",
         f'- false "solved": **{rep["false_solved"]}**',
+        f"- false refusals (a refusal the witness search found a safe path for): **{rep['false_refusals']}** "
+        f"of {rep['refusals_searched']} refusals searched"
+        + (
+            f" ({rep['witness_budget_s']:g} s each at most)"
+            if rep.get("witness_budget_s")
+            else " (no witness search)"
+        ),
+        f"- solved share: {100 * rep['solved_share']:.1f} %",
         f"- crashes: **{rep['crashes']}**",
         f"- time-limit overruns: **{rep['time_limit_overruns']}** of {rep['time_limited_cases']} "
         "time-limited cases",
