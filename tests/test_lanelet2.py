@@ -446,7 +446,13 @@ KARLSRUHE_ROUTES: dict[str, tuple[str, dict[str, Any], float]] = {
         {"adjacent": True},
         150.0,
     ),
+    # refused by the SQP along their references, planned by the global step (issue 17)
+    "sharp-right-45088": ("45088,45090,45092,45096,45144,45146,45148,45150", {}, 100.0),
+    "miniroundabout-south-east": ("43694,43685,43672,45326,45324,45328,45356,45358,45360", {}, 100.0),
+    "miniroundabout-east-south": ("45332,45338,-45302,-45300,-45298,45296,45304", {}, 100.0),
 }
+#: Routes the SQP alone refuses although a safe path exists.
+FALSE_REFUSALS_OF_THE_SQP = ("sharp-right-45088", "miniroundabout-south-east", "miniroundabout-east-south")
 #: The route whose turn needs the overhang to sweep a low curb (the mini-roundabout's south-west corner).
 SWEEP_ROUTE = "miniroundabout-west-south"
 
@@ -481,6 +487,24 @@ def test_karlsruhe_route_turns_and_plans_to_a_judged_safe_path(karlsruhe: Lanele
     assert plan.status == busplan.PlanStatus.SOLVED, plan.message
     assert plan.verified and plan.verdict is not None and plan.verdict.safe
     assert plan.verdict.wheel_exit <= 1e-6
+
+
+@pytest.mark.parametrize("name", FALSE_REFUSALS_OF_THE_SQP)
+def test_routes_the_sqp_alone_refuses_are_planned_by_the_global_step(
+    karlsruhe: Lanelet2Map, name: str
+) -> None:
+    """Without the global step the planner refuses these routes (its corridors follow a reference on
+    the wrong line); with it the path is solved and judged safe again at half the spacing, with the
+    kinematics recomputed from the poses."""
+    import busplan
+    from busplan.tools import fuzz as fz
+
+    scenario = karlsruhe_scenario(karlsruhe, name)
+    alone = busplan.plan(scenario, busplan.PlannerSettings(global_step=False))
+    assert alone.status is not busplan.PlanStatus.SOLVED
+    plan = busplan.plan(scenario)
+    assert plan.status is busplan.PlanStatus.SOLVED, plan.message
+    assert not fz.check_plan(scenario, plan, elapsed=0.0)
 
 
 def test_sweep_route_binary_labelling_is_refused_by_the_sqp_but_not_by_the_planner(

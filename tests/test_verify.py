@@ -743,8 +743,9 @@ def test_the_judge_rejects_a_plan_made_on_a_corrupted_planner_labelling(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """The planner's labelling is corrupted (monkeypatched to forget every obstacle), so the SQP
-    (without its global step) drives through the stopped vehicle; the judge labels the scenario's polygons itself and refuses
-    the path (unsafe, never solved), and measures the body inside the vehicle."""
+    (without its global step) drives through the stopped vehicle; the judge labels the scenario's
+    polygons itself and refuses the path (unsafe, never solved), and measures the body inside the
+    vehicle."""
     import busplan
     from busplan.planning import prepare
     from busplan.planning.space import label_space

@@ -37,6 +37,11 @@ SQPPlanner = Callable[[Scenario, PlannerSettings], Plan]
 #: that has less refuses rather than overrun.
 LEAST_TIME = 0.3
 
+#: The planner's search rounds: beams from the first to the last, doubling (what bounds the search;
+#: ``search_budget`` is a cap on its wall time that a search on an unloaded machine rarely reaches, so
+#: that the answer does not depend on the machine's speed).
+SEARCH_BEAMS = (100, 400)
+
 #: Outcomes after which the planner takes its global step (a time limit reached is not one).
 RETRY = (PlanStatus.INFEASIBLE, PlanStatus.UNSAFE, PlanStatus.NOT_CONVERGED)
 
@@ -77,7 +82,7 @@ def global_step(
     search: SearchResult | None = None
     budget = min(cfg.search_budget, deadline - time.perf_counter())
     if budget > 0:
-        settings = SearchSettings(budget=budget, beam=100, max_beam=1600, fine=False)
+        settings = SearchSettings(budget=budget, beam=SEARCH_BEAMS[0], max_beam=SEARCH_BEAMS[1], fine=False)
         search = search_path(scenario, settings, sweepable_is_obstacle=cfg.sweepable_is_obstacle)
         if search.found:
             return _searched(scenario, search, first, guide, along, t_start)
