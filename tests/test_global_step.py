@@ -166,3 +166,27 @@ def test_witness_command_writes_a_plan_file_verify_accepts(tmp_path: Path) -> No
     assert json.loads((tmp_path / "g.json").read_text())["path"]["x"] == []
     bad = run("witness", str(gate), "--budget", "0")
     assert bad.returncode == 2 and "--budget" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_rect_clearances_match_shapely() -> None:
+    """The capped clearance of bus rectangles in a region (the guide's and the search's test) equals
+    shapely's distance from the rectangle to the region's boundary where the rectangle lies inside,
+    and is −1 exactly where it does not."""
+    import shapely
+
+    from busplan.core.vehicle import Bus
+    from busplan.judge.geometry import Region, rect_clearances
+    from busplan.judge.verify import body_polygons
+
+    geom = shapely.Polygon([(0, -4), (60, -4), (60, 4), (40, 4), (35, 1.8), (30, 4), (0, 4)])
+    region = Region(geom)
+    bus = Bus()
+    rng = np.random.default_rng(7)
+    x, y, h = rng.uniform(-5, 55, 400), rng.uniform(-3, 3, 400), rng.uniform(-0.4, 0.4, 400)
+    got = rect_clearances(bus.outline(), region, x, y, h, 0.5)
+    polys = body_polygons(bus, x, y, h)
+    inside = np.array([geom.contains(p) for p in polys])
+    want = np.array([min(geom.exterior.distance(p), 0.5) for p in polys])
+    assert inside.any() and (~inside).any()
+    np.testing.assert_array_equal(got < 0, ~inside)
+    np.testing.assert_allclose(got[inside], want[inside], atol=1e-9)

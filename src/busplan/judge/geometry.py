@@ -531,6 +531,22 @@ class Rects:
 
 
 # ---------------------------------------------------------------------------------------- chain bound
+def rect_clearances(
+    outline: FloatArray, region: Region, x: FloatArray, y: FloatArray, heading: FloatArray, cap: float
+) -> FloatArray:
+    """Per pose (x, y [m], heading [rad]) of the vehicle-frame rectangle ``outline``: min(dist(P, ∂G),
+    cap) [m] where the rectangle P lies inside G, −1 where it does not (exact: :meth:`Rects.inside`
+    and the pair distances of the boundary segments within ``cap`` > 0)."""
+    out = np.full(len(x), float(cap))
+    if len(x) == 0:
+        return out
+    rects = Rects(outline, x, y, heading)
+    pairs = rects.pairs(region, cap)
+    np.minimum.at(out, pairs.rect, rects.distance(pairs, region.segments, cap))
+    out[~rects.inside(region, pairs)] = -1.0
+    return out
+
+
 def _clip_to_rect(
     px: FloatArray, py: FloatArray, dx: FloatArray, dy: FloatArray, half_a: float, half_b: float
 ) -> tuple[FloatArray, FloatArray]:

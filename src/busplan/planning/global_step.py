@@ -123,10 +123,10 @@ def _expressed(
 ) -> Plan:
     """The plan along the guide, in the original reference's frame, its message saying so."""
     scale = scenario.reference.length / guide.length
-    assert along.path is not None
+    path = None if along.path is None else in_frame(along.path, scenario.reference, scale)
     return dataclasses.replace(
         along,
-        path=in_frame(along.path, scenario.reference, scale),
+        path=path,
         iterates=tuple(in_frame(it, scenario.reference, scale) for it in along.iterates),
         scenario=scenario.name,
         message=f"{along.message}; planned along a guide line (global step, {1e3 * g.elapsed:.0f} ms) after "

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from busplan.core.errors import GeometryError
 from busplan.core.geometry import ReferencePath
-from busplan.judge.geometry import Rects, Region
+from busplan.judge.geometry import Region, rect_clearances
 from busplan.planning.space import label_space
 from busplan.world.scenario import Scenario
 
@@ -90,15 +90,8 @@ def _regions(scenario: Scenario, sweepable_is_obstacle: bool) -> _Regions:
 def _clearance(
     outline: FloatArray, region: Region, x: FloatArray, y: FloatArray, h: FloatArray
 ) -> FloatArray:
-    """min(dist(rectangle, ∂G), cap) [m] of rectangles inside G, −1 for the others."""
-    out = np.full(len(x), _CLEARANCE_CAP)
-    if len(x) == 0:
-        return out
-    rects = Rects(outline, x, y, h)
-    pairs = rects.pairs(region, _CLEARANCE_CAP)
-    np.minimum.at(out, pairs.rect, rects.distance(pairs, region.segments, _CLEARANCE_CAP))
-    out[~rects.inside(region, pairs)] = -1.0
-    return out
+    """min(dist(rectangle, ∂G), ¼ m) [m] of rectangles inside G, −1 for the others."""
+    return rect_clearances(outline, region, x, y, h, _CLEARANCE_CAP)
 
 
 def find_guide(

@@ -57,7 +57,7 @@ from busplan.core.errors import SettingsError
 from busplan.core.geometry import ReferencePath
 from busplan.core.model import Rollout
 from busplan.core.vehicle import Bus
-from busplan.judge.geometry import Rects, Region
+from busplan.judge.geometry import Region, rect_clearances
 from busplan.judge.space import judged_space
 from busplan.judge.verify import Verdict, verify
 from busplan.world.scenario import Scenario
@@ -194,14 +194,7 @@ class _Space:
         self, outline: FloatArray, region: Region, x: FloatArray, y: FloatArray, h: FloatArray
     ) -> FloatArray:
         """min(dist(rectangle, ∂G), cap) [m] for rectangles inside G, −1 for the others."""
-        out = np.full(len(x), self.cap)
-        if len(x) == 0:
-            return out
-        rects = Rects(outline, x, y, h)
-        pairs = rects.pairs(region, self.cap)
-        np.minimum.at(out, pairs.rect, rects.distance(pairs, region.segments, self.cap))
-        out[~rects.inside(region, pairs)] = -1.0
-        return out
+        return rect_clearances(outline, region, x, y, h, self.cap)
 
     def pose_clearance(self, x: FloatArray, y: FloatArray, h: FloatArray, margin: float) -> FloatArray:
         """min(body clearance, wheelbase clearance) per pose [m]; −1 where the wheelbase is not clear
