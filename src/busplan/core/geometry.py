@@ -357,6 +357,11 @@ class ReferencePath:
 
 
 # ---------------------------------------------------------------------- construction steps
+def wrap_angle(a: ArrayLike) -> FloatArray:
+    """Angles [rad] wrapped to [−π, π): (a + π) mod 2π − π."""
+    return np.mod(np.asarray(a, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+
+
 def _checked_waypoints(xy: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Step 1 of :meth:`ReferencePath.from_points`: the waypoints as an (N, 2) float array [m] and the
     chord lengths |p_{i+1} − p_i| (N − 1,) [m] between consecutive ones.

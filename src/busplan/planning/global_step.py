@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from busplan.core.geometry import ReferencePath
+from busplan.core.geometry import ReferencePath, wrap_angle
 from busplan.core.model import Rollout
 from busplan.judge.space import JudgedSpace, judged_space
 from busplan.planning.guide import Guide, find_guide
@@ -95,9 +95,7 @@ def _plan_along(
     """The SQP in ``scenario`` with ``guide`` as its reference, from the same start pose and within
     the time left."""
     h0 = scenario.start_pose()[2]
-    start = StartState(
-        0.0, float(np.angle(np.exp(1j * (h0 - float(guide.heading(0.0)))))), scenario.start.curvature
-    )
+    start = StartState(0.0, float(wrap_angle(h0 - float(guide.heading(0.0)))), scenario.start.curvature)
     moved = dataclasses.replace(scenario, reference=guide, start=start)
     moved.memo[JudgedSpace] = judged_space(scenario)  # the same regions: judged once
     left = deadline - time.perf_counter()
@@ -110,7 +108,7 @@ def in_frame(path: Rollout, reference: ReferencePath, scale: float = 1.0) -> Rol
     (the projection started at ``scale`` times each pose's own station)."""
     xy = np.stack([path.x, path.y], axis=1)
     s, e_y = reference.to_road(xy, path.s * scale)
-    e_psi = np.angle(np.exp(1j * (path.heading - reference.heading(s))))
+    e_psi = wrap_angle(path.heading - reference.heading(s))
     return dataclasses.replace(path, s=s, e_y=e_y, e_psi=e_psi)
 
 

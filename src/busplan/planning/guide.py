@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from busplan.core.errors import GeometryError
-from busplan.core.geometry import ReferencePath
+from busplan.core.geometry import ReferencePath, wrap_angle
 from busplan.judge.geometry import Region, rect_clearances
 from busplan.planning.space import label_space
 from busplan.world.scenario import Scenario
@@ -195,7 +195,7 @@ def _dp(
         )
     h0 = scenario.start_pose()[2]
     k_max = _CURVATURE_SHARE * bus.max_curvature
-    first_turn = np.abs(np.angle(np.exp(1j * (ang[0] - h0 - 0.5 * scenario.start.curvature * length[0]))))
+    first_turn = np.abs(wrap_angle(ang[0] - h0 - 0.5 * scenario.start.curvature * length[0]))
     allowed_turn = bus.max_curvature_rate * length[0] ** 2 / 6.0 + 0.02
     value = np.where(first_turn <= allowed_turn, cost[0], np.inf)
     back: list[IntArray] = []
@@ -210,7 +210,7 @@ def _dp(
         )  # V_{k−1}[i − d1, d1]
         prev_ang = ang[k - 1][src, np.arange(width)[None, :]]
         prev_len = length[k - 1][src, np.arange(width)[None, :]]
-        turn = np.angle(np.exp(1j * (ang[k][:, None, :] - prev_ang[:, :, None])))  # (n, d1, d2)
+        turn = wrap_angle(ang[k][:, None, :] - prev_ang[:, :, None])  # (n, d1, d2)
         kappa = turn / (0.5 * (length[k][:, None, :] + prev_len[:, :, None]))
         total = prev[:, :, None] + _CURVATURE_WEIGHT * kappa**2 * length[k][:, None, :]
         total[np.abs(kappa) > k_max] = np.inf

@@ -21,9 +21,10 @@ the start curvature.
 
 **Clearance.** At every ``check_every``-th substep (and at each piece's end) the wheelbase rectangle
 must lie in drivable space and the body rectangle in allowed space, each at least ``margin`` away
-from the region's boundary (exact rectangle–segment distances of :class:`busplan.judge.geometry.Rects`,
-capped at ``clearance_cap``). The margin covers the motion between checked poses in practice, not in
-theory: the judge's verdict on the whole path, sampled every 0.1 m, is what makes a path found.
+from the region's boundary (exact rectangle–segment distances, :func:`busplan.judge.geometry.
+rect_clearances`, capped at ``clearance_cap``, ¼ m by default). The margin covers the motion between
+checked poses in practice, not in theory: the judge's verdict on the whole path, sampled every
+0.1 m, is what makes a path found.
 
 **Search** (a beam search over arc-length layers, like a Hybrid A* that expands breadth first).
 Layer k holds states reached after k pieces. Every state is expanded by every rate; the clear
@@ -54,7 +55,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from busplan.core.errors import SettingsError
-from busplan.core.geometry import ReferencePath
+from busplan.core.geometry import ReferencePath, wrap_angle
 from busplan.core.model import Rollout
 from busplan.core.vehicle import Bus
 from busplan.judge.geometry import Region, rect_clearances
@@ -82,7 +83,7 @@ class SearchSettings:
     beam: states kept per layer in the first round (default 300); each round doubles it.
     max_beam: the last round's beam (default 4800).
     margin: clearance required at the checked poses [m] (default 0.01).
-    clearance_cap: clearance measured up to this [m] (default 0.5).
+    clearance_cap: clearance measured up to this [m] (default 0.25, what the score rewards).
     bins: bin sizes (station [m], lateral offset [m], heading error [rad], curvature [1/m]) of the
         duplicate detection (default (0.5, 0.1, 0.03, 0.02)).
     fine: once the rounds up to ``max_beam`` have failed, run them again with pieces of half the
@@ -98,7 +99,7 @@ class SearchSettings:
     beam: int = 300
     max_beam: int = 4800
     margin: float = 0.01
-    clearance_cap: float = 0.5
+    clearance_cap: float = 0.25
     bins: tuple[float, float, float, float] = (0.5, 0.1, 0.03, 0.02)
     fine: bool = True
 
@@ -156,7 +157,7 @@ class SearchResult:
         arc length travelled [m]."""
         xy = np.stack([self.x, self.y], axis=1)
         s, e_y = reference.to_road(xy, self.stations) if len(self.x) else (np.empty(0), np.empty(0))
-        e_psi = np.angle(np.exp(1j * (self.heading - reference.heading(s))))
+        e_psi = wrap_angle(self.heading - reference.heading(s))
         travelled = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(self.x), np.diff(self.y)))])[
             : len(self.x)
         ]
@@ -366,7 +367,7 @@ class _Search:
     def _road(self, layer: _Layer) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Station, lateral offset and heading error of the states (projected near their stations)."""
         s, e = self.ref.to_road(np.stack([layer.x, layer.y], axis=1), layer.s)
-        epsi = np.angle(np.exp(1j * (layer.psi - self.ref.heading(s))))
+        epsi = wrap_angle(layer.psi - self.ref.heading(s))
         return s, e, epsi
 
     # ------------------------------------------------------------------ goals
