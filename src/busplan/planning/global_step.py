@@ -41,6 +41,9 @@ LEAST_TIME = 0.3
 #: ``search_budget`` is a cap on its wall time that a search on an unloaded machine rarely reaches, so
 #: that the answer does not depend on the machine's speed).
 SEARCH_BEAMS = (100, 400)
+#: Substeps between the planner's search's clearance checks (twice per 1 m piece; the witness checks
+#: every second substep): the judge has the last word on every path either way.
+SEARCH_CHECKS = 5
 
 #: Outcomes after which the planner takes its global step (a time limit reached is not one).
 RETRY = (PlanStatus.INFEASIBLE, PlanStatus.UNSAFE, PlanStatus.NOT_CONVERGED)
@@ -82,7 +85,13 @@ def global_step(
     search: SearchResult | None = None
     budget = min(cfg.search_budget, deadline - time.perf_counter())
     if budget > 0:
-        settings = SearchSettings(budget=budget, beam=SEARCH_BEAMS[0], max_beam=SEARCH_BEAMS[1], fine=False)
+        settings = SearchSettings(
+            budget=budget,
+            beam=SEARCH_BEAMS[0],
+            max_beam=SEARCH_BEAMS[1],
+            fine=False,
+            check_every=SEARCH_CHECKS,
+        )
         search = search_path(scenario, settings, sweepable_is_obstacle=cfg.sweepable_is_obstacle)
         if search.found:
             return _searched(scenario, search, first, guide, along, t_start)
