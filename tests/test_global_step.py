@@ -100,6 +100,21 @@ def test_a_plan_along_a_reference_on_the_right_line_does_not_take_the_global_ste
     assert "guide" not in result.message and "search" not in result.message
 
 
+def test_a_time_limit_too_short_for_the_global_step_gives_no_answer_not_a_refusal() -> None:
+    """With a time limit that leaves no time for the global step, the SQP's certificate along a
+    reference on the wrong line is not reported as infeasible: the plan is not_converged and says
+    why; it carries no path the judge did not see."""
+    sc = scenario_from_dict(_island_document(4.0))
+    assert busplan.plan(sc, PlannerSettings(global_step=False)).status is PlanStatus.INFEASIBLE
+    result = busplan.plan(sc, PlannerSettings(time_limit=0.25))
+    assert result.status is PlanStatus.NOT_CONVERGED, result.message
+    # (the time limit is below the global step's least time, so this holds on any machine; on one so
+    # slow that the SQP itself hits the limit, the message says that instead)
+    assert "global step" in result.message or result.message.startswith("time limit")
+    assert result.verdict is None and not result.verified
+    assert not fz.check_plan(sc, result, elapsed=0.0)
+
+
 def test_a_refusal_says_what_was_searched_and_claims_no_proof() -> None:
     """In the closed-form infeasible gate the planner refuses; the message says that the refusal is
     about its corridors and bounded search, not a proof, and the diagnosis lists the guide and the

@@ -40,20 +40,20 @@ LEAST_TIME = 0.3
 #: The planner's search rounds: beams from the first to the last, doubling (what bounds the search;
 #: ``search_budget`` is a cap on its wall time that a search on an unloaded machine rarely reaches, so
 #: that the answer does not depend on the machine's speed).
-SEARCH_BEAMS = (100, 400)
-#: Substeps between the planner's search's clearance checks (twice per 1 m piece; the witness checks
-#: every second substep): the judge has the last word on every path either way.
-SEARCH_CHECKS = 5
+SEARCH_BEAMS = (150, 600)
+#: Substeps between the planner's search's clearance checks (as the witness: every second substep;
+#: checking twice per piece instead was 2.7x faster but missed paths that every second found).
+SEARCH_CHECKS = 2
 
 #: Outcomes after which the planner takes its global step (a time limit reached is not one).
 RETRY = (PlanStatus.INFEASIBLE, PlanStatus.UNSAFE, PlanStatus.NOT_CONVERGED)
 
 
-def needs_global_step(scenario: Scenario, first: Plan, cfg: PlannerSettings, deadline: float) -> bool:
-    """Whether the plan along the reference failed in a way the global step may repair, with at
-    least :data:`LEAST_TIME` left before the deadline. A start curvature beyond the bus's limit or a
-    reference too short for the bus is a contradiction of the problem itself: no step repairs it."""
-    if not cfg.global_step or first.status not in RETRY or time.perf_counter() + LEAST_TIME > deadline:
+def needs_global_step(scenario: Scenario, first: Plan, cfg: PlannerSettings) -> bool:
+    """Whether the plan along the reference failed in a way the global step may repair. A start
+    curvature beyond the bus's limit or a reference too short for the bus is a contradiction of the
+    problem itself: no step repairs it; a plan stopped by its time limit has no time for one."""
+    if not cfg.global_step or first.status not in RETRY:
         return False
     bus = scenario.bus
     if (
@@ -62,6 +62,22 @@ def needs_global_step(scenario: Scenario, first: Plan, cfg: PlannerSettings, dea
     ):
         return False
     return not any(d.kind == "time limit" for d in first.diagnosis) and "time limit" not in first.message
+
+
+def without_time(first: Plan, t_start: float) -> Plan:
+    """A plan that would take the global step but has less than :data:`LEAST_TIME` left before its
+    time limit. A QP certificate along the reference is no refusal of the street, and there is no time
+    to look further: an infeasible plan becomes ``not_converged`` (no answer within the time limit),
+    its diagnosis kept; other outcomes are returned as they are."""
+    if first.status is not PlanStatus.INFEASIBLE:
+        return first
+    return dataclasses.replace(
+        first,
+        status=PlanStatus.NOT_CONVERGED,
+        message=f"no answer within the time limit: along the given reference, {first.message}; the time "
+        f"limit left less than {LEAST_TIME:g} s for the global step (guide line and bounded search)",
+        timing=_timing(first, t_start),
+    )
 
 
 def global_step(

@@ -15,7 +15,7 @@ from busplan.core.errors import TimeLimitError
 from busplan.core.kernels import CompileReport, compile_all, ensure_compiled, notify_stderr
 from busplan.planning import sqp
 from busplan.planning.corridors import Corridors
-from busplan.planning.global_step import global_step, needs_global_step
+from busplan.planning.global_step import LEAST_TIME, global_step, needs_global_step, without_time
 from busplan.planning.plan import Diagnosis, Plan, PlanStatus
 from busplan.planning.prepare import ClosedError, build_corridors, prepare, release, resolve_settings
 from busplan.planning.settings import PlannerSettings
@@ -85,9 +85,11 @@ def plan(
         initial_trust, warm_anchors, t_start,
     )  # fmt: skip
     whole = s_start == 0.0 and horizon is None and fixed_curvature is None and start in (None, scenario.start)
-    if whole and needs_global_step(scenario, first, cfg, deadline):
-        return global_step(scenario, cfg, first, _along, t_start, deadline)
-    return first
+    if not (whole and needs_global_step(scenario, first, cfg)):
+        return first
+    if time.perf_counter() + LEAST_TIME > deadline:
+        return without_time(first, t_start)
+    return global_step(scenario, cfg, first, _along, t_start, deadline)
 
 
 def _along(scenario: Scenario, cfg: PlannerSettings) -> Plan:

@@ -16,15 +16,15 @@ drives ``piece_length`` ℓ at a constant curvature rate σ ∈ {−σ_max, −�
 chord 2 sin(κh/2)/κ in direction ψ + κh/2. The judge interpolates consecutive poses by the arcs
 that join them, so it measures exactly these curvatures, and |Δκ|/h ≤ σ_max: every path the search
 makes satisfies the bus's curvature and curvature-rate limits by construction (with 0.1 % to spare
-for rounding). The first arc keeps
-the start curvature.
+for rounding). The first arc keeps the start curvature.
 
 **Clearance.** At every ``check_every``-th substep (and at each piece's end) the wheelbase rectangle
 must lie in drivable space and the body rectangle in allowed space, each at least ``margin`` away
 from the region's boundary (exact rectangle–segment distances, :func:`busplan.judge.geometry.
-rect_clearances`, capped at ``clearance_cap``, ¼ m by default). The margin covers the motion between
-checked poses in practice, not in theory: the judge's verdict on the whole path, sampled every
-0.1 m, is what makes a path found.
+rect_clearances`, capped at ``clearance_cap``, ¼ m by default); a layer in which no child keeps the
+margin is expanded again with ``min_margin``. The margin covers the motion between checked poses in
+practice, not in theory: the judge's verdict on the whole path, sampled every 0.1 m, is what makes a
+path found.
 
 **Search** (a beam search over arc-length layers, like a Hybrid A* that expands breadth first).
 Layer k holds states reached after k pieces. Every state is expanded by every rate; the clear
@@ -83,6 +83,8 @@ class SearchSettings:
     beam: states kept per layer in the first round (default 300); each round doubles it.
     max_beam: the last round's beam (default 4800).
     margin: clearance required at the checked poses [m] (default 0.01).
+    min_margin: the clearance required in a layer none of whose children keeps ``margin`` (a tight
+        spot, e.g. a start pose close to a kerb) [m] (default 0.0025).
     clearance_cap: clearance measured up to this [m] (default 0.25, what the score rewards).
     bins: bin sizes (station [m], lateral offset [m], heading error [rad], curvature [1/m]) of the
         duplicate detection (default (0.5, 0.1, 0.03, 0.02)).
@@ -99,6 +101,7 @@ class SearchSettings:
     beam: int = 300
     max_beam: int = 4800
     margin: float = 0.01
+    min_margin: float = 0.0025
     clearance_cap: float = 0.25
     bins: tuple[float, float, float, float] = (0.5, 0.1, 0.03, 0.02)
     fine: bool = True
@@ -111,6 +114,7 @@ class SearchSettings:
             "margin": self.margin,
             "clearance_cap": self.clearance_cap,
         }
+        positive["min_margin"] = self.min_margin
         for name, value in positive.items():
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise SettingsError(f"SearchSettings.{name} must be a positive finite number, got {value!r}")
@@ -292,6 +296,8 @@ class _Search:
         layers = [self._root()]
         while time.perf_counter() < self.deadline:
             children, done = self._expand(layers[-1], margin)
+            if len(children.x) == 0 and margin > self.cfg.min_margin:  # a tight spot: look closer
+                children, done = self._expand(layers[-1], self.cfg.min_margin)
             if len(children.x) == 0:
                 return None
             if len(done):

@@ -72,9 +72,10 @@ class PlannerSettings:
     guide_spacing: station spacing Δ of the guide's lattice [m] (default 3).
     guide_offset_step: offset spacing δ of the guide's lattice [m] (default 0.1).
     guide_reach: the guide's lattice spans ±guide_reach around the reference [m] (default 6).
-    search_budget: a cap on the wall time of the bounded path search [s] (default 2; 0 switches the
-        search off). Its rounds (beams of 100 to 400 states) bound it; the cap, and the time limit,
-        stop it earlier only on a slow machine or a long road.
+    search_budget: a cap on the wall time of the bounded path search [s] (default 10; 0 switches the
+        search off). Its rounds (beams of 150 to 600 states) bound it, typically 0.5-5 s on a 100 m
+        road with no path; the cap, and the time limit, stop it earlier only on a slow machine or a
+        long road.
     """
 
     step: float = 0.5
@@ -105,7 +106,7 @@ class PlannerSettings:
     guide_spacing: float = 3.0
     guide_offset_step: float = 0.1
     guide_reach: float = 6.0
-    search_budget: float = 2.0
+    search_budget: float = 10.0
 
     def __post_init__(self) -> None:
         """Check every field (the first invalid one raises :class:`SettingsError`): numbers, counts

@@ -1,8 +1,9 @@
 """The witness search: an audit of refusals (docs/design.md §11).
 
 A refusal (``infeasible``, ``unsafe``, ``not_converged``) is only as trustworthy as the search behind
-it. The witness looks again, with a budget of its own (30 s by default, thirty times the planner's)
-and the finer second phase of :mod:`busplan.planning.search`: the same clothoid beam search over
+it. The witness looks again, with a budget of its own (30 s by default; the planner's search stops
+after three rounds of up to 600 states), larger beams (300 to 4800) and the finer second phase of
+:mod:`busplan.planning.search`: the same clothoid beam search over
 Cartesian poses, which shares nothing with the SQP but the vehicle and the judge. A path it finds is
 a *witness*: the judge calls it safe, so the refusal was false. ``busplan witness`` writes it as a
 plan file (format busplan-plan/1, status ``solved``, with a ``witness`` object) that
