@@ -111,6 +111,8 @@ def global_step(
         search = search_path(scenario, settings, sweepable_is_obstacle=cfg.sweepable_is_obstacle)
         if search.found:
             return _searched(scenario, search, first, guide, along, t_start)
+    if time.perf_counter() >= deadline and first.status is PlanStatus.INFEASIBLE:
+        return _out_of_time(first, guide, along, search, t_start)
     return _refusal(first, guide, along, search, t_start)
 
 
@@ -206,6 +208,20 @@ def _refusal(
     )
     return dataclasses.replace(
         first, message=message, diagnosis=first.diagnosis + tuple(steps), timing=_timing(first, t_start)
+    )
+
+
+def _out_of_time(
+    first: Plan, guide: Guide, along: Plan | None, search: SearchResult | None, t_start: float
+) -> Plan:
+    """The time limit ended the global step before it could decide: no answer, not a refusal
+    (``not_converged``, the diagnosis of every step kept)."""
+    told = _refusal(first, guide, along, search, t_start)
+    return dataclasses.replace(
+        told,
+        status=PlanStatus.NOT_CONVERGED,
+        message=f"no answer within the time limit: along the given reference, {first.message}; the "
+        "time limit ended the global step (guide line and bounded search) before it found a path",
     )
 
 

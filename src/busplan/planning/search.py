@@ -326,6 +326,8 @@ class _Search:
         steps = np.arange(K) + (0.0 if first else 1.0)
         kappa = layer.kappa[parent, None] + np.tile(self.rates, n)[:, None] * h * steps[None, :]
         kappa = np.clip(kappa, -self.k_max, self.k_max)
+        if first:  # the first arc keeps the start curvature itself, even at the bus's limit
+            kappa[:, 0] = layer.kappa[0]
         turn = kappa * h
         psi_start = layer.psi[parent, None] + np.concatenate(
             [np.zeros((n * m, 1)), np.cumsum(turn, axis=1)[:, :-1]], axis=1
