@@ -31,7 +31,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget", type=float, default=30.0, help="witness search per refusal [s]")
     parser.add_argument("--out", type=Path, default=Path("results/karlsruhe-routes.json"))
+    parser.add_argument("--table", action="store_true", help="only print the table of an earlier --out")
     args = parser.parse_args()
+    if args.table:
+        print(table(json.loads(args.out.read_text(encoding="utf-8"))))
+        return
     busplan.warm_up()
     lmap = Lanelet2Map.load(MAP, origin=(49.0, 8.4))
     rows = []
@@ -61,15 +65,27 @@ def main() -> None:
         print(row, flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=1), encoding="utf-8")
-    print("\n| # | turn | status | by | clearance [m] | witness search on a refusal |")
-    print("|---|---|---|---|---|---|")
+    print(table(rows))
+
+
+def table(rows: list[dict[str, object]]) -> str:
+    """The markdown table of the rows."""
+    lines = [
+        "| # | turn | lanelets (`--route`) | status | found by | clearance [m] | witness search |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
+        route = f"`{r['route']}`" if len(str(r["route"])) <= 60 else f"`{str(r['route'])[:57]}…`"
         if r["status"] == "not imported":
-            print(f"| {r['n']} | {r['turn']:+}° | not imported | — | — | {r['note']} |")
+            why = "not imported: the bus does not fit aligned at the start"
+            lines.append(f"| {r['n']} | {r['turn']:+}° | {route} | {why} | — | — | — |")
             continue
-        clear = "—" if r["clearance"] is None else f"{r['clearance']:.3f}"
+        solved = r["status"] == "solved"
+        clear = f"{r['clearance']:.3f}" if solved else "—"
         witness = "—" if "witness" not in r else f"{r['witness']} ({r['witness_s']} s)"
-        print(f"| {r['n']} | {r['turn']:+}° | {r['status']} | {r['how']} | {clear} | {witness} |")
+        how = r["how"] if solved else "—"
+        lines.append(f"| {r['n']} | {r['turn']:+}° | {route} | {r['status']} | {how} | {clear} | {witness} |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
