@@ -24,9 +24,12 @@ PLAN_FORMAT = "busplan-plan/1"
 
 
 class PlanStatus(StrEnum):
-    """solved: converged and judged safe in the Cartesian frame. infeasible: a QP had no solution
-    (the message says where and which constraint). not_converged: iteration or time limit reached
-    (the path is the best iterate and is not verified as safe). unsafe: converged, but the judge found
+    """solved: judged safe in the Cartesian frame (converged SQP, or the global step's path).
+    infeasible: no safe path found: a QP had no solution along the reference (the message says where
+    and which constraint) and, where it applies, the global step found none either (the diagnosis
+    says what it searched); a bounded search's word, not a proof about the street. not_converged:
+    iteration or time limit reached (the path is the best iterate and is not verified as safe), or
+    a time limit that left the global step no time to decide. unsafe: converged, but the judge found
     contact (the message says where)."""
 
     SOLVED = "solved"
