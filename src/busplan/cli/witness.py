@@ -26,8 +26,9 @@ def witness_command(
         bool, typer.Option("--sweepable-is-obstacle", help="search with sweepable space counted as obstacle")
     ] = False,
 ) -> None:
-    """Search for a path the judge calls safe (a witness that a refusal was false). Exit 0 found,
-    1 none found within the budget (the file is still written), 2 invalid input."""
+    """Search for a path the judge calls safe: a witness that a refusal was false.
+
+    Exit 0 found, 1 none within the budget (the file is still written), 2 invalid input."""
     import math
 
     from busplan.io.files import write_json
