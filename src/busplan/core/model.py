@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from busplan.core.errors import BusplanError
-from busplan.core.geometry import ReferencePath
+from busplan.core.geometry import ReferencePath, wrap_angle
 from busplan.core.kernels import kernel
 
 FloatArray = NDArray[np.float64]
@@ -297,10 +297,10 @@ def pose_from_road(
 def road_from_pose(
     path: ReferencePath, x: ArrayLike, y: ArrayLike, heading: ArrayLike, s_hint: ArrayLike | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Road state (s, e_y [m], e_ψ [rad]) of Cartesian rear-axle poses; e_ψ wrapped to (−π, π]."""
+    """Road state (s, e_y [m], e_ψ [rad]) of Cartesian rear-axle poses (the projection started at
+    ``s_hint`` if given, see :meth:`ReferencePath.to_road`); e_ψ wrapped to [−π, π)."""
     s, ey = path.to_road(np.stack(np.broadcast_arrays(x, y), axis=-1), s_hint)
-    dpsi = np.asarray(heading, dtype=float) - path.heading(s)
-    return s, ey, (dpsi + np.pi) % (2 * np.pi) - np.pi
+    return s, ey, wrap_angle(np.asarray(heading, dtype=float) - path.heading(s))
 
 
 def body_to_cartesian(

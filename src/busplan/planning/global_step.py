@@ -19,10 +19,8 @@ import math
 import time
 from collections.abc import Callable
 
-import numpy as np
-
 from busplan.core.geometry import ReferencePath, wrap_angle
-from busplan.core.model import Rollout
+from busplan.core.model import Rollout, road_from_pose
 from busplan.judge.space import JudgedSpace, judged_space
 from busplan.planning.guide import Guide, find_guide
 from busplan.planning.plan import Diagnosis, Plan, PlanStatus, Timing
@@ -133,9 +131,7 @@ def _plan_along(
 def in_frame(path: Rollout, reference: ReferencePath, scale: float = 1.0) -> Rollout:
     """The same poses with stations, lateral offsets and heading errors projected onto ``reference``
     (the projection started at ``scale`` times each pose's own station)."""
-    xy = np.stack([path.x, path.y], axis=1)
-    s, e_y = reference.to_road(xy, path.s * scale)
-    e_psi = wrap_angle(path.heading - reference.heading(s))
+    s, e_y, e_psi = road_from_pose(reference, path.x, path.y, path.heading, path.s * scale)
     return dataclasses.replace(path, s=s, e_y=e_y, e_psi=e_psi)
 
 

@@ -36,6 +36,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from busplan.core.errors import GeometryError
@@ -133,7 +134,7 @@ def _nodes(scenario: Scenario, regions: _Regions, s: FloatArray, offsets: FloatA
     inside_ok = kappa * ee < 0.9
     p = ref.to_cartesian(ss, ee).reshape(-1, 2)
     dist = regions.drivable.segments.distance(p)
-    inside = regions.drivable.distance(p) == 0.0
+    inside = shapely.contains_xy(regions.drivable.geom, p[:, 0], p[:, 1])
     ok = (inside & (dist >= scenario.bus.half_width - _NODE_SLACK)).reshape(ss.shape) & inside_ok
     ok[0, :] = False
     ok[0, len(offsets) // 2] = True

@@ -56,7 +56,7 @@ from numpy.typing import NDArray
 
 from busplan.core.errors import SettingsError
 from busplan.core.geometry import ReferencePath, wrap_angle
-from busplan.core.model import Rollout
+from busplan.core.model import Rollout, road_from_pose
 from busplan.core.vehicle import Bus
 from busplan.judge.geometry import Region, rect_clearances
 from busplan.judge.space import judged_space
@@ -159,9 +159,7 @@ class SearchResult:
         """The path as a :class:`~busplan.core.model.Rollout` in ``reference``'s frame: stations,
         lateral offsets and heading errors of the poses (exact projections), their curvature and the
         arc length travelled [m]."""
-        xy = np.stack([self.x, self.y], axis=1)
-        s, e_y = reference.to_road(xy, self.stations) if len(self.x) else (np.empty(0), np.empty(0))
-        e_psi = wrap_angle(self.heading - reference.heading(s))
+        s, e_y, e_psi = road_from_pose(reference, self.x, self.y, self.heading, self.stations)
         travelled = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(self.x), np.diff(self.y)))])[
             : len(self.x)
         ]
@@ -175,7 +173,8 @@ class _Layer(NamedTuple):
     y: FloatArray
     psi: FloatArray
     kappa: FloatArray
-    s: FloatArray
+    s: FloatArray  # station [m] of the state's projection onto the reference
+    e: FloatArray  # its lateral offset [m]
     clear: FloatArray  # min clearance over the piece's checked poses, capped at ¼ m [m]
     parent: IntArray
     px: FloatArray  # (n, K) substep positions, headings and curvatures of the piece
@@ -312,10 +311,9 @@ class _Search:
         x0, y0, h0 = self.scenario.start_pose()
         k0 = float(self.scenario.start.curvature)  # the start's own (the later arcs are clipped)
         empty = np.empty((1, 0))
-        one = [np.array([v]) for v in (x0, y0, h0, k0, 0.0, 0.25)]
-        return _Layer(
-            one[0], one[1], one[2], one[3], one[4], one[5], np.array([-1]), empty, empty, empty, empty
-        )
+        e0 = self.scenario.start.lateral_offset
+        x, y, psi, kappa, s, e, clear = (np.array([v]) for v in (x0, y0, h0, k0, 0.0, e0, 0.25))
+        return _Layer(x, y, psi, kappa, s, e, clear, np.array([-1]), empty, empty, empty, empty)
 
     def _expand(self, layer: _Layer, margin: float) -> tuple[_Layer, IntArray]:
         """Every state × every rate, integrated over a piece; the clear children, and which of them
@@ -343,16 +341,21 @@ class _Search:
         keep = np.flatnonzero(least >= margin)
         px, py, ppsi, kappa = px[keep], py[keep], ppsi[keep], kappa[keep]
         s_hint = layer.s[parent[keep]] + self.n_sub * self.h
-        s = self.ref.to_road(np.stack([px[:, -1], py[:, -1]], axis=1), s_hint)[0] if len(keep) else s_hint
+        s, e = (
+            self.ref.to_road(np.stack([px[:, -1], py[:, -1]], axis=1), s_hint)
+            if len(keep)
+            else (s_hint, s_hint)
+        )
         if len(keep):
             self.reach = max(self.reach, float(min(s.max(), self.goal)))
-        children = _Layer(px[:, -1], py[:, -1], ppsi[:, -1], kappa[:, -1], s, np.minimum(least[keep], 0.25),
-                          parent[keep], px, py, ppsi, kappa)  # fmt: skip
+        ends = (px[:, -1], py[:, -1], ppsi[:, -1], kappa[:, -1], s, e, np.minimum(least[keep], 0.25))
+        children = _Layer(*ends, parent[keep], px, py, ppsi, kappa)
         return children, np.flatnonzero(s >= self.goal)
 
     def _prune(self, layer: _Layer, beam: int) -> _Layer:
         """One child per (s, e, e_ψ, κ) bin, then the best beam/(lateral bins) per lateral bin."""
-        s, e, epsi = self._road(layer)
+        s, e = layer.s, layer.e
+        epsi = wrap_angle(layer.psi - self.ref.heading(s))
         score = s + layer.clear
         bs, be, bp, bk = self.cfg.bins
         key = np.stack(
@@ -371,12 +374,6 @@ class _Search:
         rank[o] = np.arange(len(o)) - starts
         kept = np.sort(best[rank < per_lane])
         return _Layer._make(a[kept] for a in layer)
-
-    def _road(self, layer: _Layer) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Station, lateral offset and heading error of the states (projected near their stations)."""
-        s, e = self.ref.to_road(np.stack([layer.x, layer.y], axis=1), layer.s)
-        epsi = wrap_angle(layer.psi - self.ref.heading(s))
-        return s, e, epsi
 
     # ------------------------------------------------------------------ goals
     def _try_goals(
