@@ -45,6 +45,7 @@ from busplan.qp.dual_steps import (
     row_slacks,
     split_triangle,
 )
+from busplan.qp.interior import InteriorResult, predict_active_set
 from busplan.qp.status import QPStatus
 
 FloatArray = NDArray[np.float64]
@@ -217,6 +218,8 @@ class DualActiveSet:
         self._rows: dict[bytes, _Rows] = {}
         self._kkt: dict[bytes, _KKTPattern] = {}
         self._shortcut = _Shortcut()
+        #: the last interior-point prediction (:meth:`_predicted`), None if there was none or it failed
+        self.interior: InteriorResult | None = None
 
     def _kkt_pattern(self, eq: NDArray[np.bool_]) -> _KKTPattern:
         """K₀'s patterns for this set of equality rows (cached): see :class:`_KKTPattern`."""
@@ -332,6 +335,18 @@ class DualActiveSet:
             proved, x = self._try_preferred(qp, js)
             if proved is not None:
                 return proved
+        if self.n >= INTERIOR_FROM:
+            # a long QP: the dual method's steps cost O(n·|W|) each, so first the interior-point method's
+            # prediction, proved (or corrected) by the same tries
+            predicted = self._predicted(qp, deadline)
+            if len(predicted):
+                proved, x_pred = self._try_preferred(qp, predicted)
+                if proved is not None:
+                    return proved
+                if not len(js):
+                    js, x = predicted, x_pred
+        if qp.K.shape[0] * len(js) * 8 > WARM_BYTES:  # a warm start this large would not fit:
+            js = np.zeros(0, np.intp)  # the dual method from the empty set
         factored = _factorise(qp.K, qp.qv, qp.b_eq)
         if factored is None:
             return qp.result(QPStatus.NUMERICAL_FAILURE, x)
@@ -374,6 +389,17 @@ class DualActiveSet:
         tol = self.tolerance if tolerance is None else tolerance
         b_eq = 0.5 * (lower[kkt.eq_rows] + upper[kkt.eq_rows])
         return _Problem(n, m, key, rows, values, K, R, qv, b_eq, gnorm, h, h_norm, tol)
+
+    def _predicted(self, qp: _Problem, deadline: float) -> IntArray:
+        """The active rows the interior-point method predicts for this QP
+        (:func:`~busplan.qp.interior.predict_active_set`; none if it does not converge)."""
+        n = qp.n
+        K = qp.K
+        P_up = sp.triu(K[:n, :n]).tocsc()
+        E = K[n:, :n].tocsr()
+        out = predict_active_set(P_up, qp.qv, E, qp.b_eq, qp.rows.Gs, qp.h_norm, deadline=deadline)
+        self.interior = out
+        return np.zeros(0, np.intp) if out is None else out.active
 
     def _try_preferred(self, qp: _Problem, js: IntArray) -> tuple[ActiveSetResult | None, FloatArray]:
         """The primal-dual active-set shortcut: up to :data:`FAST_ROUNDS` times, the QP with the rows
@@ -743,6 +769,14 @@ def _factorise(K: sp.csc_matrix, qv: FloatArray, b_eq: FloatArray) -> tuple[spla
         return None
     return lu, base
 
+
+#: Variables from which a cold solve (no preferred rows) starts from the interior-point method's
+#: predicted active set (:mod:`busplan.qp.interior`) instead of the empty set.
+INTERIOR_FROM = 3000
+
+#: Largest working-set columns (bytes: K₀'s size × preferred rows × 8) a warm start of the dual
+#: method may allocate; a larger preferred set (a long QP's) is not used as its start.
+WARM_BYTES = 256 * 2**20
 
 #: Room for active rows a solve starts with (doubled when full, which copies the columns): enough
 #: for the first QP of a cold 100 m plan.
