@@ -76,6 +76,25 @@ class Route:
         self.length += radius * abs(angle)
         return self
 
+    def sine(self, length: float, amplitude: float, period: float) -> Route:
+        """Drive ``length`` [m] with curvature κ(s) = amplitude·sin(2πs/period) [1/m] from here, the
+        heading exact (its closed-form integral) and the position by the trapezoidal rule on 0.1 m
+        steps, a waypoint every STEP."""
+        fine = np.linspace(0.0, length, max(math.ceil(length / 0.1), 1) + 1)
+        heading = self.heading + amplitude * period / (2 * math.pi) * (
+            1.0 - np.cos(2 * math.pi * fine / period)
+        )
+        step = np.diff(fine)
+        x0, y0 = self.end
+        x = x0 + np.concatenate([[0.0], np.cumsum(step * 0.5 * (np.cos(heading[1:]) + np.cos(heading[:-1])))])
+        y = y0 + np.concatenate([[0.0], np.cumsum(step * 0.5 * (np.sin(heading[1:]) + np.sin(heading[:-1])))])
+        every = max(round(STEP / 0.1), 1)
+        keep = np.unique(np.r_[np.arange(every, len(fine), every), len(fine) - 1])
+        self.points += [(float(x[k]), float(y[k])) for k in keep]
+        self.heading = float(heading[-1])
+        self.length += length
+        return self
+
 
 # ---------------------------------------------------------------------- TOML writing
 def _num(v: float) -> str:
@@ -359,6 +378,22 @@ def turning_circle(
         curvature=1.0 / radius,
     )
     return text.replace("curvature = ", f"station = {_num(behind)}\ncurvature = ", 1)
+
+
+def sine_road(
+    length: float = 1000.0, amplitude: float = 0.04, period: float = 120.0, width: float = 5.0
+) -> str:
+    """A road ``width`` [m] wide, all drivable, whose centre's curvature varies as
+    amplitude·sin(2πs/period) [1/m] over ``length`` [m]: the length series of
+    benchmarks/bench_suite.py (not a bundled example)."""
+    route = Route().sine(length, amplitude, period)
+    s0, s1 = whole(route)
+    return scenario(
+        f"sine-road-{length:g}",
+        f"A {width:g} m road of sinusoidal curvature (±{amplitude:g} 1/m, period {period:g} m).",
+        route,
+        [band("drivable", s0, s1, -width / 2, width / 2, "road")],
+    )
 
 
 EXAMPLES = {
