@@ -78,6 +78,7 @@ def judge_time(scenario: Scenario, p: Plan, settings: Any) -> float:
         p.path.x,
         p.path.y,
         p.path.heading,
+        articulation=p.path.articulation,
         sweepable_is_obstacle=settings.sweepable_is_obstacle,
         require_wheels_in_drivable=settings.wheelbase_constraint,
         spacing=settings.judge_spacing,

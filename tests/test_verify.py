@@ -755,11 +755,11 @@ def test_the_judge_rejects_a_plan_made_on_a_corrupted_planner_labelling(
     sc = busplan.load_scenario(examples / "straight_stopped_vehicle.toml")
     assert busplan.plan(sc).status is busplan.PlanStatus.SOLVED
 
-    def forgetful(regions: object, **kw: object) -> object:
-        kept = [r for r in regions if r.label is not Label.OBSTACLE]  # type: ignore[attr-defined]
+    def forgetful(scenario: busplan.Scenario, **kw: object) -> object:
+        kept = [r for r in scenario.regions if r.label is not Label.OBSTACLE]
         return label_space(kept, **kw)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(prepare, "label_space", forgetful)
+    monkeypatch.setattr(prepare, "scenario_space", forgetful)
     fooled = busplan.plan(dataclasses.replace(sc), busplan.PlannerSettings(global_step=False))
     assert fooled.path is not None and fooled.status is busplan.PlanStatus.UNSAFE
     assert fooled.verdict is not None and not fooled.verdict.safe

@@ -46,7 +46,7 @@ from busplan.core.errors import GeometryError
 from busplan.core.geometry import ReferencePath, wrap_angle
 from busplan.core.vehicle import Bus, Vehicle
 from busplan.judge.geometry import Region, rect_clearances
-from busplan.planning.space import label_space
+from busplan.planning.space import scenario_space
 from busplan.world.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -79,7 +79,7 @@ class _Regions:
     labelling (kept in the scenario's memo)."""
 
     def __init__(self, scenario: Scenario, sweepable_is_obstacle: bool) -> None:
-        space = label_space(scenario.regions, sweepable_is_obstacle=sweepable_is_obstacle)
+        space = scenario_space(scenario, sweepable_is_obstacle=sweepable_is_obstacle)
         self.allowed = Region(space.allowed)
         self.drivable = Region(space.drivable)
 

@@ -22,7 +22,7 @@ from busplan.planning.distortion import BodyModel, PointOffsets, body_spec
 from busplan.planning.docking import Docking, build_docking, docking_pose, gap_window
 from busplan.planning.plan import Diagnosis
 from busplan.planning.settings import PlannerSettings
-from busplan.planning.space import label_space
+from busplan.planning.space import scenario_space
 from busplan.qp.active_set import DualActiveSet
 from busplan.qp.problem import (
     CostWeights,
@@ -145,7 +145,7 @@ def build_corridors(
         if cfg.wheelbase_constraint and spec.uses_parts:
             spacing = max(spacing, float(bus.wheelbase_points(cfg.wheelbase_points).spacing.max()))
     window = 0.6 * max(cfg.step, spacing) + cfg.corridor_spacing
-    space = label_space(scenario.regions, sweepable_is_obstacle=cfg.sweepable_is_obstacle, deadline=deadline)
+    space = scenario_space(scenario, sweepable_is_obstacle=cfg.sweepable_is_obstacle, deadline=deadline)
     return Corridors.build(
         space,
         scenario.reference,

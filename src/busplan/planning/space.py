@@ -17,6 +17,7 @@ from shapely.geometry.base import BaseGeometry
 
 from busplan.core.errors import TimeLimitError
 from busplan.world.labels import Label, Region
+from busplan.world.scenario import Scenario
 from busplan.world.space import SEAM, LabelledSpace
 
 
@@ -61,3 +62,17 @@ def label_space(
         shapely.prepare(g)
     swept = shapely.union_all(polygons(Label.SWEEPABLE)) if sweepable_is_obstacle else None
     return LabelledSpace(allowed, drivable, obstacles, swept)
+
+
+def scenario_space(
+    scenario: Scenario, *, sweepable_is_obstacle: bool = False, deadline: float = math.inf
+) -> LabelledSpace:
+    """:func:`label_space` of the scenario's regions, made on the first call for this scenario object
+    and labelling and kept in its memo (a replan of the same world labels it once; an interrupted
+    labelling keeps nothing)."""
+    key = (label_space, sweepable_is_obstacle)
+    found = scenario.memo.get(key)
+    if not isinstance(found, LabelledSpace):
+        found = label_space(scenario.regions, sweepable_is_obstacle=sweepable_is_obstacle, deadline=deadline)
+        scenario.memo[key] = found
+    return found
