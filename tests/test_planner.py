@@ -280,24 +280,3 @@ def test_warm_up_compiles_every_recorded_kernel_signature_without_planning(
     for k in kernels:
         for sig in k.signatures:
             assert argument_types(sig) in k.dispatcher.overloads, (k, sig)
-
-
-def test_the_trust_radius_grows_on_a_crawl_and_shrinks_on_an_oscillation() -> None:
-    """next_trust: a step bounded by the radius in the direction of the one before doubles it (the
-    SQP crawls at the radius); bounded but reversed halves it; unbounded and not shrinking (an
-    oscillation) halves it as before; a shrinking change keeps it."""
-    from busplan.planning.plan import IterationRecord
-    from busplan.planning.sqp import TRUST_FLOOR, next_trust
-    from busplan.qp.status import QPStatus
-
-    def rec(lateral: float, heading: float = 0.0) -> IterationRecord:
-        return IterationRecord(lateral, heading, 0.0, QPStatus.SOLVED, 0, 0.0)
-
-    step = np.linspace(0.0, 1.0, 11)
-    assert next_trust([rec(0.01), rec(0.01)], 0.01, [0.01 * step, 0.01 * step]) == 0.02
-    assert next_trust([rec(0.01), rec(0.01)], 0.01, [0.01 * step, -0.01 * step]) == 0.005
-    assert next_trust([rec(0.0, 0.002), rec(0.0, 0.001)], 0.01, [step, step]) == 0.02  # heading bounds it
-    assert next_trust([rec(0.05), rec(0.05)], 1.0, [step, -step]) == 0.025  # unbounded, not shrinking
-    assert next_trust([rec(0.05), rec(0.01)], 1.0, [step, step]) == 1.0  # contracting
-    assert next_trust([rec(0.002), rec(0.002)], 0.002, [step, -step]) == TRUST_FLOOR
-    assert next_trust([rec(0.5)], 0.3, None) == 0.3  # one iteration: no rate yet

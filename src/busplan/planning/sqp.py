@@ -62,8 +62,7 @@ class SQPState:
     u_bar, z_bar, sigma_bar: the linearisation (curvature (N,) [1/m], states (N+1, 2), travel (N+1,)
     [m]); u_prev: the previous linearisation's curvature (for back-offs); anchor: where each point
     reads its corridor bounds (N, P) [m]; trust: the trust radius [m]; history and iterates: every
-    iteration's record and rolled-out path; steps: the last two QP steps of e_y (N+1,) [m] (for the
-    trust radius's update)."""
+    iteration's record and rolled-out path."""
 
     u_bar: FloatArray
     z_bar: FloatArray
@@ -73,7 +72,6 @@ class SQPState:
     u_prev: FloatArray | None = None
     anchor: FloatArray | None = None
     backoffs: int = 0
-    steps: list[FloatArray] = field(default_factory=list)
     history: list[IterationRecord] = field(default_factory=list)
     iterates: list[Rollout] = field(default_factory=list)
 
@@ -275,9 +273,7 @@ def accept(prob: Problem, state: SQPState, res: QPResult, t_it: float) -> Outcom
     while it leaves the road-aligned frame) the next linearisation, and test convergence."""
     lay, n, cfg = prob.layout, prob.layout.n, prob.settings
     x = res.x
-    step_lat = x[lay.ey(np.arange(n + 1))] - state.z_bar[:, 0]
-    state.steps = [*state.steps[-1:], step_lat]
-    d_lat = float(np.max(np.abs(step_lat)))
+    d_lat = float(np.max(np.abs(x[lay.ey(np.arange(n + 1))] - state.z_bar[:, 0])))
     d_head = float(np.max(np.abs(x[lay.ep(np.arange(n + 1))] - state.z_bar[:, 1])))
     cost = float(0.5 * x @ (prob.workspace.P @ x))
     t4 = time.perf_counter()
@@ -298,12 +294,9 @@ def accept(prob: Problem, state: SQPState, res: QPResult, t_it: float) -> Outcom
         IterationRecord(d_lat, d_head, cost, res.status, res.iterations, time.perf_counter() - t_it)
     )
     state.iterates.append(rollout_from_states(prob.grid, state.z_bar, state.sigma_bar, state.u_bar))
-    # a two-cycle at the smallest trust radius: the iterates alternate within 2·TRUST_FLOOR of each
-    # other (the steps point opposite ways), far inside the tolerances, and no step will settle it
-    cycling = state.trust <= 2.0 * TRUST_FLOOR and len(state.steps) == 2 and _cosine(*state.steps) < -0.5
-    if settled and alpha == 1.0 and (d_lat < 0.5 * state.trust or cycling):
+    if settled and alpha == 1.0 and d_lat < 0.5 * state.trust:
         return CONVERGED
-    state.trust = next_trust(state.history, state.trust, state.steps)
+    state.trust = next_trust(state.history, state.trust)
     return NEXT
 
 
@@ -531,36 +524,11 @@ def first_anchors(
     return anchor
 
 
-def next_trust(history: list[IterationRecord], trust: float, steps: list[FloatArray] | None = None) -> float:
-    """The next trust radius [m].
-
-    When the radius bounds the last step (it reaches 0.9 of the radius laterally, or 0.09 of it in
-    heading): double it if the last two steps go the same way (cosine of the e_y steps > 0.5: the SQP is
-    crawling towards its fixed point at the radius; a warm replan inherits the radius its
-    predecessor ended with, which may be small), halve it if they go opposite ways (cosine < −0.5),
-    else keep it. Otherwise halve it when the lateral change stops shrinking (the SQP oscillates)."""
+def next_trust(history: list[IterationRecord], trust: float) -> float:
+    """Halve the trust radius when the lateral change stops shrinking (the SQP oscillates)."""
     if len(history) < 2:
         return trust
-    now, before = history[-1], history[-2]
-    binding = math.isfinite(trust) and (
-        now.max_change_lateral >= 0.9 * trust or now.max_change_heading >= 0.09 * trust
-    )
-    if binding and steps is not None and len(steps) == 2:
-        cos = _cosine(*steps)
-        if cos > 0.5:
-            return 2.0 * trust
-        if cos > -0.5:
-            return trust
-    if now.max_change_lateral > 0.7 * before.max_change_lateral:
-        return max(min(trust, now.max_change_lateral) * 0.5, TRUST_FLOOR)
+    now, before = history[-1].max_change_lateral, history[-2].max_change_lateral
+    if now > 0.7 * before:
+        return max(min(trust, now) * 0.5, 1e-3)
     return trust
-
-
-#: The smallest trust radius [m] the SQP halves down to.
-TRUST_FLOOR = 1e-3
-
-
-def _cosine(a: FloatArray, b: FloatArray) -> float:
-    """cos of the angle between two steps (0 if either is zero)."""
-    norm = float(np.linalg.norm(a) * np.linalg.norm(b))
-    return float(a @ b) / norm if norm > 0.0 else 0.0
