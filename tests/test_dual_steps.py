@@ -31,25 +31,27 @@ def test_lu_solve_matches_superlu(seed: int) -> None:
 
 @pytest.mark.parametrize("jd", [0, 3, 6, 7])
 def test_remove_updates_the_factor_of_the_reduced_matrix(jd: int) -> None:
-    """Removing a position leaves the multipliers and ids shifted down and a lower factor of S
-    without that row and column, equal to NumPy's Cholesky factor of the reduced S."""
+    """Removing a position leaves the columns, multipliers and ids shifted down and a lower factor
+    of S without that row and column, equal to NumPy's Cholesky factor of the reduced S."""
     rng = np.random.default_rng(jd)
-    w, cap = 8, 12
+    w, cap, nk = 8, 12, 20
     B = rng.normal(size=(w, w + 3))
     S = np.zeros((cap, cap))
     S[:w, :w] = B @ B.T
     L = np.zeros((cap, cap))
     L[:w, :w] = np.linalg.cholesky(S[:w, :w])
+    Hw = np.asfortranarray(rng.normal(size=(nk, cap)))
     lam = rng.uniform(size=cap)
     ids = np.arange(100, 100 + cap)
     keep = [k for k in range(w) if k != jd]
-    expect_lam, expect_ids = lam[keep].copy(), ids[keep].copy()
+    expect_hw, expect_lam, expect_ids = Hw[:, keep].copy(), lam[keep].copy(), ids[keep].copy()
     reduced = S[np.ix_(keep, keep)].copy()
-    assert _remove(S, L, lam, ids, w, jd)
+    assert _remove(Hw, S, L, lam, ids, w, jd)
     k = w - 1
     np.testing.assert_allclose(S[:k, :k], reduced)
     np.testing.assert_allclose(L[:k, :k], np.linalg.cholesky(reduced), rtol=1e-12, atol=1e-12)
     assert np.all(np.triu(L[:k, :k], 1) == 0.0) and np.all(L[:w, k] == 0.0)
+    np.testing.assert_array_equal(Hw[:, :k], expect_hw)
     np.testing.assert_array_equal(lam[:k], expect_lam)
     np.testing.assert_array_equal(ids[:k], expect_ids)
 
@@ -148,6 +150,20 @@ def test_the_kept_kkt_pattern_gives_the_exact_equality_optimum() -> None:
         want = np.linalg.solve(A, np.r_[-q, b_eq, h[j]])
         np.testing.assert_allclose(np.concatenate(sol), want, atol=1e-9)
         assert set(js) <= set(shortcut.rows.tolist())
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_gather_columns_in_place_equals_fancy_indexing(seed: int) -> None:
+    """Permutations with cycles, subsets with dropped columns, and the identity: A[:, :m] = A[:, keep]."""
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        ncol = int(rng.integers(1, 14))
+        m = int(rng.integers(0, ncol + 1))
+        keep = rng.permutation(ncol)[:m].astype(np.intp)
+        A = np.asfortranarray(rng.normal(size=(7, ncol)))
+        want = A[:, keep].copy()
+        ds.gather_columns(A, keep)
+        np.testing.assert_array_equal(A[:, :m], want)
 
 
 @pytest.mark.parametrize("lower", [True, False])

@@ -38,6 +38,7 @@ from busplan.qp.dual_steps import (
     LUParts,
     bound_kinds,
     dual_steps,
+    gather_columns,
     kkt_residual,
     one_sided_rows,
     row_l1,
@@ -71,14 +72,14 @@ class ActiveSetResult:
 
 class _ActiveSet:
     """The working set W of :class:`DualActiveSet`: for each active constraint gᵀx ≤ h its position
-    among the one-sided rows (ids), its multiplier λ ≥ 0, and S = G_W H G_Wᵀ (H = the x-block of
-    K₀⁻¹) with its Cholesky factor L; the first ``w`` entries are in use, the arrays have room for
-    ``cap`` (:mod:`busplan.qp.dual_steps` updates them in place). The columns H g_j are never kept:
-    what a step needs of them is one more sparse solve (O(n) memory, not O(n·|W|))."""
+    among the one-sided rows (ids), its column K₀⁻¹[g; 0] (Hw), its multiplier λ ≥ 0, and
+    S = G_W H G_Wᵀ with its Cholesky factor L; the first ``w`` entries are in use, the arrays have
+    room for ``cap`` (:mod:`busplan.qp.dual_steps` updates them in place)."""
 
-    def __init__(self, cap: int = 64) -> None:
+    def __init__(self, nk: int, cap: int = 64) -> None:
         self.w = 0
         self.ids = np.empty(cap, dtype=np.intp)
+        self.Hw = np.empty((nk, cap), order="F")
         self.S = np.zeros((cap, cap))
         self.L = np.zeros((cap, cap))
         self.lam = np.zeros(cap)
@@ -103,6 +104,9 @@ class _ActiveSet:
     def grow(self) -> None:
         """Double the capacity, keeping the contents."""
         w, cap = self.w, 2 * self.cap
+        grown_hw = np.empty((self.Hw.shape[0], cap), order="F")
+        grown_hw[:, :w] = self.Hw[:, :w]
+        self.Hw = grown_hw
         for name in ("S", "L"):
             grown = np.zeros((cap, cap))
             grown[:w, :w] = getattr(self, name)[:w, :w]
@@ -110,13 +114,16 @@ class _ActiveSet:
         self.lam = np.concatenate([self.lam[:w], np.zeros(cap - w)])
         self.ids = np.concatenate([self.ids[:w], np.empty(cap - w, dtype=np.intp)])
 
-    def adopt(self, idx: IntArray, S: FloatArray, L: FloatArray, cap: int) -> None:
-        """Replace the whole set by rows idx with S and its factor L (room for ``cap`` rows);
-        multipliers to be filled in by the caller."""
+    def adopt(self, idx: IntArray, Hw: FloatArray, S: FloatArray, L: FloatArray) -> None:
+        """Replace the whole set by rows idx whose columns are Hw[:, :len(idx)] (Hw, Fortran order,
+        becomes the set's own array; its width is the capacity); multipliers to be filled in by the
+        caller."""
         w = len(idx)
+        cap = Hw.shape[1]
         self.w = w
         self.ids = np.empty(cap, dtype=np.intp)
         self.ids[:w] = idx
+        self.Hw = Hw
         self.S = np.zeros((cap, cap))
         self.S[:w, :w] = S
         self.L = np.zeros((cap, cap))
@@ -125,13 +132,14 @@ class _ActiveSet:
 
     def drop(self, pos: list[int]) -> bool:
         """Remove the constraints at these positions; False if S lost positive definiteness. The
-        factor before the first removed position stays where it is."""
+        columns and the factor before the first removed position stay where they are."""
         w = self.w
         keep = np.setdiff1d(np.arange(w), pos)
         first = int(min(pos))
         k = len(keep)
         self.ids[:k] = self.ids[keep]
         self.w = k
+        gather_columns(self.Hw, keep)  # in place: the columns before ``first`` stay
         self.S[:k, :k] = self.S[np.ix_(keep, keep)]
         self.lam[:k] = self.lam[keep]
         return self.refactor(first)
@@ -169,9 +177,7 @@ class DualActiveSet:
     Linear algebra: K₀ = [[P, Eᵀ], [E, 0]] (E: the equality rows) is factorised once per solve (sparse
     LU); with the active rows G_W (signed so that each reads gᵀx ≤ h) the Schur complement
     S = G_W H G_Wᵀ (H = x-block of K₀⁻¹) is small and dense, its Cholesky factor grown by one row per
-    added constraint. One step costs two sparse solves with K₀ (the added row's column
-    K₀⁻¹[g_p; 0] and the primal direction K₀⁻¹[g_p − G_Wᵀv; 0]), O(|W|²) for the factor and the
-    near rows' updates; the columns H g_j of the working set are never formed.
+    added constraint. One step costs one sparse solve with K₀ plus O((n + m)·1 + n·|W|).
     """
 
     def __init__(self, P: sp.csc_matrix, pattern: sp.csc_matrix, tolerance: float = 1e-9) -> None:
@@ -321,7 +327,7 @@ class DualActiveSet:
         qp = self._problem(data, lower, upper, q, tolerance)
         # the working set is made before the factorisation, as the unsplit solve made it: the heap layout
         # this gives the compiled steps' arrays measured 5-10 % faster steps in benchmarks/bench_plan.py
-        W = _ActiveSet(COLD_CAP)
+        W = _ActiveSet(qp.K.shape[0], COLD_CAP)
         js = _preferred(prefer, qp.rows.position) if prefer is not None else np.zeros(0, np.intp)
         x = np.zeros(self.n)
         if len(js):
@@ -339,7 +345,7 @@ class DualActiveSet:
                     return proved
                 if not len(js):
                     js, x = predicted, x_pred
-        if 16 * len(js) ** 2 > WARM_BYTES:  # a warm start this large would not fit (S and its factor):
+        if qp.K.shape[0] * len(js) * 8 > WARM_BYTES:  # a warm start this large would not fit:
             js = np.zeros(0, np.intp)  # the dual method from the empty set
         factored = _factorise(qp.K, qp.qv, qp.b_eq)
         if factored is None:
@@ -439,14 +445,14 @@ class DualActiveSet:
         if len(js):
             self._warm_start(W, js, qp.row, lu, base, qp.h)
             active[W.idx] = True
-        full, x, sn = qp.primal(W, lu, base, active)
+        full, x, sn = qp.primal(W, base, active)
         steps = _Steps(lu, W, qp)
         for _round in range(3):
             stop = steps.run(qp, W, active, sn, max_iter, deadline)
             if stop is not None:
                 return qp.result(stop[0], x, W.idx, steps.iterations, stop[1])
             qp.refit(W, base)
-            full, x, sn = qp.primal(W, lu, base, active)
+            full, x, sn = qp.primal(W, base, active)
             if np.max(sn, initial=-INF) <= 100 * qp.tol:
                 break
         else:
@@ -475,19 +481,23 @@ class DualActiveSet:
         vals_all = np.concatenate([vals for _, vals in g])
         starts = np.concatenate([[0], np.cumsum(counts)])
         GJ = sp.csr_matrix((vals_all, cols_all, starts), shape=(k, nk))
-        # S = G_J H G_Jᵀ from the columns K₀⁻¹[g_j; 0], solved WARM_CHUNK at a time (not kept)
-        S = np.empty((k, k))
+        # the columns K₀⁻¹[g_j; 0], solved WARM_CHUNK at a time straight into the working set's array
+        # (one nk × cap array, not the right-hand sides, solutions and selected columns as copies)
+        Hw = np.empty((nk, max(64, k + max(32, k // 4))), order="F")  # room for the dual steps to add
+        S = np.empty((k, k))  # G_J H G_Jᵀ
         for c0 in range(0, k, WARM_CHUNK):
             c1 = min(c0 + WARM_CHUNK, k)
             B = np.zeros((nk, c1 - c0), order="F")
             sel = slice(starts[c0], starts[c1])
             B[cols_all[sel], np.repeat(np.arange(c1 - c0), counts[c0:c1])] = vals_all[sel]
-            S[:, c0:c1] = GJ @ lu.solve(B)
+            Hw[:, c0:c1] = lu.solve(B)
+            S[:, c0:c1] = GJ @ Hw[:, c0:c1]
         S = 0.5 * (S + S.T)
         keep, L = _independent(S)
         if not len(keep):
             return
-        W.adopt(js[keep], S[np.ix_(keep, keep)], L, max(64, k + max(32, k // 4)))  # room for the steps
+        gather_columns(Hw, keep)
+        W.adopt(js[keep], Hw, S[np.ix_(keep, keep)], L)
         gx = np.array([vals @ base[cols] for cols, vals in g])
         while len(W):
             lam = W.solve_s(gx[keep] - h[js[keep]])
@@ -652,22 +662,14 @@ class _Problem(NamedTuple):
         np.add.at(y, self.rows.crow[wa], self.rows.csgn[wa] * lam)
         return y
 
-    def lift(self, lu: spla.SuperLU, W: _ActiveSet, coeffs: FloatArray) -> FloatArray:
-        """K₀⁻¹[G_Wᵀc; 0] for coefficients c of W's rows (one sparse solve)."""
-        w, wa = len(W), W.idx
-        rhs = np.zeros(self.K.shape[0])
-        if w:
-            rows = self.R[self.rows.crow[wa]]
-            rhs[: self.n] = rows.T @ (self.rows.csgn[wa] * coeffs[:w])
-        return np.asarray(lu.solve(rhs))
-
     def primal(
-        self, W: _ActiveSet, lu: spla.SuperLU, base: FloatArray, active: NDArray[np.bool_]
+        self, W: _ActiveSet, base: FloatArray, active: NDArray[np.bool_]
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(full, x, sn) for W's multipliers λ: full = base − K₀⁻¹[G_Wᵀλ; 0] = K₀⁻¹[−q − G_Wᵀλ; b] (x,
-        then the equality multipliers), x = full[:n] (a copy), and each one-sided row's violation
+        """(full, x, sn) for W's multipliers λ: full = base − Hw λ = K₀⁻¹[−q − G_Wᵀλ; b] (x, then the
+        equality multipliers), x = full[:n] (a copy), and each one-sided row's violation
         sn_j = (g_jᵀx − h_j)/‖g_j‖ (> 0: violated; 0 on the ``active`` rows)."""
-        full = base - self.lift(lu, W, W.lam) if len(W) else base.copy()
+        w = len(W)
+        full = base - W.Hw[:, :w] @ W.lam[:w]
         x = full[: self.n].copy()
         Gs = self.rows.Gs
         sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, self.h_norm)
@@ -676,16 +678,14 @@ class _Problem(NamedTuple):
 
     def refit(self, W: _ActiveSet, base: FloatArray) -> None:
         """W's multipliers from scratch, λ = S⁻¹(G_W base[:n] − h_W): those that make every active
-        row hold with equality at x = (base − K₀⁻¹[G_Wᵀλ; 0])[:n] (no drift from the steps' updates)."""
+        row hold with equality at x = (base − Hw λ)[:n] (no drift from the steps' updates)."""
         w = len(W)
         wa = W.idx
         crow, csgn = self.rows.crow, self.rows.csgn
         if w:
             W.lam[:w] = W.solve_s(csgn[wa] * (self.R @ base[: self.n])[crow[wa]] - self.h[wa])
 
-    def farkas_ray(
-        self, W: _ActiveSet, lu: spla.SuperLU, hp: FloatArray, vv: FloatArray, p: int
-    ) -> FloatArray:
+    def farkas_ray(self, W: _ActiveSet, hp: FloatArray, vv: FloatArray, p: int) -> FloatArray:
         """The certificate of infeasibility when the dual step adding row p is unbounded: the dual ray
         λ_p = 1, λ_W = −vv (≥ 0), with the equality multipliers' rate, leaves x unchanged and raises
         the dual objective without bound, so g_p and the working set cannot hold together; returned
@@ -693,7 +693,7 @@ class _Problem(NamedTuple):
         n, w, wa = self.n, len(W), W.idx
         crow, csgn = self.rows.crow, self.rows.csgn
         ray = np.zeros(self.m)
-        ray[self.rows.kkt.eq_rows] = self.lift(lu, W, vv)[n:] - hp[n:]
+        ray[self.rows.kkt.eq_rows] = W.Hw[n:, :w] @ vv[:w] - hp[n:]
         np.add.at(ray, crow[wa], csgn[wa] * -vv[:w])
         ray[crow[p]] += csgn[p]
         return ray
@@ -707,7 +707,6 @@ class _Steps:
 
     def __init__(self, lu: spla.SuperLU, W: _ActiveSet, qp: _Problem) -> None:
         Gs = qp.rows.Gs
-        self.lu = lu
         self.factors = _lu_parts(lu)
         self.info = np.array([len(W), 0, -1], dtype=np.intp)
         self.hp = np.empty(qp.K.shape[0])
@@ -740,7 +739,7 @@ class _Steps:
             code = dual_steps(
                 f.Lp, f.Li, f.Lx, f.Ld, f.Up, f.Ui, f.Ux, f.Ud, f.perm_r, f.perm_c,
                 Gs.indptr, Gs.indices, Gs.data, qp.gnorm, sn, active,
-                W.S, W.L, W.lam, W.ids, info, qp.n, qp.tol, max_iter, STEPS_PER_CALL, self.hp,
+                W.Hw, W.S, W.L, W.lam, W.ids, info, qp.n, qp.tol, max_iter, STEPS_PER_CALL, self.hp,
                 self.vv, self.l1,
             )  # fmt: skip
             W.w = int(info[0])
@@ -754,7 +753,7 @@ class _Steps:
             elif code == FAILURE:
                 return QPStatus.NUMERICAL_FAILURE, None
             elif code == INFEASIBLE:
-                return QPStatus.PRIMAL_INFEASIBLE, qp.farkas_ray(W, self.lu, self.hp, self.vv, int(info[2]))
+                return QPStatus.PRIMAL_INFEASIBLE, qp.farkas_ray(W, self.hp, self.vv, int(info[2]))
 
 
 def _factorise(K: sp.csc_matrix, qv: FloatArray, b_eq: FloatArray) -> tuple[spla.SuperLU, FloatArray] | None:
@@ -775,11 +774,11 @@ def _factorise(K: sp.csc_matrix, qv: FloatArray, b_eq: FloatArray) -> tuple[spla
 #: predicted active set (:mod:`busplan.qp.interior`) instead of the empty set.
 INTERIOR_FROM = 3000
 
-#: Largest working-set matrices (bytes: S and its factor, 2 × 8 × rows²) a warm start of the dual
+#: Largest working-set columns (bytes: K₀'s size × preferred rows × 8) a warm start of the dual
 #: method may allocate; a larger preferred set (a long QP's) is not used as its start.
 WARM_BYTES = 256 * 2**20
 
-#: Room for active rows a solve starts with (doubled when full, which copies S and its factor): enough
+#: Room for active rows a solve starts with (doubled when full, which copies the columns): enough
 #: for the first QP of a cold 100 m plan.
 COLD_CAP = 128
 

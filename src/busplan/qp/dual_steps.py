@@ -1,14 +1,13 @@
 """The inner loop of the dual active-set method (:mod:`busplan.qp.active_set`), compiled with numba.
 
-One step of Goldfarb–Idnani costs two sparse solves with K₀ (the added row's column, the primal
-direction), two triangular solves with the working set's factor and an update of every one-sided
-row's violation. In numpy each of these is a separate call with a
+One step of Goldfarb–Idnani costs a sparse solve with K₀, a product with the working set's columns
+and an update of every one-sided row's violation. In numpy each of these is a separate call with a
 fixed overhead, repeated at every step; here the whole loop runs in compiled code, on the same data:
 
 - K₀'s sparse LU factors (SuperLU's, split into strictly triangular CSC parts and diagonals:
   Pr K₀ Pc = L U), solved by :func:`lu_solve`;
 - the one-sided rows gⱼ/‖gⱼ‖ (CSR), their norms and violations sn (= gⱼᵀx/‖gⱼ‖ − hⱼ/‖gⱼ‖);
-- the working set: S = G_W H G_Wᵀ (H = the x-block of K₀⁻¹), its Cholesky factor, the multipliers
+- the working set: columns Hw = K₀⁻¹[G_Wᵀ; 0], S = G_W H G_Wᵀ, its Cholesky factor, the multipliers
   λ and the rows' positions.
 
 Dropping a row removes its row and column from the factor and restores the trailing block by a
@@ -247,8 +246,10 @@ def _backward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
         out[i] = acc / L[i, i]
 
 
-@kernel("F2, F2, F1, I1, i8, i8")
-def _remove(S: FloatArray, Lw: FloatArray, lam: FloatArray, ids: IntArray, w: int, jd: int) -> bool:
+@kernel("F2F, F2, F2, F1, I1, i8, i8")
+def _remove(
+    Hw: FloatArray, S: FloatArray, Lw: FloatArray, lam: FloatArray, ids: IntArray, w: int, jd: int
+) -> bool:
     """Remove working-set position jd (of w); False if the factor's update breaks down.
 
     L without row jd is [[L₁₁, 0], [L₃₁, L₃₃]] with L₃₃L₃₃ᵀ = S₃₃ − L₃₁L₃₁ᵀ − l lᵀ (l, ``col``, the removed
@@ -258,7 +259,10 @@ def _remove(S: FloatArray, Lw: FloatArray, lam: FloatArray, ids: IntArray, w: in
     col = np.empty(m)
     for i in range(m):
         col[i] = Lw[jd + 1 + i, jd]
+    nk = Hw.shape[0]
     for j in range(jd, w - 1):
+        for row in range(nk):
+            Hw[row, j] = Hw[row, j + 1]
         lam[j] = lam[j + 1]
         ids[j] = ids[j + 1]
     for M in (S, Lw):
@@ -287,7 +291,7 @@ def _remove(S: FloatArray, Lw: FloatArray, lam: FloatArray, ids: IntArray, w: in
 
 
 @kernel(
-    "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2, F2, F1, I1, I1, i8, f8, i8, "
+    "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2F, F2, F2, F1, I1, I1, i8, f8, i8, "
     "i8, F1, F1, F1",
 )
 def dual_steps(
@@ -307,6 +311,7 @@ def dual_steps(
     gnorm: FloatArray,
     sn: FloatArray,
     active: NDArray[np.bool_],
+    Hw: FloatArray,
     S: FloatArray,
     Lw: FloatArray,
     lam: FloatArray,
@@ -343,7 +348,7 @@ def dual_steps(
     is_near = np.zeros(rows, dtype=np.bool_)
     code = _steps(
         Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, Gp, Gi, Gx, gnorm, sn, active,
-        S, Lw, lam, ids, info, n, tol, max_iter, budget, hp, vv, l1, dx, near, is_near, SCREEN,
+        Hw, S, Lw, lam, ids, info, n, tol, max_iter, budget, hp, vv, l1, dx, near, is_near, SCREEN,
     )  # fmt: skip
     _refresh(Gp, Gi, Gx, sn, dx, is_near)
     return code
@@ -393,7 +398,7 @@ JOINED = -1
 
 
 @kernel(
-    "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2, F2, F1, I1, I1, i8, f8, i8, "
+    "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2F, F2, F2, F1, I1, I1, i8, f8, i8, "
     "i8, F1, F1, F1, F1, I1, B1, f8",
 )
 def _steps(
@@ -413,6 +418,7 @@ def _steps(
     gnorm: FloatArray,
     sn: FloatArray,
     active: NDArray[np.bool_],
+    Hw: FloatArray,
     S: FloatArray,
     Lw: FloatArray,
     lam: FloatArray,
@@ -434,10 +440,9 @@ def _steps(
     most ‖g_j‖₁·max|dx| (l1 = ‖g_j‖₁, dx: x's move since the last refresh) for the others, which were
     ≥ ``screen``·‖g_j‖₁ inside their bounds then (:func:`_refresh` once max|dx| reaches ``screen``).
     Each pass adds the most violated row p: its column (:func:`_row_column`), then steps (:func:`_join`)."""
-    nk, cap = hp.shape[0], ids.shape[0]
-    rhs = np.zeros(nk)  # zero between uses (:func:`_row_column`, :func:`_primal_direction`)
-    work, scratch, full = np.empty(nk), np.empty(nk), np.empty(nk)
-    c, z = np.empty(cap), np.empty(n)
+    nk, cap = Hw.shape
+    rhs = np.zeros(nk)  # zero between uses (:func:`_row_column`)
+    work, c, z = np.empty(nk), np.empty(cap), np.empty(n)
     added = 0
     m = _screen(sn, l1, screen, near, is_near)
     while True:
@@ -452,9 +457,8 @@ def _steps(
         info[2] = p
         gph = _row_column(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, Gp, Gi, Gx, gnorm, p, rhs, work, hp)
         code, m = _join(
-            Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, Gp, Gi, Gx, gnorm, sn, active, S, Lw, lam,
-            ids, info, n, max_iter, hp, vv, l1, dx, near, is_near, screen, p, gph, m, c, z, rhs, work,
-            scratch, full,
+            Gp, Gi, Gx, gnorm, sn, active, Hw, S, Lw, lam, ids, info, n, max_iter, hp, vv, l1, dx,
+            near, is_near, screen, p, gph, m, c, z, work,
         )  # fmt: skip
         if code != JOINED:
             return code
@@ -511,22 +515,13 @@ def _row_column(
 
 @kernel()
 def _join(
-    Lp: IntArray,
-    Li: IntArray,
-    Lx: FloatArray,
-    Ld: FloatArray,
-    Up: IntArray,
-    Ui: IntArray,
-    Ux: FloatArray,
-    Ud: FloatArray,
-    perm_r: IntArray,
-    perm_c: IntArray,
     Gp: IntArray,
     Gi: IntArray,
     Gx: FloatArray,
     gnorm: FloatArray,
     sn: FloatArray,
     active: NDArray[np.bool_],
+    Hw: FloatArray,
     S: FloatArray,
     Lw: FloatArray,
     lam: FloatArray,
@@ -546,10 +541,7 @@ def _join(
     m: int,
     c: FloatArray,
     z: FloatArray,
-    rhs: FloatArray,
     work: FloatArray,
-    scratch: FloatArray,
-    full: FloatArray,
 ) -> tuple[int, int]:
     """Steps on λ_p (from 0) until row p joins W, dropping each row whose multiplier reaches 0 first
     (hp = K₀⁻¹[g_p; 0], gph = g_pᵀH g_p). A step (counted in info[1]): the dual direction
@@ -563,25 +555,22 @@ def _join(
         if info[1] > max_iter:
             return MAX_ITER, m
         w = info[0]
-        cv = _dual_direction(Gp, Gi, Gx, gnorm, ids, hp, Lw, w, c, work, vv)
+        cv = _dual_direction(Gp, Gi, Gx, gnorm, p, Hw, Lw, w, c, work, vv)
         t_full, t_drop, jd = _step_lengths(sn, gnorm, p, gph, cv, lam, vv, w)
         if t_full == math.inf and t_drop == math.inf:
             return INFEASIBLE, m
         t = min(t_full, t_drop)
         if t_full < math.inf:
-            _primal_direction(
-                Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, Gp, Gi, Gx, gnorm, ids, p, vv, w, n, rhs,
-                scratch, full, z,
-            )  # fmt: skip
+            _primal_direction(hp, Hw, vv, w, n, z)
             m = _primal_move(Gp, Gi, Gx, sn, z, t, n, dx, near, m, is_near, l1, screen)
         for j in range(w):
             lam[j] -= t * vv[j]
         lam_p += t
         if t_full <= t_drop:
-            _append(S, Lw, lam, ids, active, sn, info, c, work, gph, lam_p, p, w)
+            _append(Hw, S, Lw, lam, ids, active, sn, info, c, work, hp, gph, lam_p, p, w)
             return JOINED, m
         active[ids[jd]] = False
-        if not _remove(S, Lw, lam, ids, w, jd):
+        if not _remove(Hw, S, Lw, lam, ids, w, jd):
             return FAILURE, m
         info[0] = w - 1
 
@@ -592,24 +581,24 @@ def _dual_direction(
     Gi: IntArray,
     Gx: FloatArray,
     gnorm: FloatArray,
-    ids: IntArray,
-    hp: FloatArray,
+    p: int,
+    Hw: FloatArray,
     Lw: FloatArray,
     w: int,
     c: FloatArray,
     work: FloatArray,
     vv: FloatArray,
 ) -> float:
-    """The couplings c_j = g_jᵀH g_p of row p with the w active rows (c = G_W hp[:n], each a sparse
-    row times p's column hp = K₀⁻¹[g_p; 0]) and the dual direction vv = S⁻¹c (two triangular solves
-    with the factor L Lᵀ = S: the rate at which λ_W falls as λ_p grows); returns cᵀvv = cᵀS⁻¹c, and
-    leaves L⁻¹c in work[:w] (the factor's new row if p joins: :func:`_append`)."""
+    """The couplings c_j = g_pᵀH g_j of row p with the w active rows (c = G_W H g_p, read from the
+    columns Hw[:n, j] = H g_j) and the dual direction vv = S⁻¹c (two triangular solves with the
+    factor L Lᵀ = S: the rate at which λ_W falls as λ_p grows); returns cᵀvv = cᵀS⁻¹c, and leaves
+    L⁻¹c in work[:w] (the factor's new row if p joins: :func:`_append`)."""
+    a, b = Gp[p], Gp[p + 1]
     for j in range(w):
-        r = ids[j]
         acc = 0.0
-        for k in range(Gp[r], Gp[r + 1]):
-            acc += Gx[k] * hp[Gi[k]]
-        c[j] = acc * gnorm[r]
+        for k in range(a, b):
+            acc += Gx[k] * gnorm[p] * Hw[Gi[k], j]
+        c[j] = acc
     _forward(Lw, w, c, work)
     _backward(Lw, w, work, vv)
     cv = 0.0
@@ -638,54 +627,16 @@ def _step_lengths(
 
 
 @kernel()
-def _primal_direction(
-    Lp: IntArray,
-    Li: IntArray,
-    Lx: FloatArray,
-    Ld: FloatArray,
-    Up: IntArray,
-    Ui: IntArray,
-    Ux: FloatArray,
-    Ud: FloatArray,
-    perm_r: IntArray,
-    perm_c: IntArray,
-    Gp: IntArray,
-    Gi: IntArray,
-    Gx: FloatArray,
-    gnorm: FloatArray,
-    ids: IntArray,
-    p: int,
-    vv: FloatArray,
-    w: int,
-    n: int,
-    rhs: FloatArray,
-    scratch: FloatArray,
-    out: FloatArray,
-    z: FloatArray,
-) -> None:
-    """z = −H(g_p − Σ_j vv_j g_j) = −(K₀⁻¹[g_p − G_Wᵀvv; 0])[:n], one sparse LU solve: the change of
-    x per unit of λ_p, which keeps the active rows' values (G_W z = 0). O(nnz(L + U) + Σ|g_j|),
-    not O(n·|W|): the working set's columns H g_j are never formed. rhs (length nk) must be zero
-    on entry and is zero again on return; scratch and out (length nk) are overwritten (not
-    :func:`_join`'s work, which holds L⁻¹c for :func:`_append`)."""
-    a, b = Gp[p], Gp[p + 1]
-    for k in range(a, b):
-        rhs[Gi[k]] += Gx[k] * gnorm[p]
+def _primal_direction(hp: FloatArray, Hw: FloatArray, vv: FloatArray, w: int, n: int, z: FloatArray) -> None:
+    """z = −H g_p + Σ_j vv_j H g_j (= −hp[:n] + Hw[:n, :w] vv): the change of x per unit of λ_p, which
+    keeps the active rows' values (G_W z = 0)."""
+    for r in range(n):
+        z[r] = -hp[r]
     for j in range(w):
         vj = vv[j]
         if vj != 0.0:
-            r = ids[j]
-            for k in range(Gp[r], Gp[r + 1]):
-                rhs[Gi[k]] -= vj * Gx[k] * gnorm[r]
-    lu_solve(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, rhs, scratch, out)
-    for r in range(n):
-        z[r] = -out[r]
-    for k in range(a, b):
-        rhs[Gi[k]] = 0.0
-    for j in range(w):
-        r = ids[j]
-        for k in range(Gp[r], Gp[r + 1]):
-            rhs[Gi[k]] = 0.0
+            for r in range(n):
+                z[r] += Hw[r, j] * vj
 
 
 @kernel()
@@ -725,6 +676,7 @@ def _primal_move(
 
 @kernel()
 def _append(
+    Hw: FloatArray,
     S: FloatArray,
     Lw: FloatArray,
     lam: FloatArray,
@@ -734,15 +686,16 @@ def _append(
     info: IntArray,
     c: FloatArray,
     work: FloatArray,
+    hp: FloatArray,
     gph: float,
     lam_p: float,
     p: int,
     w: int,
 ) -> None:
-    """Row p joins W at position w (the arrays have room): multiplier λ_p, S's new row and column
-    (couplings c, diagonal d = g_pᵀH g_p) and the factor's new row [L⁻¹c, √(d − ‖L⁻¹c‖²)] (the root
-    of at least 1e-300); info[0] = w + 1, p marked active and its violation set to 0. work[:w] must
-    hold L⁻¹c, as :func:`_dual_direction` leaves it (this step's c and L)."""
+    """Row p joins W at position w (the arrays have room): column hp, multiplier λ_p, S's new row
+    and column (couplings c, diagonal d = g_pᵀH g_p) and the factor's new row [L⁻¹c, √(d − ‖L⁻¹c‖²)]
+    (the root of at least 1e-300); info[0] = w + 1, p marked active and its violation set to 0.
+    work[:w] must hold L⁻¹c, as :func:`_dual_direction` leaves it (this step's c and L)."""
     acc = gph
     for j in range(w):
         Lw[w, j] = work[j]
@@ -752,8 +705,58 @@ def _append(
         acc -= work[j] * work[j]
     S[w, w] = gph
     Lw[w, w] = math.sqrt(max(acc, 1e-300))
+    for r in range(Hw.shape[0]):
+        Hw[r, w] = hp[r]
     lam[w] = lam_p
     ids[w] = p
     info[0] = w + 1
     active[p] = True
     sn[p] = 0.0
+
+
+@kernel(
+    "F2F, I1",
+    "F2, I1",
+)
+def gather_columns(A: FloatArray, keep: IntArray) -> None:
+    """A[:, :m] = A[:, keep] in place (m = len(keep); keep distinct column indices), with one spare
+    column: the working set's columns after a warm start picks its rows, without a second copy of
+    them (nk × |J| doubles, ~100 MB for a 1 km plan).
+
+    Column d receives old column keep[d]. Taking keep[d] → d as edges, every column has at most one
+    edge in and one out, so they form paths and cycles: a path is copied from its end (a
+    destination whose old column nobody needs) backwards, a cycle with its first column saved."""
+    m = keep.shape[0]
+    rows = A.shape[0]
+    needed_by = np.full(A.shape[1], -1, dtype=np.intp)
+    for d in range(m):
+        needed_by[keep[d]] = d
+    done = np.zeros(m, dtype=np.bool_)
+    for end in range(m):
+        if needed_by[end] >= 0 or done[end]:
+            continue
+        cur = end
+        while cur < m and not done[cur]:
+            src = keep[cur]
+            if src != cur:
+                for r in range(rows):
+                    A[r, cur] = A[r, src]
+            done[cur] = True
+            cur = src
+    spare = np.empty(rows)
+    for start in range(m):
+        if done[start]:
+            continue
+        for r in range(rows):
+            spare[r] = A[r, start]
+        cur = start
+        while True:
+            src = keep[cur]
+            done[cur] = True
+            if src == start:
+                for r in range(rows):
+                    A[r, cur] = spare[r]
+                break
+            for r in range(rows):
+                A[r, cur] = A[r, src]
+            cur = src
