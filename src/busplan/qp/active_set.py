@@ -392,7 +392,7 @@ class DualActiveSet:
 
     def _predicted(self, qp: _Problem, deadline: float) -> IntArray:
         """The active rows the interior-point method predicts for this QP
-        (:func:`~busplan.qp.interior.predict_active_set`; none if it does not converge)."""
+        (:func:`~busplan.qp.interior.predict_active_set`; none if the method fails)."""
         n = qp.n
         K = qp.K
         P_up = sp.triu(K[:n, :n]).tocsc()
@@ -770,8 +770,9 @@ def _factorise(K: sp.csc_matrix, qv: FloatArray, b_eq: FloatArray) -> tuple[spla
     return lu, base
 
 
-#: Variables from which a cold solve (no preferred rows) starts from the interior-point method's
-#: predicted active set (:mod:`busplan.qp.interior`) instead of the empty set.
+#: Variables from which a solve without preferred rows, or whose preferred rows were not proved,
+#: tries the interior-point method's predicted active set (:mod:`busplan.qp.interior`) before the
+#: dual method.
 INTERIOR_FROM = 3000
 
 #: Largest working-set columns (bytes: K₀'s size × preferred rows × 8) a warm start of the dual
