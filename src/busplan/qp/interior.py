@@ -145,20 +145,31 @@ class _Newton:
         self.n = P_up.shape[0]
         self.refinements = cfg.refinements
         self.solver: qdldl.Solver | None = None
+        self._K = sp.csc_matrix((self.pattern.size, self.pattern.size))
         self._product = np.empty(self.pattern.size)
 
-    def solve(self, d: FloatArray, r1: FloatArray, r2: FloatArray) -> tuple[FloatArray, FloatArray] | None:
-        """(Δx, Δν) for D = diag(d); None if the factorisation fails or the answer is not finite."""
-        K = self.pattern.matrix(self.M, d)
+    def factor(self, d: FloatArray) -> bool:
+        """Factorise the system for D = diag(d) (the predictor and the corrector of one iteration
+        share it); False if QDLDL fails."""
+        self._K = self.pattern.matrix(self.M, d)
         try:
             if self.solver is None:
-                self.solver = qdldl.Solver(K, upper=True)
+                self.solver = qdldl.Solver(self._K, upper=True)
             else:
-                self.solver.update(K, upper=True)
+                self.solver.update(self._K, upper=True)
         except (RuntimeError, ValueError):
+            self.solver = None
+            return False
+        return True
+
+    def solve(self, r1: FloatArray, r2: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        """(Δx, Δν) with the last factorisation (:meth:`factor`); None if there is none or the answer
+        is not finite."""
+        K, solver = self._K, self.solver
+        if solver is None:
             return None
         rhs = np.concatenate([r1, r2])
-        sol = self.solver.solve(rhs)
+        sol = solver.solve(rhs)
         scale = 1.0 + float(np.max(np.abs(rhs)))
         for _ in range(self.refinements):
             symmetric_product(K.indptr, K.indices, K.data, sol, self._product)
@@ -168,7 +179,7 @@ class _Newton:
                 return None
             if worst <= 1e-12 * scale:
                 break
-            sol = sol + self.solver.solve(res)
+            sol = sol + solver.solve(res)
         if not np.all(np.isfinite(sol)):
             return None
         return sol[: self.n], sol[self.n :]
@@ -210,9 +221,9 @@ class _Point(NamedTuple):
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
         """(Δx, Δν, Δs, Δz) of the Newton step for the complementarity residual rc (s∘z − σμ, plus
         Mehrotra's correction): Δs = −ri − GΔx, Δz = −(rc + z∘Δs)/s, and (Δx, Δν) from the
-        reduced system with D = z/s."""
+        reduced system with D = z/s (``newton`` factorised for it)."""
         s, z = self.s, self.z
-        out = newton.solve(z / s, -self.rd - qp.GT @ ((z * self.ri - rc) / s), -self.re)
+        out = newton.solve(-self.rd - qp.GT @ ((z * self.ri - rc) / s), -self.re)
         if out is None:
             return None
         dx, dnu = out
@@ -262,7 +273,7 @@ def _start(qp: _QP, newton: _Newton) -> _Point | None:
     """The first iterate: x the least-squares point of the rows held as equalities with weight 1
     (D = I), s = h − Gx shifted to be positive, z = 1, both then raised by half their mean
     complementarity (Mehrotra's heuristic)."""
-    first = newton.solve(np.ones(len(qp.h)), -qp.q + qp.GT @ qp.h, qp.b)
+    first = newton.solve(-qp.q + qp.GT @ qp.h, qp.b) if newton.factor(np.ones(len(qp.h))) else None
     if first is None:
         return None
     x, nu = first
@@ -276,8 +287,11 @@ def _start(qp: _QP, newton: _Newton) -> _Point | None:
 
 
 def _step(qp: _QP, newton: _Newton, p: _Point, mu: float, fraction: float) -> _Point | None:
-    """One predictor-corrector step: the affine direction, the centring σ = (μ_aff/μ)³, the
-    corrected direction, and ``fraction`` of the longest step that keeps s, z > 0 (at most 1)."""
+    """One predictor-corrector step, one factorisation: the affine direction, the centring
+    σ = (μ_aff/μ)³, the corrected direction, and ``fraction`` of the longest step that keeps
+    s, z > 0 (at most 1)."""
+    if not newton.factor(p.z / p.s):
+        return None
     aff = p.direction(qp, newton, p.s * p.z)
     if aff is None:
         return None
