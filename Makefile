@@ -17,17 +17,17 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
-## lock: re-resolve the newest versions pyproject.toml allows → requirements/lock.txt (runtime, dev, maps, survey, report)
+## lock: re-resolve the newest versions pyproject.toml allows → requirements/lock.txt (runtime, dev, maps, survey, report, traces)
 lock:
 	@test -x $(BIN)/uv || { $(PYTHON) -m venv $(VENV) && $(BIN)/pip install --quiet uv; }
-	$(BIN)/uv pip compile pyproject.toml --extra dev --extra maps --extra survey --extra report --python-version 3.11 \
+	$(BIN)/uv pip compile pyproject.toml --extra dev --extra maps --extra survey --extra report --extra traces --python-version 3.11 \
 		--generate-hashes --custom-compile-command "make lock" --quiet -o $(LOCK)
 
 ## test-latest: the checks of `make test` with the newest versions pyproject.toml allows (drift early warning)
 test-latest:
 	rm -rf .venv-latest
 	$(PYTHON) -m venv .venv-latest
-	.venv-latest/bin/pip install --quiet --upgrade -e '.[dev,maps,survey,report]'
+	.venv-latest/bin/pip install --quiet --upgrade -e '.[dev,maps,survey,report,traces]'
 	.venv-latest/bin/busplan warm-up
 	.venv-latest/bin/ruff check src tests benchmarks
 	.venv-latest/bin/mypy

@@ -26,6 +26,7 @@ from busplan.cli import (
     show,
     stop_length,
     survey,
+    trace,
     verify,
     warm_up,
     witness,
@@ -62,6 +63,7 @@ for _command in (
     fuzz,
     drive,
     maps,
+    trace,
     survey,
 ):
     _command.register(app)

@@ -11,7 +11,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, NoReturn
+from typing import IO, TYPE_CHECKING, Annotated, Any, NoReturn
 
 import typer
 
@@ -75,6 +75,15 @@ def check_report_path(output: Path, *inputs: Path) -> None:
         raise InputFileError(f"{output}: a report is an .html file, got {output.suffix or '(no suffix)'!r}")
 
 
+def check_bag_path(output: Path, *inputs: Path) -> None:
+    """:func:`check_output_path`, and a plan bag is one ``.mcap`` file."""
+    check_output_path(output, *inputs)
+    if output.suffix.lower() != ".mcap":
+        raise InputFileError(
+            f"{output}: a plan bag is one MCAP file (.mcap), got {output.suffix or '(no suffix)'!r}"
+        )
+
+
 def check_figure_path(output: Path, *inputs: Path) -> None:
     """:func:`check_output_path`, and the figure type must be one busplan writes."""
     from busplan.viz.plotting import FORMATS
@@ -85,6 +94,30 @@ def check_figure_path(output: Path, *inputs: Path) -> None:
             f"{output}: unsupported figure type {output.suffix or '(none)'!r}; use one of "
             + ", ".join(f".{f}" for f in FORMATS)
         )
+
+
+def _reference_summary(sc: Scenario) -> str:
+    """The line on the reference's source and smoothing ('' for points used as they are)."""
+    return sc.reference_info.summary() if sc.reference_info is not None else ""
+
+
+def describe_reference(sc: Scenario) -> str:
+    """Where the reference came from and how far smoothing moved it (one line)."""
+    return _reference_summary(sc) or "the given points, not smoothed"
+
+
+def write_scenario(out: Path, doc: dict[str, Any], header: str, *, digits: int = 3) -> None:
+    """Write the scenario document ``doc`` as TOML (UTF-8) with ``header`` to ``out``, atomically (the
+    file is complete or untouched); numbers rounded to ``digits`` decimals."""
+    from busplan.io.files import atomic_write
+    from busplan.maps.toml_writer import dumps
+
+    data = dumps(doc, header=header, digits=digits).encode("utf-8")
+
+    def write(fh: IO[bytes]) -> None:
+        fh.write(data)
+
+    atomic_write(out, write)
 
 
 def describe_scenario(sc: Scenario) -> str:
@@ -123,6 +156,7 @@ def describe_scenario(sc: Scenario) -> str:
         *([f"           {sc.description}"] if sc.description else []),
         f"reference  length {path.length:.2f} m, {len(path.waypoints)} waypoints; "
         f"max |curvature| {k_max:.4f} 1/m{radius} at s = {s[j]:.2f} m",
+        *([f"           {info}"] if (info := _reference_summary(sc)) else []),
         f"regions    {len(sc.regions)}: " + ", ".join(per_label) + "  (area of each label's union)",
         f"bus        {bus.name}: length {bus.length:.2f} m, width {bus.width:.2f} m, wheelbase "
         f"{bus.wheelbase:.2f} m, {joint}overhangs {bus.front_overhang:.2f} m front / "

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from busplan.cli.common import (
     ScenarioArg,
     VehicleOption,
+    check_bag_path,
     check_figure_path,
     check_output_path,
     check_report_path,
@@ -17,6 +19,10 @@ from busplan.cli.common import (
     parse_overrides,
     user_errors,
 )
+
+if TYPE_CHECKING:
+    from busplan.planning.plan import Plan
+    from busplan.world.scenario import Scenario
 
 
 def register(app: typer.Typer) -> None:
@@ -41,41 +47,92 @@ def plan(
         Path | None,
         typer.Option("--report", metavar="REPORT.html", help="swept-path report to write (one HTML file)"),
     ] = None,
+    bag: Annotated[
+        Path | None,
+        typer.Option(
+            "--bag",
+            metavar="OUT.mcap",
+            help="ROS 2 bag to write: the path (nav_msgs/Path) and the body envelope (MarkerArray)",
+        ),
+    ] = None,
 ) -> None:
     """Plan a path. Exit 0 solved, 1 no safe path (the plan file is still written), 2 invalid input."""
     import shlex
     import sys
 
-    from busplan.io.files import write_json
-    from busplan.judge.verify import report_text
     from busplan.planning.planner import plan as run_plan
     from busplan.planning.planner import resolve_settings
     from busplan.planning.session import planning_session
 
+    outputs = _Outputs(output, plot, report, bag)
     with user_errors():
-        if output is not None:
-            check_output_path(output, scenario)
-        if plot is not None:
-            check_figure_path(plot, scenario)
-        if report is not None:
-            check_report_path(report, scenario)
+        outputs.check(scenario)
         sc = load_for(scenario, vehicle)
+        trace = sc.reference_info.trace if sc.reference_info is not None else None
+        if trace is not None:  # the reference's own file is an input too
+            outputs.check(scenario, Path(trace.path))
         cfg = resolve_settings(sc, None).with_overrides(parse_overrides(settings), source="--set")
         with planning_session():
             result = run_plan(sc, cfg)
         data = result.to_dict()
         data["command"] = "busplan plan " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-        if output is not None:
-            write_json(output, data)
-        if report is not None:
+        if sc.reference_info is not None and (sc.reference_info.trace or sc.reference_info.smoothing):
+            data["reference"] = sc.reference_info.to_dict()
+        outputs.write(sc, result, data, cfg.sweepable_is_obstacle)
+    _echo(sc, result)
+    for out in outputs.paths():
+        typer.echo(f"  wrote {out}")
+    if not result.solved:
+        raise typer.Exit(1)
+
+
+@dataclass(frozen=True)
+class _Outputs:
+    """The files ``plan`` writes (None: not asked for)."""
+
+    output: Path | None
+    plot: Path | None
+    report: Path | None
+    bag: Path | None
+
+    def paths(self) -> list[Path]:
+        return [p for p in (self.output, self.plot, self.report, self.bag) if p is not None]
+
+    def check(self, *inputs: Path) -> None:
+        """Refuse outputs that are inputs or of the wrong type, before any work."""
+        for path, check in (
+            (self.output, check_output_path),
+            (self.plot, check_figure_path),
+            (self.report, check_report_path),
+            (self.bag, check_bag_path),
+        ):
+            if path is not None:
+                check(path, *inputs)
+
+    def write(self, sc: Scenario, result: Plan, data: dict[str, Any], sweepable_is_obstacle: bool) -> None:
+        from busplan.io.files import write_json
+
+        if self.output is not None:
+            write_json(self.output, data)
+        if self.report is not None:
             from busplan.viz.report import write_report
 
-            write_report(report, sc, data)
-        if plot is not None:
+            write_report(self.report, sc, data)
+        if self.bag is not None:
+            from busplan.io.plan_bag import write_plan_bag
+
+            write_plan_bag(self.bag, sc, data)
+        if self.plot is not None:
             from busplan.viz.plan_figure import figure_plan
             from busplan.viz.plotting import save_figure
 
-            save_figure(figure_plan(sc, result, sweepable_is_obstacle=cfg.sweepable_is_obstacle), plot)
+            save_figure(figure_plan(sc, result, sweepable_is_obstacle=sweepable_is_obstacle), self.plot)
+
+
+def _echo(sc: Scenario, result: Plan) -> None:
+    """The outcome lines on standard output (docs/cli.md)."""
+    from busplan.judge.verify import report_text
+
     v = result.verdict
     typer.echo(f"{sc.name}: {result.status.value}: {result.message}")
     if v is not None:
@@ -83,6 +140,8 @@ def plan(
             f"  penetration {v.penetration:.3f} m, clearance {v.min_clearance:.3f} m, wheel exit "
             f"{v.wheel_exit:.3f} m, {report_text(v)}"
         )
+    if sc.reference_info is not None and (summary := sc.reference_info.summary()):
+        typer.echo(f"  reference {summary}")
     for d in result.diagnosis[1:]:
         typer.echo(f"  also: {d.text}")
     t = result.timing
@@ -90,8 +149,3 @@ def plan(
         f"  {len(result.iterations)} SQP iterations, {1e3 * t.total_s:.1f} ms (geometry "
         f"{1e3 * t.geometry_s:.1f}, assembly {1e3 * t.assembly_s:.1f}, QP {1e3 * t.solve_s:.1f})"
     )
-    for out in (output, plot, report):
-        if out is not None:
-            typer.echo(f"  wrote {out}")
-    if not result.solved:
-        raise typer.Exit(1)

@@ -31,15 +31,13 @@ from numpy.typing import NDArray
 
 from busplan.core.errors import BusplanError
 from busplan.core.vehicle import ArticulatedBus
-from busplan.judge.verify import interpolate_poses
+from busplan.io.envelopes import envelopes, outlines
 from busplan.world.labels import Label
-from busplan.world.scenario import Scenario, body_outlines, low_outlines
+from busplan.world.scenario import Scenario
 from busplan.world.space import labelled_space
 
 FloatArray = NDArray[np.float64]
 
-#: Spacing of the body samples that make the envelopes [m].
-ENVELOPE_SPACING = 0.05
 #: Fill colours of the labels (as the PNG figures).
 LABEL_COLOURS = {Label.DRIVABLE: "#9bd69b", Label.SWEEPABLE: "#f2dc6b", Label.OBSTACLE: "#e06666"}
 
@@ -61,11 +59,6 @@ def _geojson(geom: Any) -> dict[str, Any]:
     return json.loads(shapely.to_geojson(shapely.set_precision(geom, 1e-3)))
 
 
-def _outlines(scenario: Scenario, x: float, y: float, h: float, phi: float, low: bool) -> list[FloatArray]:
-    parts = low_outlines if low else body_outlines
-    return [xy for name, xy in parts(scenario.bus, x, y, h, phi) if name != "bellows" or not low]
-
-
 class ReportData:
     """What the page shows, computed from a scenario and a plan file's content (``plan``, format
     busplan-plan/1): the poses, the envelopes, the per-station figures and the footprints."""
@@ -85,7 +78,7 @@ class ReportData:
         self.allowed = space.allowed
         n = len(self.x)
         self.footprints = [
-            [o for o in _outlines(scenario, self.x[k], self.y[k], self.h[k], self.phi[k], False)]
+            [o for o in outlines(scenario, self.x[k], self.y[k], self.h[k], self.phi[k], False)]
             for k in range(n)
         ]
         bodies = [shapely.Polygon(o) for fp in self.footprints for o in fp]
@@ -106,20 +99,8 @@ class ReportData:
                 for k in range(n)
             ]
         )
-        dx, dy, dh, dist, _ = interpolate_poses(self.x, self.y, self.h, ENVELOPE_SPACING)
-        phis = np.interp(dist, _distance(self.x, self.y), self.phi)
-        dense = [
-            shapely.Polygon(o)
-            for k in range(len(dx))
-            for o in _outlines(scenario, dx[k], dy[k], dh[k], phis[k], False)
-        ]
-        tyres = [
-            shapely.Polygon(o)
-            for k in range(len(dx))
-            for o in _outlines(scenario, dx[k], dy[k], dh[k], phis[k], True)
-        ]
-        self.body_envelope = shapely.union_all(dense) if dense else shapely.Polygon()
-        self.tyre_envelope = shapely.union_all(tyres) if tyres else shapely.Polygon()
+        env = envelopes(scenario, self.x, self.y, self.h, self.phi)
+        self.body_envelope, self.tyre_envelope = env.body, env.tyre
         self.outside = self.body_envelope.difference(self.drivable)
 
     def geojson(self) -> dict[str, Any]:
@@ -142,10 +123,6 @@ class ReportData:
             "crs_note": "the scenario's own metric frame [m], not longitude/latitude",
             "features": features,
         }
-
-
-def _distance(x: FloatArray, y: FloatArray) -> FloatArray:
-    return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
 
 
 def report_html(scenario: Scenario, plan: dict[str, Any], *, command: str | None = None) -> str:

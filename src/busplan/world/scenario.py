@@ -31,12 +31,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
-from busplan.core.errors import GeometryError, InputFileError, ScenarioError, VehicleError
+from busplan.core.errors import InputFileError, ScenarioError, VehicleError
 from busplan.core.geometry import ReferencePath
 from busplan.core.vehicle import ARTICULATED_PRESETS, PRESETS, ArticulatedBus, Bus, Vehicle
 from busplan.world.labels import Label, Region
+from busplan.world.reference_source import ReferenceFieldError, ReferenceInfo, ReferenceSpec, build_reference
 from busplan.world.space import labelled_space
 from busplan.world.stop import DEFAULT_GAP, DEFAULT_HEADING_TOLERANCE, MARKER_ON_KERB, Stop, default_doors
+from busplan.world.traces import TraceError
 
 #: Sampling step of band regions along the reference [m].
 BAND_STEP = 0.25
@@ -76,6 +78,8 @@ class Scenario:
     source: str | None = None
     #: the bus stop, where the plan docks at a platform kerb (None: no stop)
     stop: Stop | None = None
+    #: where the reference came from and how it was smoothed (None: built in code from points)
+    reference_info: ReferenceInfo | None = None
     #: Objects derived from this scenario alone, made once by their makers (e.g. the judge's
     #: prepared space), keyed by their type; never pickled, never compared.
     memo: dict[Any, Any] = field(default_factory=lambda: Memo(), init=False, repr=False, compare=False)
@@ -212,7 +216,13 @@ class _VehicleTable(_Table):
 
 
 class _ReferenceTable(_Table):
-    points: Annotated[list[XY], Field(min_length=2)]
+    points: Annotated[list[XY], Field(min_length=2)] | None = None
+    file: Annotated[str, Field(min_length=1)] | None = None
+    topic: str | None = None
+    shape_id: str | None = None
+    origin: XY | None = None
+    smoothing: Finite | None = None
+    spacing: Finite | None = None
 
 
 class _StartTable(_Table):
@@ -427,10 +437,7 @@ class _Builder:
 
     def build(self, doc: _ScenarioFile, default_name: str) -> Scenario:
         bus = self.bus(doc.vehicle)
-        try:
-            reference = ReferencePath.from_points(doc.reference.points)
-        except GeometryError as exc:
-            raise self.error(str(exc), "reference.points") from None
+        reference, reference_info = self.reference(doc.reference)
         planner = self.planner(doc.planner)
         regions = tuple(self.region(r, i, reference) for i, r in enumerate(doc.regions))
         if not any(r.label == Label.DRIVABLE for r in regions):
@@ -454,7 +461,21 @@ class _Builder:
             planner=planner,
             source=self.file,
             stop=stop,
+            reference_info=reference_info,
         )
+
+    def reference(self, r: _ReferenceTable) -> tuple[ReferencePath, ReferenceInfo]:
+        o = r.origin
+        spec = ReferenceSpec(
+            r.points, r.file, r.topic, r.shape_id, None if o is None else (o[0], o[1]), r.smoothing, r.spacing
+        )
+        base = Path(self.file).parent if self.file else None
+        try:
+            return build_reference(spec, base)
+        except ReferenceFieldError as exc:
+            raise self.error(str(exc), exc.field) from None
+        except (TraceError, InputFileError) as exc:
+            raise self.error(str(exc), "reference.file") from None
 
     def bus(self, v: _VehicleTable) -> Vehicle:
         known = sorted([*PRESETS, *ARTICULATED_PRESETS])
