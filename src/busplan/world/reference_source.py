@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 
 from busplan.core.errors import GeometryError
 from busplan.core.geometry import ReferencePath
-from busplan.core.smoothing import DEFAULT_SPACING, smooth_trace, suggest_smoothing
 from busplan.world.traces import Trace, read_trace
 
 FloatArray = NDArray[np.float64]
@@ -127,6 +126,9 @@ def build_reference(spec: ReferenceSpec, base: Path | None) -> tuple[ReferencePa
         except GeometryError as exc:
             raise ReferenceFieldError(_with_suggestion(str(exc), points, None), where) from None
         return path_, ReferenceInfo(len(points), trace)
+    # scipy is imported here, not when a scenario without smoothing is read (docs/design.md §9)
+    from busplan.core.smoothing import DEFAULT_SPACING, smooth_trace
+
     spacing = spec.spacing if spec.spacing is not None else DEFAULT_SPACING
     try:
         smoothed = smooth_trace(points, spec.smoothing, spacing=spacing)
@@ -176,6 +178,8 @@ def _check_keys(spec: ReferenceSpec) -> None:
 
 def _with_suggestion(message: str, points: FloatArray, smoothing: float | None) -> str:
     """``message`` with the smallest ``smoothing`` that passes (checked), when there is one."""
+    from busplan.core.smoothing import suggest_smoothing
+
     if len(points) < 4 or not np.isfinite(points).all():
         return message
     value = suggest_smoothing(points, above=smoothing or 0.0)
