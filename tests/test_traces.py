@@ -455,3 +455,27 @@ def test_scenario_from_dict_reads_a_relative_trace_from_the_working_directory(
     )
     assert sc.reference_info is not None and sc.reference_info.smoothing is None
     assert sc.reference.length == pytest.approx(s_true[-1], abs=0.01)
+
+
+# ---------------------------------------------------------------------- the bundled example
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_bundled_recorded_turn_is_what_the_generator_writes_and_plans(tmp_path: Path) -> None:
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("make_examples", EXAMPLES / "make_examples.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("make_examples", module)
+    spec.loader.exec_module(module)
+    module.recorded_turn(tmp_path)
+    for name in ("recorded_turn.gpx", "recorded_turn.toml"):
+        assert (tmp_path / name).read_text() == (EXAMPLES / "traces" / name).read_text()
+    sc = load_scenario(EXAMPLES / "traces" / "recorded_turn.toml")
+    assert sc.reference_info is not None and sc.reference_info.max_deviation <= 0.05
+    plan = busplan.plan(sc)
+    assert (
+        plan.solved and plan.verdict is not None and (plan.verdict.max_overhang_exit or 0.0) > 0.3
+    )  # it sweeps a kerb
