@@ -398,6 +398,8 @@ def test_plan_bag_path_is_checked_before_planning(tmp_path: Path) -> None:
     assert r.exit_code == 2 and "a plan bag is one MCAP file" in r.stderr
     single = next((tmp_path / "drive").glob("*.mcap"))
     before = single.read_bytes()
+    r = runner.invoke(app, ["plan", str(path), "--bag", str(single)])  # a file of the bag folder read
+    assert r.exit_code == 2 and "refusing to overwrite" in r.stderr
     scenario_single = scenario_file(
         tmp_path, f'file = "drive/{single.name}"\ntopic = "/odom"\nsmoothing = 0.05', name="single.toml"
     )

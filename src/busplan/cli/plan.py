@@ -69,8 +69,9 @@ def plan(
         outputs.check(scenario)
         sc = load_for(scenario, vehicle)
         trace = sc.reference_info.trace if sc.reference_info is not None else None
-        if trace is not None:  # the reference's own file is an input too
-            outputs.check(scenario, Path(trace.path))
+        if trace is not None:  # the reference's own file (a bag folder: every file in it) is an input too
+            read = Path(trace.path)
+            outputs.check(scenario, read, *(sorted(read.iterdir()) if read.is_dir() else []))
         cfg = resolve_settings(sc, None).with_overrides(parse_overrides(settings), source="--set")
         with planning_session():
             result = run_plan(sc, cfg)

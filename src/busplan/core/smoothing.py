@@ -202,11 +202,12 @@ class _Fit:
         for offset, row in zip(gram.offsets, gram.data, strict=True):
             if 0 <= offset <= 3:
                 self.gram[3 - offset, offset:] = row[offset:]
+        # DᵀD in the same banded form: each row r of D (coefficients r..r+3) adds d_a·d_b at (r+a, r+b)
         self.penalty = np.zeros((4, m))
-        for r in range(m - 3):
-            for a in range(4):
-                for b in range(a, 4):
-                    self.penalty[3 - (b - a), r + b] += _THIRD_DIFFERENCE[a] * _THIRD_DIFFERENCE[b]
+        rows = np.arange(m - 3)
+        for a in range(4):
+            for b in range(a, 4):
+                np.add.at(self.penalty[3 - (b - a)], rows + b, _THIRD_DIFFERENCE[a] * _THIRD_DIFFERENCE[b])
         self.rhs = np.asarray(B.T @ p)
         self.scale = float(self.gram[3].mean()) / 20.0
 
