@@ -11,7 +11,9 @@ Two cases, each over ``--seeds`` seeds of noise:
 - **clothoids**: the tests' 150 m centreline (straights, clothoids, a 25 m and a 40 m arc) sampled
   every 2 cm with uniform ±2 cm (smoothing 0.05 m) or clipped Gaussian σ = 1 cm (|noise| ≤ 3.5 cm,
   smoothing 0.08 m) noise: the largest deviation and the largest curvature error against the true
-  curvature 5 m or more from the ends.
+  curvature 5 m or more from the ends;
+- **tolerance series**: the same centreline every 1 cm with Gaussian σ = 2 cm noise (unclipped, so
+  0.05 m is refused), smoothed within 0.1, 0.15 and 0.2 m: the curvature error against the tolerance.
 
 Times are wall-clock on a shared machine.
 """
@@ -73,12 +75,28 @@ def clothoids(seeds: int) -> None:
             )
 
 
+def tolerance_series(seeds: int) -> None:
+    """The smoothest curve uses the deviation it is allowed: the curvature error grows with it."""
+    print("\ntolerance series: the 150 m centreline every 1 cm, Gaussian σ = 2 cm (unclipped)")
+    print(f"{'seed':>4}  {'smoothing [m]':>13}  {'max dev [m]':>11}  {'max κ error [1/m]':>17}")
+    truth, s_true, k_true = centreline(0.01)
+    inside = (s_true > 5.0) & (s_true < s_true[-1] - 5.0)
+    for seed in range(seeds):
+        pts = truth + np.random.default_rng(seed).normal(0.0, 0.02, truth.shape)
+        for tol in (0.1, 0.15, 0.2):
+            got = smooth_trace(pts, tol)
+            s_foot, _ = got.path.to_road(truth[inside])
+            err = float(np.abs(got.path.curvature(s_foot) - k_true[inside]).max())
+            print(f"{seed:>4}  {tol:13.2f}  {got.max_deviation:11.4f}  {err:17.4f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
     args = ap.parse_args()
     straight(args.seeds)
     clothoids(args.seeds)
+    tolerance_series(args.seeds)
 
 
 if __name__ == "__main__":
