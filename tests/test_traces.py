@@ -207,6 +207,9 @@ def test_csv_lat_lon_and_gtfs_shapes_are_projected(tmp_path: Path) -> None:
     np.savetxt(csv_ll, ll, delimiter=",", header="lat,lon", comments="", fmt="%.10f")
     got = read_trace(csv_ll, origin=ORIGIN)
     assert got.kind == "csv" and np.abs(got.points - truth).max() < 1e-3
+    semicolons = tmp_path / "semicolons.csv"  # a spreadsheet's export in many locales
+    semicolons.write_text("X; Y\n" + "".join(f"{x:.6f}; {y:.6f}\n" for x, y in truth))
+    np.testing.assert_allclose(read_trace(semicolons).points, truth, atol=1e-6)
     rows = ["shape_id,shape_pt_lat,shape_pt_lon,shape_pt_sequence"]
     order = np.random.default_rng(0).permutation(len(ll))  # GTFS rows need not be in sequence
     rows += [f"4,{ll[i, 0]:.10f},{ll[i, 1]:.10f},{i + 1}" for i in order]

@@ -1,9 +1,9 @@
 """Recorded traces as reference points: CSV, GTFS shapes, GPX and ROS 2 bags.
 
-A trace file gives the reference's points in driving order (docs/scenario-format.md, "Reference
-from a file"):
+A trace file gives the reference's points in driving order (docs/traces.md):
 
-- ``.csv`` (comma-separated, a header row): columns ``x, y`` in metres, used as they are; or
+- ``.csv`` (a header row; comma-separated, or by semicolons or tabs when the header has no comma):
+  columns ``x, y`` in metres, used as they are; or
   ``lat, lon`` (also ``latitude, longitude``) in degrees (WGS84), projected; or a GTFS
   ``shapes.txt`` (columns ``shape_id, shape_pt_lat, shape_pt_lon, shape_pt_sequence``, any
   extension), one shape chosen by ``shape_id`` and ordered by its sequence;
@@ -169,7 +169,11 @@ def _number(text: str, name: str, where: str) -> float:
 
 
 def _read_csv(p: Path, name: str, shape_id: str | None, origin: tuple[float, float] | None) -> Trace:
-    rows = list(csv.reader(io.StringIO(_text(p, name))))
+    text = _text(p, name)
+    first = text.lstrip().split("\n", 1)[0]
+    # a comma unless the header row has none and one of ; or a tab (spreadsheets in many locales)
+    delimiter = next((d for d in (",", ";", "\t") if d in first), ",")
+    rows = list(csv.reader(io.StringIO(text), delimiter=delimiter))
     rows = [r for r in rows if any(c.strip() for c in r)]
     if not rows:
         raise TraceError(f"{name}: the file is empty; a trace CSV has a header row (x,y or lat,lon)")
