@@ -337,6 +337,7 @@ def test_a_bag_written_with_rosbags_is_read_back_as_the_reference(tmp_path: Path
     assert odom.start_ns == 1_700_000_000 * 10**9
     np.testing.assert_array_equal(odom.points, pts)
     np.testing.assert_array_equal(read_trace(tmp_path / "drive", topic="/pose").points, pts)
+    np.testing.assert_array_equal(read_trace(tmp_path / "drive" / "metadata.yaml", topic="/pose").points, pts)
     np.testing.assert_array_equal(read_trace(tmp_path / "drive", topic="/route").points, pts[::-1])
     # the storage file alone (no metadata.yaml) reads the same
     single = next((tmp_path / "drive").glob("*.mcap" if storage == "mcap" else "*.db3"))

@@ -9,7 +9,8 @@ A trace file gives the reference's points in driving order (docs/traces.md):
   extension), one shape chosen by ``shape_id`` and ordered by its sequence;
 - ``.gpx``: the track points (``trkpt``) of every track and segment in document order, or the
   route points (``rtept``) of a file with no track, projected;
-- a ROS 2 bag: a rosbag2 folder (``metadata.yaml`` and its storage files), or a single ``.mcap`` or
+- a ROS 2 bag: a rosbag2 folder (``metadata.yaml`` and its storage files; the folder or its
+  ``metadata.yaml`` may be named), or a single ``.mcap`` or
   ``.db3`` file, read with ``rosbags`` (no ROS installation). The topic (``topic``, needed when the
   bag has more than one usable topic) is a ``nav_msgs/msg/Odometry`` or
   ``geometry_msgs/msg/PoseStamped`` (one point per message, in time order) or a ``nav_msgs/msg/Path``
@@ -123,6 +124,8 @@ def read_trace(
     name = file if file is not None else str(path)
     if not p.exists():
         raise InputFileError(f"{name}: no such file or directory")
+    if p.name == "metadata.yaml" and p.is_file():  # a rosbag2 folder named by its metadata file
+        p = p.parent
     suffix = p.suffix.lower()
     if p.is_dir() or suffix in BAG_SUFFIXES:
         trace = _read_bag(p, name, topic)
