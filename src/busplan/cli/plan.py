@@ -131,7 +131,7 @@ class _Outputs:
 
 
 def _echo(sc: Scenario, result: Plan) -> None:
-    """The outcome lines on standard output (docs/cli.md)."""
+    """The outcome lines on standard output: the status, the judge's figures, the reference, the timing."""
     from busplan.judge.verify import report_text
 
     v = result.verdict
