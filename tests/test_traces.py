@@ -485,3 +485,15 @@ def test_bundled_recorded_turn_is_what_the_generator_writes_and_plans(tmp_path: 
     assert (
         plan.solved and plan.verdict is not None and (plan.verdict.max_overhang_exit or 0.0) > 0.3
     )  # it sweeps a kerb
+
+
+def test_the_scenario_figure_shows_the_given_points_within_the_smoothing_band() -> None:
+    from busplan.viz.plotting import figure_scenario
+
+    sc = load_scenario(EXAMPLES / "traces" / "recorded_turn.toml")
+    fig = figure_scenario(sc)
+    assert len(fig.axes) == 3
+    dots = next(line for line in fig.axes[2].get_lines() if line.get_label() == "given points")
+    assert np.abs(np.asarray(dots.get_ydata())).max() <= 0.05 + 1e-9
+    plain = load_scenario(EXAMPLES / "right_turn.toml")
+    assert len(figure_scenario(plain).axes) == 2

@@ -176,7 +176,12 @@ def figure_scenario(scenario: Scenario, *, figsize: tuple[float, float] = (11.0,
     """
     fig = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
-    ax_xy, ax_road = fig.subplots(2, 1, height_ratios=[3.0, 1.4])
+    info = scenario.reference_info
+    smoothed = info is not None and info.smoothing is not None and info.points is not None
+    if smoothed:
+        ax_xy, ax_road, ax_dev = fig.subplots(3, 1, height_ratios=[3.0, 1.4, 0.8])
+    else:
+        ax_xy, ax_road = fig.subplots(2, 1, height_ratios=[3.0, 1.4])
     x, y, heading = scenario.start_pose()
     path, bus = scenario.reference, scenario.bus
 
@@ -206,7 +211,40 @@ def figure_scenario(scenario: Scenario, *, figsize: tuple[float, float] = (11.0,
     ax_road.set_xlabel("s [m] (station along the reference)")
     ax_road.set_ylabel("e_y [m] (left +)")
     ax_road.set_title("road-aligned view", fontsize=9)
+    if smoothed:
+        assert info is not None  # smoothed
+        draw_deviation(ax_dev, scenario)
+        ax_dev.set_xlim(ax_road.get_xlim())
     return fig
+
+
+#: Most given points drawn in the deviation panel (evenly thinned beyond).
+DEVIATION_POINTS = 20_000
+
+
+def draw_deviation(ax: Axes, scenario: Scenario) -> list[Artist]:
+    """The given points' signed distance from the smoothed reference (their e_y [m] at their foot
+    station) and the ±smoothing band, for a scenario whose reference was smoothed."""
+    info = scenario.reference_info
+    if info is None or info.smoothing is None or info.points is None:
+        return []
+    pts = info.points[:: max(len(info.points) // DEVIATION_POINTS, 1)]
+    s, e_y = scenario.reference.to_road(pts)
+    d = info.smoothing
+    artists: list[Artist] = [
+        *ax.plot(s, e_y, ".", color="0.35", markersize=1.5, label="given points"),
+        ax.axhline(d, color="tab:red", linewidth=0.8, label=f"±smoothing ({d:g} m)"),
+        ax.axhline(-d, color="tab:red", linewidth=0.8),
+    ]
+    ax.set_ylim(-1.6 * d, 1.6 * d)
+    ax.set_xlabel("s [m]")
+    ax.set_ylabel("e_y [m]")
+    ax.set_title(
+        f"the given points about the smoothed reference: max deviation {info.max_deviation:.4f} m",
+        fontsize=9,
+    )
+    ax.legend(loc="upper right", fontsize=7)
+    return artists
 
 
 def _path_bounds(path: ReferencePath) -> tuple[float, float, float, float]:

@@ -10,7 +10,7 @@ message says which ``smoothing`` would pass, checked by smoothing them with it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -52,13 +52,15 @@ class ReferenceInfo:
     """What :func:`build_reference` did. input_points: how many points were given; trace: the file's
     trace (None for ``points``); smoothing, spacing: as used [m] (None: not smoothed);
     max_deviation: the largest distance from a given point to the path [m] (0 when not smoothed:
-    the path passes through them)."""
+    the path passes through them); points: the given points."""
 
     input_points: int
     trace: Trace | None = None
     smoothing: float | None = None
     spacing: float | None = None
     max_deviation: float = 0.0
+    #: the given points (N, 2) [m] (those of ``trace``, or the scenario's ``points``)
+    points: FloatArray | None = field(default=None, repr=False, compare=False)
 
     def summary(self) -> str:
         """One line for ``busplan check``/``plan``: the source, the frame and the deviation."""
@@ -125,7 +127,7 @@ def build_reference(spec: ReferenceSpec, base: Path | None) -> tuple[ReferencePa
             path_ = ReferencePath.from_points(points)
         except GeometryError as exc:
             raise ReferenceFieldError(_with_suggestion(str(exc), points, None), where) from None
-        return path_, ReferenceInfo(len(points), trace)
+        return path_, ReferenceInfo(len(points), trace, points=points)
     # scipy is imported here, not when a scenario without smoothing is read (docs/design.md §9)
     from busplan.core.smoothing import DEFAULT_SPACING, smooth_trace
 
@@ -136,7 +138,7 @@ def build_reference(spec: ReferenceSpec, base: Path | None) -> tuple[ReferencePa
         raise ReferenceFieldError(
             _with_suggestion(str(exc), points, spec.smoothing), "reference.smoothing"
         ) from None
-    info = ReferenceInfo(len(points), trace, spec.smoothing, spacing, smoothed.max_deviation)
+    info = ReferenceInfo(len(points), trace, spec.smoothing, spacing, smoothed.max_deviation, points)
     return smoothed.path, info
 
 
