@@ -222,6 +222,19 @@ def test_csv_lat_lon_and_gtfs_shapes_are_projected(tmp_path: Path) -> None:
         read_trace(shapes)
     with pytest.raises(TraceError, match="no shape '7'"):
         read_trace(shapes, shape_id="7")
+    # the feed itself: a zip archive with shapes.txt (here in a folder) beside the other tables
+    import zipfile
+
+    feed = tmp_path / "feed.zip"
+    with zipfile.ZipFile(feed, "w") as z:
+        z.writestr("gtfs/stops.txt", "stop_id,stop_lat,stop_lon\n1,59.3,18.0\n")
+        z.writestr("gtfs/shapes.txt", shapes.read_text())
+    got = read_trace(feed, shape_id="4", origin=ORIGIN)
+    assert got.kind == "gtfs" and np.abs(got.points - truth).max() < 1e-3
+    with zipfile.ZipFile(tmp_path / "empty.zip", "w") as z:
+        z.writestr("stops.txt", "stop_id\n")
+    with pytest.raises(TraceError, match=r"has no shapes\.txt"):
+        read_trace(tmp_path / "empty.zip")
 
 
 @pytest.mark.parametrize(
@@ -237,6 +250,7 @@ def test_csv_lat_lon_and_gtfs_shapes_are_projected(tmp_path: Path) -> None:
         ("h.kml", "<kml></kml>", "unsupported trace type"),
         ("i.csv", "x,y\n0,0\n", "1 point(s)"),
         ("j.mcap", "not a bag", "cannot read the bag"),
+        ("k.zip", "not a zip", "not a zip archive"),
     ],
 )
 def test_malformed_trace_files_exit_2_naming_the_file_and_field(

@@ -6,7 +6,8 @@ A trace file gives the reference's points in driving order (docs/traces.md):
   columns ``x, y`` in metres, used as they are; or
   ``lat, lon`` (also ``latitude, longitude``) in degrees (WGS84), projected; or a GTFS
   ``shapes.txt`` (columns ``shape_id, shape_pt_lat, shape_pt_lon, shape_pt_sequence``, any
-  extension), one shape chosen by ``shape_id`` and ordered by its sequence;
+  extension, or inside a GTFS feed's ``.zip``), one shape chosen by ``shape_id`` and ordered by
+  its sequence;
 - ``.gpx``: the track points (``trkpt``) of every track and segment in document order, or the
   route points (``rtept``) of a file with no track, projected;
 - a ROS 2 bag: a rosbag2 folder (``metadata.yaml`` and its storage files; the folder or its
@@ -29,6 +30,7 @@ import csv
 import io
 import math
 import xml.etree.ElementTree as ET
+import zipfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -130,13 +132,15 @@ def read_trace(
     if p.is_dir() or suffix in BAG_SUFFIXES:
         trace = _read_bag(p, name, topic)
     elif suffix in CSV_SUFFIXES:
-        trace = _read_csv(p, name, shape_id, origin)
+        trace = _read_csv(_text(p, name), name, shape_id, origin)
+    elif suffix == ".zip":
+        trace = _read_csv(_feed_shapes(p, name), f"{name} (shapes.txt)", shape_id, origin)
     elif suffix == ".gpx":
         trace = _read_gpx(p, name, origin)
     else:
         raise TraceError(
             f"{name}: unsupported trace type {p.suffix or '(none)'!r}; a trace is a .csv (or GTFS "
-            "shapes.txt), a .gpx, a .mcap or .db3 file, or a rosbag2 folder"
+            "shapes.txt, or a GTFS feed .zip), a .gpx, a .mcap or .db3 file, or a rosbag2 folder"
         )
     if topic is not None and trace.kind != "rosbag2":
         raise TraceError(f"{name}: topic {topic!r} is given, but the file is not a ROS 2 bag")
@@ -171,8 +175,25 @@ def _number(text: str, name: str, where: str) -> float:
     return v
 
 
-def _read_csv(p: Path, name: str, shape_id: str | None, origin: tuple[float, float] | None) -> Trace:
-    text = _text(p, name)
+def _feed_shapes(p: Path, name: str) -> str:
+    """The text of ``shapes.txt`` in a GTFS feed (a zip archive; at its top or in one folder)."""
+    try:
+        with zipfile.ZipFile(p) as feed:
+            found = sorted((n for n in feed.namelist() if n.rsplit("/", 1)[-1] == "shapes.txt"), key=len)
+            if not found:
+                raise TraceError(f"{name}: the GTFS feed has no shapes.txt (it is optional in GTFS)")
+            raw = feed.read(found[0])
+    except zipfile.BadZipFile:
+        raise TraceError(f"{name}: not a zip archive (a GTFS feed is one)") from None
+    except OSError as exc:
+        raise InputFileError(f"{name}: cannot read the file: {exc.strerror or exc}") from None
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise TraceError(f"{name}: shapes.txt is not UTF-8 text") from None
+
+
+def _read_csv(text: str, name: str, shape_id: str | None, origin: tuple[float, float] | None) -> Trace:
     first = text.lstrip().split("\n", 1)[0]
     # a comma unless the header row has none and one of ; or a tab (spreadsheets in many locales)
     delimiter = next((d for d in (",", ";", "\t") if d in first), ",")
