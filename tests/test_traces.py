@@ -101,6 +101,23 @@ def test_smoothing_a_straight_gives_a_straight() -> None:
     assert got.max_deviation <= 0.05
 
 
+def test_a_recording_that_stands_still_and_noise_along_the_track_are_smoothed() -> None:
+    """Two false refusals once: a noiseless straight with a stop in it (200 points at one spot, the
+    parameter then spread them along the track), and noise along the track as large as across it
+    (±2 cm each way within 3 cm: only the distance across the curve counts)."""
+    x = np.arange(0.0, 60.0, 1.0)
+    still = np.column_stack([x, np.zeros_like(x)])
+    still = np.insert(still, 30, np.repeat(still[30:31], 200, axis=0), axis=0)
+    got = smooth_trace(still, 0.01)
+    assert got.max_deviation <= 0.01 and np.abs(got.path.curvature(np.linspace(0, 59, 500))).max() < 1e-3
+    n = 6_000
+    rng = np.random.default_rng(4)
+    noisy = np.column_stack([0.01 * np.arange(n), np.zeros(n)]) + rng.uniform(-0.02, 0.02, (n, 2))
+    got = smooth_trace(noisy, 0.03)
+    dist = shapely.distance(shapely.points(noisy), dense_line(got.path))
+    assert dist.max() <= 0.03 + 1e-5
+
+
 def test_smoothing_tighter_than_the_noise_is_refused_naming_the_scatter() -> None:
     truth, _, _ = centreline(0.02)
     pts = truth + np.random.default_rng(3).uniform(-0.05, 0.05, truth.shape)

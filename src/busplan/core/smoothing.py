@@ -14,16 +14,18 @@ normal equations (BᵀB + λ c_λ DᵀD) c = Bᵀp are banded (7 diagonals), sol
 ``scipy.linalg.solveh_banded`` in O(number of knots); the design matrix B is
 ``scipy.interpolate.BSpline.design_matrix``.
 
-λ is the largest (to 1 % in log λ, at most :data:`MAX_LAMBDA`) for which every residual
-|γ(u_i) − p_i| ≤ target, found by bisection; since the residual is measured at the point's
-parameter, not at its foot on the curve, it bounds the true distance from above. The parameter u_i
-is first the chord length along the points thinned to at least max(spacing, 10·tolerance) apart (so
-that noise along the track does not lengthen it), then, :data:`PASSES` − 1 times, the station of the
-point's foot on the previous pass's curve. The last curve is sampled every ``spacing`` over the data's
-parameter range and built into a :class:`ReferencePath`; the deviation then reported is exact: the
-distance from each point to that reference path (its |e_y| at the normal projection, or the distance
-to the end point for a point beyond an end). If it exceeds the tolerance (the resampling moved the
-curve), the target is lowered by the excess and the fit repeated.
+λ is the largest (to 1 % in log λ, at most :data:`MAX_LAMBDA`) for which every residual across the
+curve, |(γ(u_i) − p_i)·n(u_i)|, is ≤ target, found by bisection (along the curve a residual is a
+matter of the point's parameter, which the next pass corrects; where the first passes find no such
+λ they go on with the smallest, and only the last pass refuses). The parameter u_i is first the
+chord length along the points thinned to at least max(spacing, 10·tolerance) apart (so that noise
+along the track does not lengthen it), at the point's projection onto that polyline; then,
+:data:`PASSES` − 1 times, the station of the point's foot on the previous pass's curve. The last
+curve is sampled every min(spacing/2, :data:`SAMPLE_STEP`) over the data's parameter range and built
+into a :class:`ReferencePath`; the deviation then reported is exact: the distance from each point to
+that reference path (its |e_y| at the normal projection, or the distance to the end point for a
+point beyond an end). If it exceeds the tolerance (the first-order measure across the curve, or the
+resampling, moved it), the target is lowered by the excess and the fit repeated (at most 4 times).
 
 The curve cannot follow features shorter than a few knot intervals: choose ``spacing`` below a fifth
 of the shortest curve's length. A trace whose points scatter across the track by more than
@@ -47,6 +49,8 @@ FloatArray = NDArray[np.float64]
 
 #: Default knot and resampling spacing [m].
 DEFAULT_SPACING = 0.5
+#: Largest step of the samples of the smoothed curve that become the reference's waypoints [m].
+SAMPLE_STEP = 0.25
 #: Fits, each in the parameter of the one before (the first in thinned chord length).
 PASSES = 3
 #: Bisection range of log10 λ (λ dimensionless, see the module docstring).
@@ -65,10 +69,10 @@ _THIRD_DIFFERENCE = np.array([1.0, -3.0, 3.0, -1.0])
 class SmoothedTrace:
     """A trace smoothed into a reference path.
 
-    path: the reference path; points: its waypoints (the samples of the curve every ``spacing``),
-    (M, 2) [m]; tolerance, spacing: as asked [m]; max_deviation: the largest distance from a given
-    point to ``path`` [m] (≤ tolerance); worst: the index of that point; input_points: how many points
-    were given; lam: the dimensionless λ of the last fit."""
+    path: the reference path; points: its waypoints (the samples of the curve every
+    min(spacing/2, SAMPLE_STEP)), (M, 2) [m]; tolerance, spacing: as asked [m]; max_deviation: the
+    largest distance from a given point to ``path`` [m] (≤ tolerance); worst: the index of that
+    point; input_points: how many points were given; lam: the dimensionless λ of the last fit."""
 
     path: ReferencePath
     points: FloatArray
@@ -101,14 +105,21 @@ def smooth_trace(
     u = _thinned_chord(p, thin)
     target = tolerance * (1.0 - 1e-3)
     for _ in range(4):
-        for _ in range(PASSES):
+        for k in range(PASSES):
             fit = _Fit(u, p, spacing)
-            lam, coef = fit.smoothest(target)
+            lam, coef, worst_residual = fit.smoothest(target)
+            if worst_residual > target and k == PASSES - 1:
+                raise fit.scatter_error(target, worst_residual)
             curve = BSpline(fit.knots, coef, 3)
-            n = max(math.ceil((fit.hi - fit.lo) / spacing), 1)
+            n = max(math.ceil((fit.hi - fit.lo) / min(0.5 * spacing, SAMPLE_STEP)), 1)
             u_grid = np.linspace(fit.lo, fit.hi, n + 1)
             points = np.asarray(curve(u_grid))
-            path = ReferencePath.from_points(points, max_curvature=max_curvature)
+            try:
+                path = ReferencePath.from_points(points, max_curvature=max_curvature)
+            except GeometryError:
+                if worst_residual > target:  # an earlier pass's closest fit zig-zags: the scatter
+                    raise fit.scatter_error(target, worst_residual) from None
+                raise
             stations = np.linspace(0.0, path.length, n + 1)
             s, dev = _deviations(path, p, np.interp(u, u_grid, stations))
             u = s
@@ -116,7 +127,7 @@ def smooth_trace(
         if dev[worst] <= tolerance:
             return SmoothedTrace(path, points, tolerance, spacing, float(dev[worst]), worst, len(p), lam)
         target *= tolerance / float(dev[worst]) * (1.0 - 1e-3)
-    raise GeometryError(  # pragma: no cover - the resampling moves the curve by micrometres
+    raise GeometryError(  # 4 rounds, each lowering the target by the excess, have always sufficed
         f"the smoothed trace keeps a deviation of {dev[worst]:.4g} m > smoothing {tolerance:g} m "
         f"at point {worst}; choose a smaller spacing"
     )
@@ -158,8 +169,10 @@ def _checked(xy: ArrayLike, tolerance: float, spacing: float) -> FloatArray:
 
 
 def _thinned_chord(p: FloatArray, min_gap: float) -> FloatArray:
-    """A parameter for every point: the chord length along the points kept at least ``min_gap`` [m]
-    from the previously kept one (the first and last always kept), linear in the index between."""
+    """A parameter for every point: the chord length along the polyline of the points kept at least
+    ``min_gap`` [m] from the previously kept one (the first and last always kept), at the point's
+    projection onto the segment between the kept points before and after it (clipped to the segment):
+    points where the recording stood still get one parameter, not a spread of them."""
     kept = [0]
     last = p[0]
     for i in range(1, len(p)):
@@ -169,10 +182,15 @@ def _thinned_chord(p: FloatArray, min_gap: float) -> FloatArray:
     if kept[-1] != len(p) - 1:
         kept.append(len(p) - 1)
     k = np.asarray(kept)
-    chord = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p[k], axis=0).T))])
+    seg = np.diff(p[k], axis=0)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    chord = np.concatenate([[0.0], np.cumsum(length)])
     if chord[-1] <= 0.0:
         raise GeometryError("the trace does not move: all its points are within one spot")
-    return np.interp(np.arange(len(p)), k, chord)
+    j = np.clip(np.searchsorted(k, np.arange(len(p)), side="right") - 1, 0, len(k) - 2)
+    safe = np.maximum(length[j], 1e-300)
+    along = ((p - p[k[j]]) * seg[j]).sum(axis=1) / safe
+    return chord[j] + np.clip(along, 0.0, length[j])
 
 
 def _deviations(path: ReferencePath, p: FloatArray, hint: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -194,9 +212,12 @@ class _Fit:
         # the null space of the penalty (clamped end knots would bend straight lines)
         self.knots = self.lo + h * np.arange(-3, intervals + 4)
         self.knots[3], self.knots[-4] = self.lo, self.hi  # exact ends for the design matrix's range
-        B = BSpline.design_matrix(np.clip(u, self.lo, self.hi), self.knots, 3).tocsr()
+        uc = np.clip(u, self.lo, self.hi)
+        B = BSpline.design_matrix(uc, self.knots, 3).tocsr()
         m = B.shape[1]
-        self.B, self.p = B, p
+        self.B, self.p, self.h = B, p, h
+        # γ'(u) = Σ_j (c_{j+1} − c_j)/h · B_{j,2}(u) on the inner knots (uniform spacing h)
+        self.B1 = BSpline.design_matrix(uc, self.knots[1:-1], 2).tocsr()
         gram = (B.T @ B).todia()
         self.gram = np.zeros((4, m))  # upper banded form: gram[3 − k, j] = (BᵀB)[j − k, j]
         for offset, row in zip(gram.offsets, gram.data, strict=True):
@@ -212,7 +233,10 @@ class _Fit:
         self.scale = float(self.gram[3].mean()) / 20.0
 
     def solve(self, lam: float) -> tuple[FloatArray, float]:
-        """(coefficients (m, 2), max_i |γ(u_i) − p_i| [m]) for dimensionless λ."""
+        """(coefficients (m, 2), max_i of the residual γ(u_i) − p_i across the curve [m]) for
+        dimensionless λ: its component along the normal at u_i (the whole residual where the curve's
+        speed is below 1e-9). Along the track a point's residual is a matter of its parameter, which
+        the next pass corrects; across it, it is the distance to first order."""
         band = self.gram + (lam * self.scale) * self.penalty
         band[3] += 1e-12 * self.scale  # a ridge for knots no point touches (λ → 0)
         try:
@@ -220,29 +244,39 @@ class _Fit:
         except LinAlgError:
             return np.zeros_like(self.rhs), math.inf
         r = np.asarray(self.B @ coef) - self.p
-        return coef, float(np.sqrt((r * r).sum(axis=1).max()))
+        d = np.asarray(self.B1 @ (np.diff(coef, axis=0) / self.h))
+        speed = np.hypot(d[:, 0], d[:, 1])
+        whole = np.hypot(r[:, 0], r[:, 1])
+        across = np.abs(r[:, 0] * d[:, 1] - r[:, 1] * d[:, 0]) / np.maximum(speed, 1e-300)
+        return coef, float(np.where(speed > 1e-9, across, whole).max())
 
-    def smoothest(self, target: float) -> tuple[float, FloatArray]:
-        """(λ, coefficients) of the largest λ whose max residual ≤ ``target`` [m] (bisection in log λ)."""
+    def smoothest(self, target: float) -> tuple[float, FloatArray, float]:
+        """(λ, coefficients, max residual [m]) of the largest λ whose max residual ≤ ``target`` [m]
+        (bisection in log λ); when even the smallest λ leaves more, that smallest λ's fit (the caller
+        decides whether that refuses)."""
         lo, hi = MIN_LOG_LAMBDA, MAX_LOG_LAMBDA
         coef, worst = self.solve(10.0**hi)
         if worst <= target:
-            return MAX_LAMBDA, coef
+            return MAX_LAMBDA, coef, worst
         coef, worst = self.solve(10.0**lo)
         if worst > target:
-            raise GeometryError(
-                f"no curve with knots every {self.spacing_text()} stays within {target:.4g} m of every "
-                f"point: the points scatter by {worst:.3g} m from the closest fit; raise smoothing "
-                "above that (or, for sparse points with sharp corners, lower spacing)"
-            )
+            return 10.0**lo, coef, worst
         while hi - lo > LOG_LAMBDA_RESOLUTION:
             mid = 0.5 * (lo + hi)
             c, w = self.solve(10.0**mid)
             if w <= target:
-                lo, coef = mid, c
+                lo, coef, worst = mid, c, w
             else:
                 hi = mid
-        return 10.0**lo, coef
+        return 10.0**lo, coef, worst
+
+    def scatter_error(self, target: float, worst: float) -> GeometryError:
+        """The refusal when the closest fit leaves a point ``worst`` [m] > ``target`` [m] across."""
+        return GeometryError(
+            f"no curve with knots every {self.spacing_text()} stays within {target:.4g} m of every "
+            f"point: the points scatter by {worst:.3g} m from the closest fit; raise smoothing "
+            "above that (or, for sparse points with sharp corners, lower spacing)"
+        )
 
     def spacing_text(self) -> str:
         return f"{self.knots[5] - self.knots[4]:.3g} m"
