@@ -109,7 +109,7 @@ def smooth_trace(
             fit = _Fit(u, p, spacing)
             lam, coef, worst_residual = fit.smoothest(target)
             if worst_residual > target and k == PASSES - 1:
-                raise fit.scatter_error(target, worst_residual)
+                raise fit.scatter_error(tolerance, worst_residual)
             curve = BSpline(fit.knots, coef, 3)
             n = max(math.ceil((fit.hi - fit.lo) / min(0.5 * spacing, SAMPLE_STEP)), 1)
             u_grid = np.linspace(fit.lo, fit.hi, n + 1)
@@ -118,7 +118,7 @@ def smooth_trace(
                 path = ReferencePath.from_points(points, max_curvature=max_curvature)
             except GeometryError:
                 if worst_residual > target:  # an earlier pass's closest fit zig-zags: the scatter
-                    raise fit.scatter_error(target, worst_residual) from None
+                    raise fit.scatter_error(tolerance, worst_residual) from None
                 raise
             stations = np.linspace(0.0, path.length, n + 1)
             s, dev = _deviations(path, p, np.interp(u, u_grid, stations))
