@@ -123,33 +123,41 @@ def test_screening_does_not_change_the_steps(seed: int, monkeypatch: pytest.Monk
 
 
 def test_the_kept_kkt_pattern_gives_the_exact_equality_optimum() -> None:
-    """A sequence of row sets J (growing, shrinking, growing again) through one _Shortcut: each answer
-    equals the dense KKT solve of exactly those rows held as equalities (rows of the kept pattern
-    outside J must have no effect), and a set inside the pattern is refactorised, not re-analysed."""
+    """A sequence of row sets J (growing, shrinking, growing again, with either sign) through one
+    _Shortcut: each answer equals the dense KKT solve of exactly those rows held as equalities (rows
+    of the kept pattern outside J must have no effect; λ comes in J's order), and a set inside the
+    pattern is refactorised, not re-analysed, whatever the signs. A row named twice is refused."""
     rng = np.random.default_rng(7)
     n, n_eq, rows = 30, 4, 40
     M = rng.normal(size=(n, n))
     P = M @ M.T + n * np.eye(n)
     E = rng.normal(size=(n_eq, n))
-    Gn = rng.normal(size=(rows, n)) * (rng.random((rows, n)) < 0.15)
-    Gn[np.arange(rows), rng.integers(0, n, rows)] = 1.0
-    gnorm = np.linalg.norm(Gn, axis=1)
-    Gs = sp.csr_matrix(Gn / gnorm[:, None])
+    A = rng.normal(size=(rows, n)) * (rng.random((rows, n)) < 0.15)
+    A[np.arange(rows), rng.integers(0, n, rows)] = 1.0
+    R = sp.csr_matrix(A)
     q, b_eq, h = rng.normal(size=n), rng.normal(size=n_eq), rng.normal(size=rows)
     K = np.block([[P, E.T], [E, np.zeros((n_eq, n_eq))]])
     K_up = sp.triu(sp.csc_matrix(K + np.diag(np.r_[np.zeros(n), np.full(n_eq, -1e-12)])), format="csc")
     shortcut, key = _Shortcut(), b"qp"
-    for js, reused in [([1, 5, 9], False), ([1, 9], True), ([1, 2, 9, 20], False), ([2, 20], True)]:
-        j = np.array(js)
+    steps = [
+        ([9, 1, 5], [1, 1, -1], False),
+        ([1, 9], [-1, 1], True),
+        ([20, 1, 2, 9], [1, 1, 1, -1], False),
+        ([2, 20], [-1, -1], True),
+    ]
+    for js, signs, reused in steps:
+        j, sg = np.array(js), np.array(signs, dtype=float)
         before = shortcut.solver
-        sol = _equality_optimum(shortcut, key, K_up, Gs, gnorm, j, h, q, b_eq)
+        sol = _equality_optimum(shortcut, key, K_up, R, j, sg, h[j], q, b_eq)
         assert (shortcut.solver is before) is reused  # refactorised in place, or analysed anew
         assert sol is not None
-        G = Gn[j]
-        A = np.block([[K, np.r_[G.T, np.zeros((n_eq, len(j)))]], [G, np.zeros((len(j), n_eq + len(j)))]])
-        want = np.linalg.solve(A, np.r_[-q, b_eq, h[j]])
+        G = sg[:, None] * A[j]
+        KKT = np.block([[K, np.r_[G.T, np.zeros((n_eq, len(j)))]], [G, np.zeros((len(j), n_eq + len(j)))]])
+        want = np.linalg.solve(KKT, np.r_[-q, b_eq, h[j]])
         np.testing.assert_allclose(np.concatenate(sol), want, atol=1e-9)
         assert set(js) <= set(shortcut.rows.tolist())
+    twice = np.array([3, 3])
+    assert _equality_optimum(shortcut, key, K_up, R, twice, np.array([1.0, -1.0]), h[twice], q, b_eq) is None
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -411,7 +411,10 @@ class DualActiveSet:
         K_up.data = qp.values[kkt.gather_upper]
         x = np.zeros(qp.n)
         for _try in range(FAST_ROUNDS):
-            sol = _equality_optimum(self._shortcut, qp.key, K_up, Gs, qp.gnorm, js, qp.h, qp.qv, qp.b_eq)
+            sol = _equality_optimum(
+                self._shortcut, kkt.eq_rows.tobytes(), K_up, qp.R, qp.rows.crow[js], qp.rows.csgn[js],
+                qp.h[js], qp.qv, qp.b_eq,
+            )  # fmt: skip
             if sol is None:
                 break
             x, nu, lam = sol
@@ -789,64 +792,68 @@ PATTERNS = 8
 
 
 class _Shortcut:
-    """The KKT matrix of :func:`_equality_optimum` in a pattern kept across tries and SQP iterations,
-    so that QDLDL's symbolic analysis (AMD ordering, elimination tree: most of a factorisation's
-    work) is done once per pattern and each try only refactorises numerically.
+    """The KKT matrix of :func:`_equality_optimum` in a pattern kept across tries, SQP iterations
+    and replans, so that QDLDL's symbolic analysis (AMD ordering, elimination tree: most of a
+    factorisation's work) is done once per pattern and each try only refactorises numerically.
 
-    The pattern holds the rows U ⊇ J of every try so far: a row of U outside J gets zero couplings
-    and −1 on its diagonal, so its multiplier is exactly 0 and the system is exactly that of J. U
+    The pattern holds K₀ (identified by ``key``: its equality rows) and a set U of rows of A, a
+    superset of the rows J held in every try so far: a row of U outside J gets zero couplings and
+    −1 on its diagonal, so its multiplier is exactly 0 and the system is exactly that of J. U is a
+    set of rows of A, not of one bound pattern's one-sided rows, so it survives a change of bounds
+    that leaves K₀ as it was (a trust region that becomes finite, a corridor cell that closes). U
     grows when a try brings a row outside it, and starts again from J when it has become more than
-    twice as large as needed (a long run of replans). ``key`` identifies the equality rows and the
-    one-sided rows whose positions J indexes."""
+    twice as large as needed (a long run of replans)."""
 
     def __init__(self) -> None:
         self.key = b""
-        self.rows = np.zeros(0, np.intp)
+        self.rows = np.zeros(0, np.intp)  # U, rows of A, sorted
         self.solver: qdldl.Solver | None = None
-        self._member = np.zeros(0, bool)  # which one-sided rows are in U
+        self._member = np.zeros(0, bool)  # which rows of A are in U
         self._up = sp.csc_matrix((0, 0))  # the augmented matrix in U's pattern (data replaced per try)
 
     def matrix(
-        self, key: bytes, K_up: sp.csc_matrix, Gs: sp.csr_matrix, gnorm: FloatArray, js: IntArray
+        self, key: bytes, K_up: sp.csc_matrix, R: sp.csr_matrix, rows: IntArray, sign: FloatArray
     ) -> tuple[sp.csc_matrix, NDArray[np.bool_], bool]:
-        """(the augmented upper triangle for rows js, which rows of U are js, whether the pattern is
-        the one factorised before)."""
-        known = key == self.key and self.solver is not None
-        same = known and bool(self._member[js].all()) and len(self.rows) <= 2 * len(js) + 64
+        """(the augmented upper triangle with the rows ``rows`` of A (sorted, distinct) held as
+        equalities, each times its ``sign``; which rows of U they are; whether the pattern is the one
+        factorised before)."""
+        known = key == self.key and self.solver is not None and len(self._member) == R.shape[0]
+        same = known and bool(self._member[rows].all()) and len(self.rows) <= 2 * len(rows) + 64
         if not same:
-            rows = np.union1d(self.rows, js) if known else js.copy()
-            if len(rows) > 2 * len(js) + 64:
-                rows = js.copy()
-            self.key, self.rows, self.solver = key, rows, None
-            self._member = np.zeros(Gs.shape[0], bool)
-            self._member[rows] = True
-            self._layout(K_up, Gs)
-        chosen = np.zeros(Gs.shape[0], bool)
-        chosen[js] = True
-        enabled = chosen[self.rows]
-        g_data = Gs.data[self._pos] * (gnorm[self.rows] * enabled)[self._row]
+            union = np.union1d(self.rows, rows) if known else rows.copy()
+            if len(union) > 2 * len(rows) + 64:
+                union = rows.copy()
+            self.key, self.rows, self.solver = key, union, None
+            self._member = np.zeros(R.shape[0], bool)
+            self._member[union] = True
+            self._layout(K_up, R)
+        enabled = np.zeros(len(self.rows), bool)
+        signed = np.zeros(len(self.rows))
+        at = np.searchsorted(self.rows, rows)
+        enabled[at] = True
+        signed[at] = sign
         data = np.empty(self._nnz)
         data[: K_up.nnz] = K_up.data
-        data[self._g_slots] = g_data
+        data[self._g_slots] = R.data[self._pos] * signed[self._row]
         data[self._d_slots] = np.where(enabled, -REGULARISATION, -1.0)
         self._up.data = data
         return self._up, enabled, same
 
-    def _layout(self, K_up: sp.csc_matrix, Gs: sp.csr_matrix) -> None:
+    def _layout(self, K_up: sp.csc_matrix, R: sp.csr_matrix) -> None:
         nk, rows = K_up.shape[0], self.rows
         k = len(rows)
-        counts = np.diff(Gs.indptr)[rows]
+        counts = np.diff(R.indptr)[rows]
         g_indptr = np.concatenate([[0], np.cumsum(counts)])
-        self._pos = np.repeat(Gs.indptr[rows] - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
+        self._pos = np.repeat(R.indptr[rows] - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
         self._row = np.repeat(np.arange(k), counts)
-        # column nk + i: row i's entries of G, then its diagonal
+        # column nk + i: row i's entries of A, then its diagonal
         col_start = K_up.nnz + g_indptr[:-1] + np.arange(k)
         self._g_slots = np.repeat(col_start - g_indptr[:-1], counts) + np.arange(g_indptr[-1])
         self._d_slots = col_start + counts
         self._nnz = K_up.nnz + g_indptr[-1] + k
         self._indices = np.empty(self._nnz, dtype=np.intp)
         self._indices[: K_up.nnz] = K_up.indices
-        self._indices[self._g_slots] = Gs.indices[self._pos]
+        self._indices[self._g_slots] = R.indices[self._pos]
         self._indices[self._d_slots] = nk + np.arange(k)
         indptr = np.concatenate([K_up.indptr, K_up.nnz + g_indptr[1:] + np.arange(1, k + 1)])
         size = nk + k
@@ -868,28 +875,32 @@ def _equality_optimum(
     shortcut: _Shortcut,
     key: bytes,
     K_up: sp.csc_matrix,
-    Gs: sp.csr_matrix,
-    gnorm: FloatArray,
-    js: IntArray,
+    R: sp.csr_matrix,
+    rows: IntArray,
+    sign: FloatArray,
     h: FloatArray,
     q: FloatArray,
     b_eq: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-    """(x, ν, λ) of min ½xᵀPx + qᵀx s.t. Ex = b, G_J x = h_J (the one-sided rows js, sorted, held as
-    equalities) in one factorisation of
+    """(x, ν, λ) of min ½xᵀPx + qᵀx s.t. Ex = b, g_jᵀx = h_j for the one-sided rows j of J held as
+    equalities (g_j = sign_j·a_(rows_j), a_i the rows of A), in one factorisation of
         [[P, Eᵀ, G_Jᵀ], [E, −δI, 0], [G_J, 0, −δI]] [x; ν; λ] = [−q; b; h_J]   (δ: REGULARISATION),
-    refined against δ = 0 to a residual ≤ 1e-11·(1 + ‖rhs‖∞); None if it cannot be. K_up: K₀'s
-    upper triangle with −δ on the multipliers' diagonal; Gs, gnorm: the normalised one-sided rows
-    and their norms (G_J = the rows js of Gs times their norms); shortcut, key: the kept pattern
-    (:class:`_Shortcut`).
+    refined against δ = 0 to a residual ≤ 1e-11·(1 + ‖rhs‖∞); λ in the order of ``rows``; None if
+    it cannot be, or if J names a row of A twice. K_up: K₀'s upper triangle with −δ on the
+    multipliers' diagonal; R: A by rows (this solve's data); shortcut, key: the kept pattern and
+    K₀'s identity (:class:`_Shortcut`).
 
     If λ ≥ 0 and x satisfies every other row, (x, ν, λ) meets all optimality conditions of the QP,
     and x is its unique minimiser (P is positive definite): this is how a replan whose active set
     did not change is solved by one factorisation, instead of the dual method's warm start, which
     needs a solve per preferred row."""
+    order = np.argsort(rows, kind="stable")
+    rows_sorted = rows[order]
+    if len(rows_sorted) > 1 and np.any(rows_sorted[1:] == rows_sorted[:-1]):
+        return None
     nk = K_up.shape[0]
-    n = Gs.shape[1]
-    up, enabled, same = shortcut.matrix(key, K_up, Gs, gnorm, js)
+    n = R.shape[1]
+    up, enabled, same = shortcut.matrix(key, K_up, R, rows_sorted, sign[order])
     ldl = shortcut.factor(up, same)
     if ldl is None:
         return None
@@ -897,7 +908,7 @@ def _equality_optimum(
     # the regularisation put back: the multipliers of E and of J (the other rows' −1 is exact)
     back = np.concatenate([np.full(nk - n, REGULARISATION), np.where(enabled, REGULARISATION, 0.0)])
     h_rows = np.zeros(len(enabled))
-    h_rows[enabled] = h[js]
+    h_rows[enabled] = h[order]
     rhs = np.concatenate([-q, b_eq, h_rows])
     scale = 1.0 + float(np.max(np.abs(rhs), initial=0.0))
     sol = ldl.solve(rhs)
@@ -907,6 +918,8 @@ def _equality_optimum(
         if not math.isfinite(worst):
             return None
         if worst <= 1e-11 * scale:
-            return sol[:n], sol[n:nk], sol[nk:][enabled]
+            lam = np.empty(len(rows))
+            lam[order] = sol[nk:][enabled]
+            return sol[:n], sol[n:nk], lam
         sol = sol + ldl.solve(res)
     return None
