@@ -13,6 +13,7 @@ from busplan.qp.problem import (
     corner_block,
     cost_matrix,
     dynamics_block,
+    quadratic_cost,
     identity_block,
     point_block,
     rate_block,
@@ -43,6 +44,9 @@ def test_cost_matrix_is_the_documented_quadratic_form(n: int, corners: int) -> N
         cost += w.overhang * step * np.sum(x[sig] ** 2)
     Ps = P + np.triu(P, 1).T
     assert 0.5 * x @ Ps @ x == pytest.approx(cost, rel=1e-12)
+    # the objective the SQP records, from the sparse upper triangle (the smoothing term's entries
+    # beside the diagonal count twice)
+    assert quadratic_cost(cost_matrix(lay, step, w), x) == pytest.approx(cost, rel=1e-12)
 
 
 def structure(n: int) -> QPStructure:

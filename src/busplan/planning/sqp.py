@@ -31,7 +31,7 @@ from busplan.planning.distortion import PointOffsets
 from busplan.planning.plan import Diagnosis, IterationRecord, Plan, PlanStatus, Timing
 from busplan.planning.prepare import Problem
 from busplan.planning.rows import ANCHOR_SLACK, row_bounds, row_values, set_trust, stop_rows
-from busplan.qp.problem import QPResult
+from busplan.qp.problem import QPResult, quadratic_cost
 from busplan.qp.status import QPStatus
 from busplan.world.scenario import Scenario
 
@@ -275,7 +275,7 @@ def accept(prob: Problem, state: SQPState, res: QPResult, t_it: float) -> Outcom
     x = res.x
     d_lat = float(np.max(np.abs(x[lay.ey(np.arange(n + 1))] - state.z_bar[:, 0])))
     d_head = float(np.max(np.abs(x[lay.ep(np.arange(n + 1))] - state.z_bar[:, 1])))
-    cost = float(0.5 * x @ (prob.workspace.P @ x))
+    cost = quadratic_cost(prob.workspace.P, x)
     t4 = time.perf_counter()
     alpha = damped_step(prob, state, x[lay.u(np.arange(n))])
     if alpha == 0.0:

@@ -293,6 +293,12 @@ def cost_matrix(lay: Layout, step: float, w: CostWeights) -> sp.csc_matrix:
     )
 
 
+def quadratic_cost(P: sp.spmatrix, x: FloatArray) -> float:
+    """½xᵀPx of the symmetric matrix whose upper triangle is P (as :func:`cost_matrix` gives it):
+    xᵀ(P x) − ½ Σ P_ii x_i², each entry above the diagonal counted for itself and its mirror."""
+    return float(x @ (P @ x) - 0.5 * np.sum(P.diagonal() * x * x))
+
+
 class QPStructure:
     """The stacked constraint pattern, the one owner of the QP's layout: which blocks there are, in
     which order, where each block's rows (:meth:`rows_of`, for bounds) and entries (:meth:`values_of`,
