@@ -9,7 +9,7 @@
 - **accept or back off**: the next linearisation is the rollout of the new curvature (damped if it
   leaves the frame); an infeasible QP at a later iterate sends the linearisation halfway back;
 - **converged?**: the estimated distance still to go (:func:`remaining`) ≤ ε_y and ε_ψ, with an
-  undamped step and the trust region not binding;
+  undamped step and the lateral trust bound not binding (d_y < r/2);
 - **judge**: the Cartesian judge measures the rolled-out path; only a path it finds clear is solved.
 """
 
