@@ -13,9 +13,9 @@ from busplan.qp.problem import (
     corner_block,
     cost_matrix,
     dynamics_block,
-    quadratic_cost,
     identity_block,
     point_block,
+    quadratic_cost,
     rate_block,
     start_block,
 )
