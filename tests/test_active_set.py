@@ -216,3 +216,28 @@ def test_one_solver_across_bound_patterns_and_values_equals_fresh_solvers() -> N
         check_kkt(P, q, Ak, lo, up, res.x, res.y)
         assert len(solver._rows) <= active_set.PATTERNS
         last = res
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_shortcut_keeps_its_analysis_when_other_bounds_change(seed: int) -> None:
+    """A new bound pattern with the same equality rows (a free row given finite bounds, far from
+    binding, as a trust region that becomes finite): the preferred optimal set is proved by a
+    numeric refactorisation of the kept pattern (no new symbolic analysis) and the answer is the
+    cold solve's, KKT conditions included."""
+    P, q, A, lo, up = random_qp(seed)
+    qp = DualActiveSet(P, A)
+    cold = qp.solve(A.data.copy(), lo, up, q)
+    prefer = (cold.active_rows, cold.active_sides)
+    first = qp.solve(A.data.copy(), lo, up, q, prefer=prefer)
+    assert first.status == "solved" and first.iterations == 0
+    analysed = qp._shortcut.solver
+    free = np.flatnonzero(np.isinf(lo) & np.isinf(up))
+    assert len(free) > 0
+    lo2, up2 = lo.copy(), up.copy()
+    ax = A @ cold.x
+    lo2[free], up2[free] = ax[free] - 10.0, ax[free] + 10.0  # another bound pattern, nothing binds
+    again = qp.solve(A.data.copy(), lo2, up2, q, prefer=prefer)
+    assert again.status == "solved" and again.iterations == 0
+    assert qp._shortcut.solver is analysed  # refactorised in place, not analysed anew
+    check_kkt(P, q, A, lo2, up2, again.x, again.y)
+    np.testing.assert_allclose(again.x, cold.x, atol=1e-9)
