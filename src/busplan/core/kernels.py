@@ -41,6 +41,7 @@ KERNEL_MODULES = (
     "busplan.judge.articulated",
     "busplan.qp.dual_steps",
     "busplan.planning.rows",
+    "busplan.planning.redundancy",
     "busplan.planning.sqp",
 )
 

@@ -19,6 +19,7 @@ from busplan.planning.corridors import CorridorKind
 from busplan.planning.distortion import PointOffsets
 from busplan.planning.plan import Diagnosis
 from busplan.planning.prepare import Problem
+from busplan.planning.redundancy import cutting_order, drop_implied
 from busplan.qp.problem import INF, BlockName
 
 FloatArray = NDArray[np.float64]
@@ -327,3 +328,22 @@ def _shrink(
             b = max(b, a)
             lo[i, k] = a + shift[i, k]
             hi[i, k] = b + shift[i, k]
+
+
+def drop_implied_bounds(prob: Problem, off: PointOffsets, lower: FloatArray, upper: FloatArray) -> int:
+    """Free, in place, the body and wheelbase bounds that the other point rows of their station
+    imply (:func:`~busplan.planning.redundancy.drop_implied`): the QP's feasible set and optimum
+    stay the same, with a fraction of its one-sided rows. An articulated bus's rows with c ≠ 0 (the
+    rear section's, in three states) neither drop nor take part. Returns the count of bounds freed."""
+    st = prob.structure
+    nb = len(prob.body)
+    nw = len(prob.wheels) if prob.wheels is not None else 0
+    first = np.full(off.a.shape[1], -1, dtype=np.intp)
+    stride = np.zeros(off.a.shape[1], dtype=np.intp)
+    first[:nb], stride[:nb] = st.rows_of(BlockName.BODY).start + np.arange(nb), nb
+    if st.has(BlockName.WHEELBASE):
+        first[nb : nb + nw], stride[nb : nb + nw] = st.rows_of(BlockName.WHEELBASE).start + np.arange(nw), nw
+    use = np.zeros(off.a.shape, dtype=bool)
+    use[:, : nb + nw] = True if off.c is None else off.c[:, : nb + nw] == 0.0
+    order = cutting_order(off.b)
+    return int(drop_implied(off.a, off.b, use, first, stride, order, lower, upper))

@@ -30,7 +30,14 @@ from busplan.planning.diagnosis import diagnose
 from busplan.planning.distortion import PointOffsets
 from busplan.planning.plan import Diagnosis, IterationRecord, Plan, PlanStatus, Timing
 from busplan.planning.prepare import Problem
-from busplan.planning.rows import ANCHOR_SLACK, row_bounds, row_values, set_trust, stop_rows
+from busplan.planning.rows import (
+    ANCHOR_SLACK,
+    drop_implied_bounds,
+    row_bounds,
+    row_values,
+    set_trust,
+    stop_rows,
+)
 from busplan.qp.problem import QPResult, quadratic_cost
 from busplan.qp.status import QPStatus
 from busplan.world.scenario import Scenario
@@ -208,6 +215,8 @@ def linearise(
         None if stop is None else stop[1:],
     )
     values = row_values(prob, A, B, off, None if stop is None else stop[0])
+    if not closed:
+        drop_implied_bounds(prob, off, lower, upper)
     state.spend("assembly", t1)
     return Linearisation(values, lower, upper, off, closed)
 
