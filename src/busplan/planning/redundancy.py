@@ -121,21 +121,54 @@ def drop_implied(
     taking part if use[i, k]) is row first[k] + i·stride[k] of ``lower`` and ``upper``; each implied
     bound is set to ∓inf. ``order``: the points in the order they cut the polygon (any permutation
     gives the same answer). Station by station: the polygon (:func:`_polygon`), then each bound
-    against its vertices (:func:`_free`). Returns the count of bounds freed."""
+    against it (:func:`_free`). Returns the count of bounds freed.
+
+    Both steps first try a test in O(1) (:func:`_chord`): with β = b/a, a row's value a·(e_y + β e_ψ)
+    interpolates those of the station's extreme β_lo and β_hi, so its maximum over the polygon is at
+    most a·(t M_hi + (1 − t) M_lo), t = (β − β_lo)/(β_hi − β_lo), M the extreme rows' maxima (and
+    its minimum at least the same of their minima). A cut this bound shows to be no cut is skipped,
+    which can only leave the polygon larger: the bounds freed are still implied, as the polygon of
+    the cuts made is bounded by rows that are kept."""
     n, p = a.shape
     cap = 2 * p + 8
     xs, ys, f = np.empty((2, cap)), np.empty((2, cap)), np.empty(cap)
+    sup = np.empty(6)  # β_lo, β_hi, then max and min of e_y + β e_ψ over the polygon at β_lo, β_hi
     freed = 0
     for i in range(n):
-        m, cur = _polygon(a, b, use, first, stride, order, lower, upper, i, xs, ys, f)
+        m, cur = _polygon(a, b, use, first, stride, order, lower, upper, i, xs, ys, f, sup)
         if m < 3:
             continue
         reach = 0.0
         for q in range(m):
             reach = max(reach, abs(xs[cur, q]), abs(ys[cur, q]))
         if reach < 0.5 * BOX:
-            freed += _free(a, b, use, first, stride, lower, upper, i, xs[cur], ys[cur], m)
+            freed += _free(a, b, use, first, stride, lower, upper, i, xs[cur], ys[cur], m, sup)
     return freed
+
+
+@kernel()
+def _supports(vx: FloatArray, vy: FloatArray, m: int, sup: FloatArray) -> None:
+    """sup[2:6] = max and min of e_y + β e_ψ over the vertices (vx, vy)[:m] at β = sup[0], sup[1]."""
+    sup[2], sup[3], sup[4], sup[5] = -math.inf, math.inf, -math.inf, math.inf
+    for q in range(m):
+        lo_val, hi_val = vx[q] + sup[0] * vy[q], vx[q] + sup[1] * vy[q]
+        sup[2], sup[3] = max(sup[2], lo_val), min(sup[3], lo_val)
+        sup[4], sup[5] = max(sup[4], hi_val), min(sup[5], hi_val)
+
+
+@kernel()
+def _chord(a: float, b: float, sup: FloatArray) -> tuple[float, float]:
+    """(an upper bound on the maximum, a lower bound on the minimum) of a·e_y + b·e_ψ over the
+    polygon whose :func:`_supports` are ``sup``; (inf, −inf) unless a > 0 and β = b/a lies in
+    [β_lo, β_hi]."""
+    if not a > 0.0:
+        return math.inf, -math.inf
+    beta = b / a
+    width = sup[1] - sup[0]
+    if not (sup[0] <= beta <= sup[1]):
+        return math.inf, -math.inf
+    t = (beta - sup[0]) / width if width > 0.0 else 0.0
+    return a * (t * sup[4] + (1.0 - t) * sup[2]), a * (t * sup[5] + (1.0 - t) * sup[3])
 
 
 @kernel()
@@ -152,12 +185,19 @@ def _polygon(
     xs: FloatArray,
     ys: FloatArray,
     f: FloatArray,
+    sup: FloatArray,
 ) -> tuple[int, int]:
-    """Station i's polygon: the box of half-width :data:`BOX` cut by each used half-plane, in
-    ``order``. Returns (vertex count, 0 when empty; the row of xs, ys (2, cap) that holds it)."""
+    """Station i's polygon: the box of half-width :data:`BOX` cut by each used half-plane that
+    :func:`_chord` does not show to leave it whole, in ``order``; its supports in ``sup``. Returns
+    (vertex count, 0 when empty; the row of xs, ys (2, cap) that holds it)."""
     cur, m = 0, 4
     xs[0, 0], xs[0, 1], xs[0, 2], xs[0, 3] = -BOX, BOX, BOX, -BOX
     ys[0, 0], ys[0, 1], ys[0, 2], ys[0, 3] = -BOX, -BOX, BOX, BOX
+    sup[0], sup[1] = math.inf, -math.inf
+    for k in range(a.shape[1]):
+        if use[i, k] and a[i, k] > 0.0:
+            sup[0], sup[1] = min(sup[0], b[i, k] / a[i, k]), max(sup[1], b[i, k] / a[i, k])
+    _supports(xs[cur], ys[cur], m, sup)
     for kk in range(order.shape[0]):
         k = order[kk]
         if not use[i, k]:
@@ -167,6 +207,9 @@ def _polygon(
             h = upper[r] if side == 0 else -lower[r]
             if not h < math.inf:
                 continue
+            top, bottom = _chord(a[i, k], b[i, k], sup)
+            if (top <= h) if side == 0 else (-bottom <= h):
+                continue
             sg = 1.0 if side == 0 else -1.0
             cut = _clip(xs[cur], ys[cur], m, sg * a[i, k], sg * b[i, k], h, f, xs[1 - cur], ys[1 - cur])
             if cut < 0:
@@ -174,6 +217,7 @@ def _polygon(
             m, cur = cut, 1 - cur
             if m == 0:
                 return 0, cur
+            _supports(xs[cur], ys[cur], m, sup)
     return m, cur
 
 
@@ -190,24 +234,28 @@ def _free(
     vx: FloatArray,
     vy: FloatArray,
     m: int,
+    sup: FloatArray,
 ) -> int:
-    """Free station i's bounds that its polygon (vx, vy)[:m] stays inside by the margin; returns
-    their count."""
+    """Free station i's bounds that its polygon (vx, vy)[:m] (supports ``sup``) stays inside by the
+    margin, by :func:`_chord` or else on the vertices; returns their count."""
     freed = 0
     for k in range(a.shape[1]):
         if not use[i, k]:
             continue
         r = first[k] + i * stride[k]
-        top, bottom = -math.inf, math.inf
-        for q in range(m):
-            val = a[i, k] * vx[q] + b[i, k] * vy[q]
-            top = max(top, val)
-            bottom = min(bottom, val)
         u, ell = upper[r], lower[r]
-        if u < math.inf and top < u - MARGIN * (1.0 + abs(u)):
+        tau_u, tau_l = MARGIN * (1.0 + abs(u)), MARGIN * (1.0 + abs(ell))
+        top, bottom = _chord(a[i, k], b[i, k], sup)
+        if not (top < u - tau_u and bottom > ell + tau_l):
+            top, bottom = -math.inf, math.inf
+            for q in range(m):
+                val = a[i, k] * vx[q] + b[i, k] * vy[q]
+                top = max(top, val)
+                bottom = min(bottom, val)
+        if u < math.inf and top < u - tau_u:
             upper[r] = math.inf
             freed += 1
-        if ell > -math.inf and bottom > ell + MARGIN * (1.0 + abs(ell)):
+        if ell > -math.inf and bottom > ell + tau_l:
             lower[r] = -math.inf
             freed += 1
     return freed

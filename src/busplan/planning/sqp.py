@@ -4,7 +4,8 @@
 
 - **linearise**: the exact step maps (A_i, B_i, G_i) at the rollout of ū and the body points'
   offsets (exact ê_y at ŝ, partials from the body model);
-- **bound**: the rows' entries and bounds, the anchors moved where ŝ left them;
+- **bound**: the rows' entries and bounds, the anchors moved where ŝ left them, and for a QP
+  without a previous active set the point bounds the other rows imply dropped;
 - **solve**: the QP, once more without the trust region if that is what makes it infeasible;
 - **accept or back off**: the next linearisation is the rollout of the new curvature (damped if it
   leaves the frame); an infeasible QP at a later iterate sends the linearisation halfway back;
@@ -194,7 +195,8 @@ def linearise(
     prob: Problem, state: SQPState, t_it: float, warm_anchors: tuple[FloatArray, FloatArray] | None
 ) -> Linearisation:
     """The step maps and body offsets at the linearisation (geometry), then the rows' entries and
-    bounds with the anchors moved where ŝ left them by more than ANCHOR_SLACK cells (assembly)."""
+    bounds with the anchors moved where ŝ left them by more than ANCHOR_SLACK cells, less the point
+    bounds the other rows imply when the QP has no previous active set (assembly)."""
     s = prob.grid.stations
     A, B, G, _ = prob.discretize(state.z_bar, state.u_bar)
     off = prob.offsets(state.z_bar)
@@ -215,7 +217,10 @@ def linearise(
         None if stop is None else stop[1:],
     )
     values = row_values(prob, A, B, off, None if stop is None else stop[0])
-    if not closed:
+    if not closed and prob.workspace.active is None:
+        # a QP without a previous active set is solved by dual steps from the empty set, whose work
+        # grows with the one-sided rows; a warm one is mostly proved by the KKT shortcut, for which
+        # dropping costs more than it saves (and changes the bound pattern the solver keeps)
         drop_implied_bounds(prob, off, lower, upper)
     state.spend("assembly", t1)
     return Linearisation(values, lower, upper, off, closed)
