@@ -40,6 +40,7 @@ from busplan.qp.dual_steps import (
     dual_steps,
     gather_columns,
     kkt_residual,
+    one_sided_pattern,
     one_sided_rows,
     row_l1,
     row_slacks,
@@ -271,23 +272,14 @@ class DualActiveSet:
         """The :class:`_Rows` of the bound pattern ``code`` (:func:`~busplan.qp.dual_steps.bound_kinds`;
         cached, the last :data:`PATTERNS`)."""
         eq = code == 1
-        up, lo = np.flatnonzero(code & 2), np.flatnonzero(code & 4)
-        crow = np.concatenate([up, lo])
         R = self._R
-        counts = np.diff(R.indptr)[crow]
-        starts = R.indptr[:-1][crow]
-        g_indptr = np.concatenate([[0], np.cumsum(counts)])
-        g_row = np.repeat(np.arange(len(crow)), counts)
-        src = starts[g_row] + (np.arange(len(g_row)) - g_indptr[:-1][g_row])
-        index = np.full((2, self.m), -1, np.intp)
-        index[0, up] = np.arange(len(up))
-        index[1, lo] = len(up) + np.arange(len(lo))
+        crow, n_up, g_indptr, g_row, src, index = one_sided_pattern(code, R.indptr)
         rows = _Rows(
             kkt=self._kkt_pattern(eq),
-            up=up,
-            lo=lo,
+            up=crow[:n_up],
+            lo=crow[n_up:],
             crow=crow,
-            csgn=np.concatenate([np.ones(len(up)), -np.ones(len(lo))]),
+            csgn=np.concatenate([np.ones(n_up), -np.ones(len(crow) - n_up)]),
             src=src,
             g_row=g_row,
             Gs=sp.csr_matrix((np.zeros(len(src)), R.indices[src], g_indptr), shape=(len(crow), self.n)),

@@ -142,6 +142,45 @@ def one_sided_rows(
         g_data[k] = r_data[src[k]] * (csgn[j] / gnorm[j])
 
 
+@kernel("U1, J1")
+def one_sided_pattern(
+    code: NDArray[np.uint8], indptr: IntArray
+) -> tuple[IntArray, int, IntArray, IntArray, IntArray, IntArray]:
+    """The one-sided rows of a bound pattern (``code``: :func:`bound_kinds`) over A by rows (CSR
+    ``indptr``): crow (A's rows bounded above, then those bounded below), the count of the first,
+    the one-sided rows' CSR indptr, each entry's one-sided row (g_row) and its position in A's CSR
+    data (src), and each (side, row)'s position among them (index (2, m): −1 where none)."""
+    m = code.shape[0]
+    n_up, n_lo, nnz = 0, 0, 0
+    for r in range(m):
+        k = indptr[r + 1] - indptr[r]
+        if code[r] & 2:
+            n_up += 1
+            nnz += k
+        if code[r] & 4:
+            n_lo += 1
+            nnz += k
+    crow = np.empty(n_up + n_lo, dtype=np.intp)
+    index = np.full((2, m), -1, dtype=np.intp)
+    g_indptr = np.empty(n_up + n_lo + 1, dtype=np.intp)
+    g_row = np.empty(nnz, dtype=np.intp)
+    src = np.empty(nnz, dtype=np.intp)
+    j, q = 0, 0
+    g_indptr[0] = 0
+    for side in (2, 4):
+        for r in range(m):
+            if code[r] & side:
+                crow[j] = r
+                index[0 if side == 2 else 1, r] = j
+                for k in range(indptr[r], indptr[r + 1]):
+                    g_row[q] = j
+                    src[q] = k
+                    q += 1
+                j += 1
+                g_indptr[j] = q
+    return crow, n_up, g_indptr, g_row, src, index
+
+
 @kernel("J1, J1, F1, b1")
 def split_triangle(
     indptr: IntArray, indices: IntArray, data: FloatArray, lower: bool
@@ -238,12 +277,15 @@ def _forward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
 
 @kernel()
 def _backward(L: FloatArray, w: int, b: FloatArray, out: FloatArray) -> None:
-    """out[:w] = L[:w, :w]⁻ᵀ b[:w]."""
-    for i in range(w - 1, -1, -1):
-        acc = b[i]
-        for j in range(i + 1, w):
-            acc -= L[j, i] * out[j]
-        out[i] = acc / L[i, i]
+    """out[:w] = L[:w, :w]⁻ᵀ b[:w] (b unchanged), by columns of Lᵀ: each unknown, once known, is
+    taken out of the ones before it, so that L is read by rows, as it is stored."""
+    for i in range(w):
+        out[i] = b[i]
+    for j in range(w - 1, -1, -1):
+        oj = out[j] / L[j, j]
+        out[j] = oj
+        for i in range(j):
+            out[i] -= L[j, i] * oj
 
 
 @kernel("F2F, F2, F2, F1, I1, i8, i8")
