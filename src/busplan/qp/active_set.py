@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -44,6 +43,7 @@ from busplan.qp.dual_steps import (
     one_sided_rows,
     row_l1,
     row_slacks,
+    solve_columns,
     split_triangle,
 )
 from busplan.qp.interior import InteriorResult, predict_active_set
@@ -437,11 +437,12 @@ class DualActiveSet:
         :meth:`_Problem.primal`: no drift), accepted once no row is violated by more than 100·tol;
         "numerical failure" if 3 rounds do not get there or the answer is not finite."""
         active = np.zeros(len(qp.h), bool)
+        factors = _lu_parts(lu)
         if len(js):
-            self._warm_start(W, js, qp.row, lu, base, qp.h)
+            self._warm_start(W, js, qp, factors, base)
             active[W.idx] = True
         full, x, sn = qp.primal(W, base, active)
-        steps = _Steps(lu, W, qp)
+        steps = _Steps(factors, W, qp)
         for _round in range(3):
             stop = steps.run(qp, W, active, sn, max_iter, deadline)
             if stop is not None:
@@ -458,44 +459,35 @@ class DualActiveSet:
         return qp.result(QPStatus.SOLVED, x, W.idx, steps.iterations, y)
 
     @staticmethod
-    def _warm_start(
-        W: _ActiveSet,
-        js: IntArray,
-        row: Callable[[int], tuple[IntArray, FloatArray]],
-        lu: spla.SuperLU,
-        base: FloatArray,
-        h: FloatArray,
-    ) -> None:
+    def _warm_start(W: _ActiveSet, js: IntArray, qp: _Problem, factors: LUParts, base: FloatArray) -> None:
         """Make the preferred constraints active with their equality-constrained multipliers; drop
         those with λ < 0 in rounds. Rows dependent on the others are left out (:func:`_independent`);
-        W stays empty if none is left."""
+        W stays empty if none is left. K₀'s factors: ``factors`` (:func:`_lu_parts`)."""
         nk, k = len(base), len(js)
-        g = [row(int(j)) for j in js]
-        counts = [len(cols) for cols, _ in g]
-        cols_all = np.concatenate([cols for cols, _ in g])
-        vals_all = np.concatenate([vals for _, vals in g])
-        starts = np.concatenate([[0], np.cumsum(counts)])
+        R, rows = qp.R, qp.rows.crow[js]
+        first = R.indptr[rows].astype(np.intp)
+        counts = R.indptr[rows + 1] - first
+        starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.intp)
+        at = np.repeat(first - starts[:-1], counts) + np.arange(starts[-1])
+        cols_all = R.indices[at].astype(np.intp)
+        vals_all = R.data[at] * np.repeat(qp.rows.csgn[js], counts)
         GJ = sp.csr_matrix((vals_all, cols_all, starts), shape=(k, nk))
-        # the columns K₀⁻¹[g_j; 0], solved WARM_CHUNK at a time straight into the working set's array
-        # (one nk × cap array, not the right-hand sides, solutions and selected columns as copies)
+        # the columns K₀⁻¹[g_j; 0], solved straight into the working set's array (one nk × cap array)
         Hw = np.empty((nk, max(64, k + max(32, k // 4))), order="F")  # room for the dual steps to add
-        S = np.empty((k, k))  # G_J H G_Jᵀ
-        for c0 in range(0, k, WARM_CHUNK):
-            c1 = min(c0 + WARM_CHUNK, k)
-            B = np.zeros((nk, c1 - c0), order="F")
-            sel = slice(starts[c0], starts[c1])
-            B[cols_all[sel], np.repeat(np.arange(c1 - c0), counts[c0:c1])] = vals_all[sel]
-            Hw[:, c0:c1] = lu.solve(B)
-            S[:, c0:c1] = GJ @ Hw[:, c0:c1]
+        f = factors
+        solve_columns(
+            f.Lp, f.Li, f.Lx, f.Ld, f.Up, f.Ui, f.Ux, f.Ud, f.perm_r, f.perm_c, starts, cols_all, vals_all, Hw
+        )  # fmt: skip
+        S = np.asarray(GJ @ Hw[:, :k])  # G_J H G_Jᵀ
         S = 0.5 * (S + S.T)
         keep, L = _independent(S)
         if not len(keep):
             return
         gather_columns(Hw, keep)
         W.adopt(js[keep], Hw, S[np.ix_(keep, keep)], L)
-        gx = np.array([vals @ base[cols] for cols, vals in g])
+        gx = np.bincount(np.repeat(np.arange(k), counts), weights=vals_all * base[cols_all], minlength=k)
         while len(W):
-            lam = W.solve_s(gx[keep] - h[js[keep]])
+            lam = W.solve_s(gx[keep] - qp.h[js[keep]])
             if np.all(lam >= 0.0) and np.all(np.isfinite(lam)):
                 W.lam[: len(W)] = lam
                 return
@@ -505,9 +497,6 @@ class DualActiveSet:
                 break
         W.w = 0
 
-
-#: Preferred rows solved at a time in the dual method's warm start (the right-hand sides' size).
-WARM_CHUNK = 64
 
 #: Rows the compiled loop adds between two looks at the clock (so a deadline is seen within a few
 #: steps).
@@ -628,12 +617,6 @@ class _Problem(NamedTuple):
     h_norm: FloatArray
     tol: float
 
-    def row(self, j: int) -> tuple[IntArray, FloatArray]:
-        """One-sided row j's columns and entries (g_j = ±a_i, unnormalised)."""
-        crow, csgn, R = self.rows.crow, self.rows.csgn, self.R
-        a, b = R.indptr[crow[j]], R.indptr[crow[j] + 1]
-        return R.indices[a:b], csgn[j] * R.data[a:b]
-
     def result(
         self,
         status: QPStatus,
@@ -700,9 +683,9 @@ class _Steps:
     them, info = [|W|, steps so far, row added last], the work arrays hp (K₀'s size) and vv (W's
     capacity; hp and vv hold the Farkas ray's parts after an infeasible step) and the rows' ‖g_j‖₁."""
 
-    def __init__(self, lu: spla.SuperLU, W: _ActiveSet, qp: _Problem) -> None:
+    def __init__(self, factors: LUParts, W: _ActiveSet, qp: _Problem) -> None:
         Gs = qp.rows.Gs
-        self.factors = _lu_parts(lu)
+        self.factors = factors
         self.info = np.array([len(W), 0, -1], dtype=np.intp)
         self.hp = np.empty(qp.K.shape[0])
         self.vv = np.empty(W.cap)

@@ -90,6 +90,38 @@ def lu_solve(
         out[i] = work[perm_c[i]]
 
 
+@kernel("I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, I1, I1, F1, F2F")
+def solve_columns(
+    Lp: IntArray,
+    Li: IntArray,
+    Lx: FloatArray,
+    Ld: FloatArray,
+    Up: IntArray,
+    Ui: IntArray,
+    Ux: FloatArray,
+    Ud: FloatArray,
+    perm_r: IntArray,
+    perm_c: IntArray,
+    starts: IntArray,
+    cols: IntArray,
+    vals: FloatArray,
+    out: FloatArray,
+) -> None:
+    """out[:, c] = K⁻¹[g_c; 0] for the sparse rows g_c (entries vals[starts[c]:starts[c+1]] at
+    columns cols[...]), c = 0..len(starts) − 2, with K's factors as :func:`lu_solve` reads them;
+    ``out`` (Fortran order) has at least that many columns."""
+    nk = out.shape[0]
+    rhs, work, col = np.zeros(nk), np.empty(nk), np.empty(nk)
+    for c in range(starts.shape[0] - 1):
+        for k in range(starts[c], starts[c + 1]):
+            rhs[cols[k]] += vals[k]
+        lu_solve(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, rhs, work, col)
+        for r in range(nk):
+            out[r, c] = col[r]
+        for k in range(starts[c], starts[c + 1]):
+            rhs[cols[k]] = 0.0
+
+
 @kernel("F1, F1, U1")
 def bound_kinds(lower: FloatArray, upper: FloatArray, code: NDArray[np.uint8]) -> None:
     """Each row's kind of bounds: code 1 for an equality (l and u finite, u − l ≤ 1e-12·(1 + |l|)),
