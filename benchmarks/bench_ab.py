@@ -1,0 +1,109 @@
+"""Cold plans of the speed suite (``bench_suite.py``'s scenarios) by this checkout and another one,
+alternated process by process, for comparisons on a machine whose speed drifts.
+
+    .venv/bin/python benchmarks/bench_ab.py --other /path/to/other/checkout [--rounds 6] [--repeat 5]
+
+``--other`` is a checkout of busplan (e.g. ``git worktree add /tmp/before <commit>``) whose ``src``
+and ``benchmarks/bench_suite.py`` are used for the other side. Each round runs one process of this
+checkout, then one of the other (``PYTHONPATH`` set to its ``src``); each process plans every
+scenario once uncounted and then ``--repeat`` times. Reported per scenario, for each side: the
+fastest plan of all rounds and the median of the rounds' medians [ms], and the fastest QP time. The
+fastest plan is the figure least disturbed by other work on the machine; a difference smaller than
+the spread between rounds is not one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def inner(root: Path, repeat: int) -> dict[str, tuple[list[float], list[float]]]:
+    """Plan every suite scenario of checkout ``root`` (imported from PYTHONPATH): times [s] and QP times."""
+    sys.path.insert(0, str(root / "benchmarks"))
+    import bench_suite
+    import busplan
+    from busplan.planning.planner import resolve_settings
+    from busplan.world.scenario import load_scenario
+
+    m = bench_suite._examples()
+    out: dict[str, tuple[list[float], list[float]]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, _what, preset, before, make in bench_suite.suite():
+            m.PRESET, m.BEFORE = preset, before
+            path = Path(tmp) / f"{name}.toml"
+            path.write_text(make(m), encoding="utf-8")
+            sc = load_scenario(path)
+            cfg = resolve_settings(sc, None)
+            busplan.plan(sc, cfg)
+            times, solves = [], []
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                p = busplan.plan(sc, cfg)
+                times.append(time.perf_counter() - t0)
+                solves.append(p.timing.solve_s)
+            out[name] = (times, solves)
+    return out
+
+
+def side(root: Path, repeat: int) -> dict[str, Any]:
+    """One process of checkout ``root`` running :func:`inner`."""
+    env = dict(os.environ, PYTHONPATH=str(root / "src"))
+    res = subprocess.run(
+        [sys.executable, __file__, "--inner", str(root), "--repeat", str(repeat)],
+        check=True, capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def summary(runs: list[dict[str, Any]], name: str) -> tuple[float, float, float]:
+    """(fastest plan, median of the rounds' medians, fastest QP) [ms] of one scenario."""
+    fastest = min(min(r[name][0]) for r in runs)
+    median = statistics.median(statistics.median(r[name][0]) for r in runs)
+    qp = min(min(r[name][1]) for r in runs)
+    return 1e3 * fastest, 1e3 * median, 1e3 * qp
+
+
+def main() -> None:
+    """Alternate the two sides and print the table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--other", type=Path, help="the other checkout")
+    ap.add_argument("--rounds", type=int, default=6)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--inner", type=Path, default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.inner is not None:
+        print(json.dumps(inner(args.inner, args.repeat)))
+        return
+    if args.other is None or not (args.other / "src" / "busplan").is_dir():
+        ap.error(f"--other must be a busplan checkout (with src/busplan), got {args.other}")
+    this, other = [], []
+    for _ in range(args.rounds):
+        this.append(side(ROOT, args.repeat))
+        other.append(side(args.other, args.repeat))
+    print(f"{args.rounds} rounds of {args.repeat} cold plans per scenario, alternated process by process")
+    header = "| scenario | this: fastest / median [ms] | other: fastest / median [ms] |"
+    print(header + " QP fastest [ms]: this / other |")
+    print("|---|---|---|---|")
+    rows = []
+    for name in this[0]:
+        a, b = summary(this, name), summary(other, name)
+        rows.append((a, b))
+        print(f"| {name} | {a[0]:.1f} / {a[1]:.1f} | {b[0]:.1f} / {b[1]:.1f} | {a[2]:.1f} / {b[2]:.1f} |")
+    med = [statistics.median(r[k][j] for r in rows) for k in (0, 1) for j in (0, 1)]
+    fast, mid = f"**{med[0]:.1f}** / {med[1]:.1f}", f"**{med[2]:.1f}** / {med[3]:.1f}"
+    print(f"| **median over the suite** | {fast} | {mid} | |")
+
+
+if __name__ == "__main__":
+    main()
