@@ -7,7 +7,7 @@ between the bumpers and the axles are implied by those of a few points. This mod
 by station, the one-sided bounds that the polygon P_i = ∩ (half-planes of station i) already
 satisfies with room to spare: max over P_i of (a, b)·v ≤ u − τ (and likewise for l). Such a bound
 is implied by the others, so dropping it leaves the QP's feasible set and hence its optimum
-unchanged; the QP solver then carries ~10 % of the point rows instead of all of them.
+unchanged, and the QP solver carries only the rows that can bind (docs/benchmarks.md has how many).
 
 The test is exact geometry (P_i by clipping, checked on its vertices) with a margin
 τ = :data:`MARGIN`·(1 + |u|) [m] that keeps every bound within a micrometre of P_i. A station whose

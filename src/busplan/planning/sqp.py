@@ -217,10 +217,11 @@ def linearise(
         None if stop is None else stop[1:],
     )
     values = row_values(prob, A, B, off, None if stop is None else stop[0])
-    if not closed and prob.workspace.active is None:
+    if not closed and prob.workspace.method == "active-set" and prob.workspace.active is None:
         # a QP without a previous active set is solved by dual steps from the empty set, whose work
         # grows with the one-sided rows; a warm one is mostly proved by the KKT shortcut, for which
-        # dropping costs more than it saves (and changes the bound pattern the solver keeps)
+        # dropping costs more than it saves (and changes the bound pattern the solver keeps); OSQP
+        # carries every row either way
         drop_implied_bounds(prob, off, lower, upper)
     state.spend("assembly", t1)
     return Linearisation(values, lower, upper, off, closed)
