@@ -504,18 +504,20 @@ def test_online_planner_starts_from_the_measured_articulation() -> None:
 
 def test_bellows_clearance_is_the_exact_distance(right_turn: tuple[busplan.Scenario, busplan.Plan]) -> None:
     from busplan.judge.articulated import Sections, bellows_clearance
+    from busplan.judge.geometry import Region
     from busplan.world.space import labelled_space
 
     sc, p = right_turn
     assert p.path is not None and p.path.articulation is not None
-    boundary = labelled_space(sc.regions).allowed.boundary
+    allowed = labelled_space(sc.regions).allowed
+    region, boundary = Region(allowed), allowed.boundary
     x, y, th = p.path.x, p.path.y, p.path.heading
     sec = Sections.at(BUS, x, y, th, th - p.path.articulation)
     polys = sec.bellows_polygons(np.arange(len(x)))
     exact = float(min(shapely.distance(q, boundary) for q in polys))
-    assert bellows_clearance(polys, boundary, math.inf) == pytest.approx(exact, abs=1e-12)
-    assert bellows_clearance(polys, boundary, exact + 0.05) == pytest.approx(exact, abs=1e-12)
-    assert bellows_clearance(polys, boundary, 0.5 * exact) == 0.5 * exact
+    assert bellows_clearance(sec.bellows, region, math.inf) == pytest.approx(exact, abs=1e-12)
+    assert bellows_clearance(sec.bellows, region, exact + 0.05) == pytest.approx(exact, abs=1e-12)
+    assert bellows_clearance(sec.bellows, region, 0.5 * exact) == 0.5 * exact
     # the bellows are the convex hull of the sections' end corners
     for k in (0, len(x) // 2, len(x) - 1):
         o = BUS.outlines_at(x[k], y[k], th[k], p.path.articulation[k])

@@ -24,13 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from numpy.typing import NDArray
-from shapely.geometry.base import BaseGeometry
 
 from busplan.core.kernels import kernel
 from busplan.core.vehicle import ArticulatedBus
-from busplan.judge.geometry import Depth, Rects, Region, not_within
+from busplan.judge.geometry import CHUNK, Depth, Rects, Region, not_within
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 #: Runge–Kutta steps per sample step of the rear section's heading.
 SUBSTEPS = 4
@@ -143,16 +143,167 @@ def _convex_order(points: FloatArray) -> FloatArray:
     return np.take_along_axis(points, np.argsort(ang, axis=1)[..., None], axis=1)
 
 
-def bellows_depth(
-    polys: NDArray[np.object_], region: Region, tolerance: float
-) -> tuple[Depth, NDArray[np.intp]]:
-    """δ(bellows, G) [m] over the bellows ``polys``: 0 when all lie in G, else an upper bound certified
-    to 0.1 mm by doubling and bisecting r until every polygon lies in G ⊕ r (GEOS buffers); and the
-    indices of the polygons not inside G ⊕ ``tolerance``."""
-    if len(polys) == 0:
-        return Depth(0.0, None, None), np.zeros(0, np.intp)
-    inside = shapely.contains(region.geom, polys)
-    out = np.flatnonzero(~inside)
+@kernel()
+def _meets_open_quad(c: FloatArray, q: int, px: float, py: float, dx: float, dy: float) -> bool:
+    """Whether the segment p + t·d, t ∈ [0, 1], may meet the open interior of quadrilateral q of
+    ``c`` (n, 4, 2): False only when an axis separates them, the outward normal of one of its edges
+    (corners counter-clockwise; zero-length edges skipped) or the segment's normal, so False proves
+    them disjoint. A quadrilateral that is not counter-clockwise with positive area is always met."""
+    area = 0.0
+    for e in range(4):
+        f = (e + 1) % 4
+        area += c[q, e, 0] * c[q, f, 1] - c[q, f, 0] * c[q, e, 1]
+    if not area > 0.0:
+        return True
+    qx, qy = px + dx, py + dy
+    for e in range(4):
+        f = (e + 1) % 4
+        ax, ay = c[q, e, 0], c[q, e, 1]
+        ex, ey = c[q, f, 0] - ax, c[q, f, 1] - ay
+        if ex == 0.0 and ey == 0.0:
+            continue
+        if min((px - ax) * ey - (py - ay) * ex, (qx - ax) * ey - (qy - ay) * ex) >= 0.0:
+            return False  # the segment lies in the closed outer half-plane of edge e
+    lo, hi = math.inf, -math.inf
+    for e in range(4):
+        v = (c[q, e, 0] - px) * dy - (c[q, e, 1] - py) * dx
+        lo, hi = min(lo, v), max(hi, v)
+    return lo < 0.0 < hi  # else every corner on one closed side of the segment's line
+
+
+@kernel("F3, F2, F2, I1, I1, B1")
+def _mark_quads_met(
+    corners: FloatArray, seg_a: FloatArray, seg_ab: FloatArray, quad: NDArray[np.intp],
+    seg: NDArray[np.intp], out: NDArray[np.bool_],
+) -> None:  # fmt: skip
+    """out[q] = True for each pair (q, segment) that :func:`_meets_open_quad` cannot separate."""
+    for k in range(quad.shape[0]):
+        q, j = quad[k], seg[k]
+        if not out[q] and _meets_open_quad(corners, q, seg_a[j, 0], seg_a[j, 1], seg_ab[j, 0], seg_ab[j, 1]):
+            out[q] = True
+
+
+@kernel()
+def _point_segment(px: float, py: float, ax: float, ay: float, dx: float, dy: float) -> float:
+    """Distance [m] from (px, py) to the segment a + t·d, t ∈ [0, 1]."""
+    len2 = dx * dx + dy * dy
+    t = 0.0 if len2 == 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / len2, 0.0), 1.0)
+    return math.hypot(px - ax - t * dx, py - ay - t * dy)
+
+
+@kernel("F3, F2, F2, I1, I1, f8")
+def _least_distance(
+    corners: FloatArray, seg_a: FloatArray, seg_ab: FloatArray, quad: NDArray[np.intp],
+    seg: NDArray[np.intp], cap: float,
+) -> float:  # fmt: skip
+    """min(cap, the least distance [m] over the pairs (quad[k], seg[k])): per pair, the least
+    distance between the quadrilateral's corners and the segment and between the segment's ends
+    and the quadrilateral's edges, which is their distance when they do not cross (two disjoint
+    convex sets are nearest at a vertex of one of them). A pair whose bounding boxes are at least
+    the best distance so far apart is skipped (the boxes' gap is a lower bound)."""
+    best = cap
+    for k in range(quad.shape[0]):
+        q, j = quad[k], seg[k]
+        ax, ay, dx, dy = seg_a[j, 0], seg_a[j, 1], seg_ab[j, 0], seg_ab[j, 1]
+        x0, x1 = min(corners[q, 0, 0], corners[q, 1, 0]), max(corners[q, 0, 0], corners[q, 1, 0])
+        y0, y1 = min(corners[q, 0, 1], corners[q, 1, 1]), max(corners[q, 0, 1], corners[q, 1, 1])
+        for e in range(2, 4):
+            x0, x1 = min(x0, corners[q, e, 0]), max(x1, corners[q, e, 0])
+            y0, y1 = min(y0, corners[q, e, 1]), max(y1, corners[q, e, 1])
+        gx = max(x0 - max(ax, ax + dx), min(ax, ax + dx) - x1, 0.0)
+        gy = max(y0 - max(ay, ay + dy), min(ay, ay + dy) - y1, 0.0)
+        if gx * gx + gy * gy >= best * best:
+            continue
+        for e in range(4):
+            f = (e + 1) % 4
+            cx, cy = corners[q, e, 0], corners[q, e, 1]
+            ex, ey = corners[q, f, 0] - cx, corners[q, f, 1] - cy
+            best = min(best, _point_segment(cx, cy, ax, ay, dx, dy))
+            best = min(best, _point_segment(ax, ay, cx, cy, ex, ey))
+            best = min(best, _point_segment(ax + dx, ay + dy, cx, cy, ex, ey))
+    return best
+
+
+@kernel("F3, i8, f8, F2")
+def _chunk_boxes(corners: FloatArray, size: int, margin: float, out: FloatArray) -> None:
+    """out[:, i] = (x0, y0, x1, y1): the axis-aligned box of the corners of quadrilaterals
+    i·size … (i + 1)·size − 1 (those that exist), grown by ``margin`` [m]."""
+    for i in range(out.shape[1]):
+        x0, y0, x1, y1 = math.inf, math.inf, -math.inf, -math.inf
+        for q in range(i * size, min((i + 1) * size, corners.shape[0])):
+            for e in range(4):
+                x0, x1 = min(x0, corners[q, e, 0]), max(x1, corners[q, e, 0])
+                y0, y1 = min(y0, corners[q, e, 1]), max(y1, corners[q, e, 1])
+        out[0, i], out[1, i], out[2, i], out[3, i] = x0 - margin, y0 - margin, x1 + margin, y1 + margin
+
+
+def _chunk_pairs(quads: FloatArray, region: Region, margin: float) -> tuple[IntArray, IntArray]:
+    """(quadrilateral, boundary segment) pairs holding every segment of ∂G within ``margin`` [m] of a
+    quadrilateral of ``quads`` (n, 4, 2): CHUNK consecutive ones share the axis-aligned box of their
+    corners, grown by the margin, in :meth:`Region.near_boxes`."""
+    n = len(quads)
+    m = -(-n // CHUNK)
+    box = np.empty((4, m))
+    _chunk_boxes(quads, CHUNK, margin, box)
+    chunk, seg = region.near_boxes(box[0], box[1], box[2], box[3])
+    quad = (chunk[:, None] * CHUNK + np.arange(CHUNK)).ravel()
+    seg = np.repeat(seg, CHUNK)
+    keep = quad < n
+    return quad[keep], seg[keep]
+
+
+def quads_inside(quads: FloatArray, region: Region) -> NDArray[np.bool_]:
+    """Per convex quadrilateral of ``quads`` (n, 4, 2), counter-clockwise: Q ⊆ G, shown without GEOS
+    (no segment of ∂G meets the open quadrilateral, :func:`_meets_open_quad`, and its centroid lies in
+    G: the open quadrilateral is connected, so it is then in G's interior). False where that is not
+    shown (G's own test decides those)."""
+    n = len(quads)
+    met = np.zeros(n, dtype=bool)
+    if n == 0:
+        return met
+    segs = region.segments
+    c = np.ascontiguousarray(quads, dtype=np.float64)
+    quad, seg = _chunk_pairs(c, region, 0.0)
+    _mark_quads_met(c, segs.a, segs.ab, quad, seg, met)
+    x = 0.25 * (c[:, 0, 0] + c[:, 1, 0] + c[:, 2, 0] + c[:, 3, 0])
+    y = 0.25 * (c[:, 0, 1] + c[:, 1, 1] + c[:, 2, 1] + c[:, 3, 1])
+    return ~met & shapely.contains_xy(region.geom, x, y)
+
+
+def bellows_clearance(quads: FloatArray, region: Region, cap: float) -> float:
+    """The least distance [m] of the bellows ``quads`` (n, 4, 2), each inside G (:func:`bellows_depth`
+    0), to ∂G, or ``cap`` [m] if none is nearer: the pairs of :func:`_chunk_pairs` within the cap,
+    measured exactly (:func:`_least_distance`). With an infinite cap, the margin grows from 1 m
+    until a pair is found, and once more to the distance found, so the result is exact."""
+    segs = region.segments
+    if len(quads) == 0 or not len(segs.a) or not cap > 0:
+        return cap
+    c = np.ascontiguousarray(quads, dtype=np.float64)
+    margin = cap if math.isfinite(cap) else 1.0
+    while True:
+        quad, seg = _chunk_pairs(c, region, margin)
+        if quad.size:
+            d = float(_least_distance(c, segs.a, segs.ab, quad, seg, math.inf if math.isinf(cap) else cap))
+            if d <= margin or math.isfinite(cap):
+                return min(cap, d)
+            margin = d  # every segment nearer than d is among the next pairs
+        elif math.isfinite(cap):
+            return cap
+        else:
+            margin *= 4.0
+
+
+def bellows_depth(quads: FloatArray, region: Region, tolerance: float) -> tuple[Depth, NDArray[np.intp]]:
+    """δ(bellows, G) [m] over the bellows ``quads`` (n, 4, 2): 0 when all lie in G (shown by
+    :func:`quads_inside`, or by GEOS for those it does not show), else an upper bound certified to
+    0.1 mm by doubling and bisecting r until every polygon lies in G ⊕ r (GEOS buffers); and the
+    indices of the bellows not inside G ⊕ ``tolerance``."""
+    out = np.flatnonzero(~quads_inside(quads, region))
+    if out.size == 0:
+        return Depth(0.0, None, None), out
+    polys = np.empty(len(quads), dtype=object)
+    polys[out] = shapely.polygons(quads[out])
+    out = out[~shapely.contains(region.geom, polys[out])]
     if out.size == 0:
         return Depth(0.0, None, None), out
     bad, _ = not_within(polys, out, region.geom, tolerance)
@@ -170,21 +321,3 @@ def bellows_depth(
     p = shapely.point_on_surface(shapely.difference(polys[worst], region.geom))
     point = None if p.is_empty else (float(p.x), float(p.y))
     return Depth(hi, worst, point), bad
-
-
-def bellows_clearance(polys: NDArray[np.object_], boundary: BaseGeometry, cap: float) -> float:
-    """The smallest distance [m] of the bellows ``polys`` to ``boundary`` (allowed space's boundary),
-    or ``cap`` [m] if none is nearer: only the bellows within ``cap`` of the boundary (an STR-tree
-    query) are measured exactly."""
-    if len(polys) == 0 or boundary.is_empty or not cap > 0:
-        return cap
-    xmin, ymin, xmax, ymax = shapely.total_bounds(polys)
-    m = min(cap, 1.0) + 1e-3
-    local = shapely.intersection(boundary, shapely.box(xmin - m, ymin - m, xmax + m, ymax + m))
-    if local.is_empty:
-        return cap
-    parts = shapely.get_parts(local)
-    near = np.unique(shapely.STRtree(polys).query(parts, predicate="dwithin", distance=cap)[1])
-    if near.size == 0:
-        return cap
-    return min(cap, float(np.min(shapely.distance(polys[near], local))))

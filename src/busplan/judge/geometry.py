@@ -7,7 +7,7 @@ uniform grid of the same midpoints (box queries: a segment of half-length ≤ h 
 midpoint in the box grown by h).
 
 **Rectangles against a region (numpy, no GEOS polygon per pose).** A bus rectangle P at a pose is tested
-against the segments of ∂G near it: consecutive poses are taken in chunks of ``_CHUNK``, each chunk's
+against the segments of ∂G near it: consecutive poses are taken in chunks of ``CHUNK``, each chunk's
 rectangles lie in one oriented box, and the grid gives the segments within a margin of each box.
 For a segment [a, b] and a rectangle with centre o, axes e₁, e₂ and half sides A, B, write
 p = (a − o)·(e₁, e₂), d = (b − a)·(e₁, e₂) in the rectangle's frame:
@@ -53,7 +53,7 @@ _CHORD_FACTOR = math.cos(math.pi / (4 * _QUAD_SEGS))  # buffer(r) ⊇ true buffe
 _EDGE_SAMPLE = 0.5  # spacing of the edge points that give a lower bound of a depth [m]
 _PIECE = 1.0  # boundaries are cut into pieces ≤ this for the exact point-to-segment distance [m]
 _CLIP_MARGIN = 0.05  # extra margin when clipping a region around the polygons it is tested against [m]
-_CHUNK = 16  # consecutive poses whose rectangles share one box in the boundary-segment query
+CHUNK = 16  # consecutive poses whose rectangles share one box in the boundary-segment query
 _BOX_SLACK = 1e-9  # a chunk's box is grown by this, so that rounding never drops a touching segment [m]
 _BOUND_SLACK = 1e-9  # a depth bound within this of the lower bound (rounding) certifies it [m]
 _FAR = 1e-9  # a boundary piece this close to the far edges of a rectangle touches them [m]
@@ -349,9 +349,9 @@ class Rects:
         """Chunk boxes: centre x, y, axes cos, sin, half sides (each chunk's rectangles lie inside)."""
         if self._box_cache is None:
             n = len(self)
-            m = -(-n // _CHUNK)
-            pts = self.corners[np.minimum(np.arange(m * _CHUNK), n - 1)].reshape(m, 4 * _CHUNK, 2)
-            k = np.minimum(np.arange(m) * _CHUNK + _CHUNK // 2, n - 1)
+            m = -(-n // CHUNK)
+            pts = self.corners[np.minimum(np.arange(m * CHUNK), n - 1)].reshape(m, 4 * CHUNK, 2)
+            k = np.minimum(np.arange(m) * CHUNK + CHUNK // 2, n - 1)
             c, s = self.cos[k][:, None], self.sin[k][:, None]
             u = pts[..., 0] * c + pts[..., 1] * s
             w = -pts[..., 0] * s + pts[..., 1] * c
@@ -386,8 +386,8 @@ class Rects:
 
     def _expand(self, chunk: IntArray, seg: IntArray, margin: float) -> Pairs:
         """Each (chunk, segment) pair as the pairs of the chunk's rectangles with the segment."""
-        rect = (chunk[:, None] * _CHUNK + np.arange(_CHUNK)).ravel()
-        seg = np.repeat(seg, _CHUNK)
+        rect = (chunk[:, None] * CHUNK + np.arange(CHUNK)).ravel()
+        seg = np.repeat(seg, CHUNK)
         inside = rect < len(self)
         return Pairs(rect[inside], seg[inside], margin)
 

@@ -692,7 +692,8 @@ def _verify_articulated(
 ) -> Verdict:  # fmt: skip
     """:func:`verify` for an articulated bus: the rear section's heading integrated along the samples
     (:func:`busplan.judge.articulated.rear_headings`), each section's body and low part measured as a
-    rigid bus's, the bellows with GEOS, and the articulation checked."""
+    rigid bus's, the bellows as convex quadrilaterals (GEOS where that test cannot show them inside),
+    and the articulation checked."""
     sx, sy, sh, ss, curv, first = _sample(x, y, heading, arcs, spacing)
     th2, arrived = rear_headings(bus, sh, ss, curv, first, phi)
     sec = Sections.at(bus, sx, sy, sh, th2)
@@ -706,21 +707,18 @@ def _verify_articulated(
         pens.append(pen)
         clearances.append(clearance)
     _on_time(deadline, "obstacle space")
-    polys = sec.bellows_polygons(np.arange(len(sx)))
-    b_pen, _ = bellows_depth(polys, allowed, tolerance)
+    b_pen, _ = bellows_depth(sec.bellows, allowed, tolerance)
     if b_pen.value > tolerance and b_pen.pose is not None:
         problems.append(
             f"bellows penetrates obstacle space by {b_pen.value:.3f} m {front.where(b_pen.pose, b_pen.point)}"
         )
     pens.append(b_pen)
-    clearances.append(
-        0.0 if b_pen.value > 0 else bellows_clearance(polys, allowed.geom.boundary, min(clearances))
-    )
+    clearances.append(0.0 if b_pen.value > 0 else bellows_clearance(sec.bellows, allowed, min(clearances)))
     for part, samples in (("front section ", front), ("rear section ", rear)):
         wheel, pairs = _drivable_space(samples, drivable, tolerance, require_wheels, problems, part)
         wheels.append(wheel)
         near.append(pairs)
-    b_wheel, _ = bellows_depth(polys, drivable, tolerance)
+    b_wheel, _ = bellows_depth(sec.bellows, drivable, tolerance)
     if require_wheels and b_wheel.value > tolerance and b_wheel.pose is not None:
         problems.append(
             f"bellows leaves drivable space by {b_wheel.value:.3f} m "
@@ -744,7 +742,7 @@ def _verify_articulated(
     if report:
 
         def measure() -> tuple[float, float]:
-            return _articulated_report(bus, front, rear, sec, polys, drivable, near)
+            return _articulated_report(bus, front, rear, sec, drivable, near)
 
         figures = ReportFigures(measure)
     verdict = _verdict(bool(safe), pen, min(clearances), wheel, kin, problems, figures)
@@ -781,8 +779,8 @@ def _articulation_problems(
 
 
 def _articulated_report(
-    bus: ArticulatedBus, front: _Samples, rear: _Samples, sec: Sections, polys: NDArray[np.object_],
-    drivable: Region, near: list[Pairs],
+    bus: ArticulatedBus, front: _Samples, rear: _Samples, sec: Sections, drivable: Region,
+    near: list[Pairs],
 ) -> tuple[float, float]:  # fmt: skip
     """(max_overhang_exit [m], swept_area_outside_drivable [m²]) of the whole articulated bus: the
     deeper body exit of the two sections, and the area outside drivable space of the union of the two
@@ -797,7 +795,7 @@ def _articulated_report(
         curvature = _step_curvature(x, y, heading)
         regions.append(swept_region(samples.bodies, x, y, heading, curvature, outline, off_road))
         if off_road.any():
-            regions.append(shapely.union_all(polys[off_road]))
+            regions.append(shapely.union_all(sec.bellows_polygons(np.flatnonzero(off_road))))
     swept = shapely.union_all(regions)
     return max(exits), float(shapely.area(shapely.difference(swept, drivable.geom)))
 
