@@ -399,6 +399,44 @@ def test_body_feet_are_the_projections_of_the_body_points(path: ReferencePath, s
     assert_projection(path, p.reshape(-1, 2), s_hat.ravel(), e_hat.ravel())
 
 
+@FAST
+@given(path=smooth_paths(max_turn=None), seed=st.integers(0, 2**32 - 1))
+def test_section_feet_are_the_projections_of_the_rear_section_points(path: ReferencePath, seed: int) -> None:
+    """section_feet(s, e_y, e_ψ, φ, d, points) against the same computed step by step: the middle
+    axle's Cartesian pose, the joint d behind it, its hinted projection, the rear section's points
+    rotated onto the joint at θ − φ, their hinted projections (to_road_with_tangent) and
+    cos φ_loc = cos(θ − φ − ψ(ŝ)) from the headings, also on the extensions."""
+    rng = np.random.default_rng(seed)
+    n, d = 30, 1.6
+    s = rng.uniform(-5.0, path.length + 5.0, n)
+    e_y = rng.uniform(-1.5, 1.5, n)
+    e_psi = rng.uniform(-0.4, 0.4, n)
+    phi = rng.uniform(-0.6, 0.6, n)
+    px = np.array([-0.5, -3.0, -6.0, -9.0, -0.5, -9.0])
+    py = np.array([1.27, -1.27, 1.27, -1.27, -1.27, 0.0])
+    s_hat, e_hat, cos_phi = path.section_feet(s, e_y, e_psi, phi, d, px, py)
+    xy = path.to_cartesian(s, e_y)
+    th = path.heading(s) + e_psi
+    joint = xy - d * np.stack([np.cos(th), np.sin(th)], axis=-1)
+    s_j, _, tangent = path.to_road_with_tangent(joint, s - d * np.cos(e_psi))
+    th2 = th - phi
+    c, sn = np.cos(th2)[:, None], np.sin(th2)[:, None]
+    p = np.stack([joint[:, :1] + c * px - sn * py, joint[:, 1:] + sn * px + c * py], axis=-1)
+    rel = th2 - np.arctan2(tangent[:, 1], tangent[:, 0])
+    hint = s_j[:, None] + px * np.cos(rel)[:, None] - py * np.sin(rel)[:, None]
+    s_ref, e_ref, _ = path.to_road_with_tangent(p, hint)
+    np.testing.assert_allclose(s_hat, s_ref, atol=1e-9)
+    np.testing.assert_allclose(e_hat, e_ref, atol=1e-9)
+    np.testing.assert_allclose(cos_phi, np.cos(th2[:, None] - path.heading(s_hat)), atol=1e-9)
+    assert_projection(path, p.reshape(-1, 2), s_hat.ravel(), e_hat.ravel())
+
+
+def test_section_feet_reject_non_finite_states() -> None:
+    path = ReferencePath.from_points([(0.0, 0.0), (10.0, 0.0), (20.0, 2.0)])
+    with pytest.raises(GeometryError, match="phi must be finite"):
+        path.section_feet([1.0], [0.0], [0.0], [np.inf], 1.6, [0.0], [1.0])
+
+
 def test_body_feet_reject_non_finite_states() -> None:
     path = ReferencePath.from_points([(0.0, 0.0), (10.0, 0.0), (20.0, 2.0)])
     with pytest.raises(GeometryError, match="e_y must be finite"):

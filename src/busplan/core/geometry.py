@@ -338,6 +338,36 @@ class ReferencePath:
         )  # fmt: skip
         return out[0], out[1], out[2]
 
+    def section_feet(
+        self, s: ArrayLike, e_y: ArrayLike, e_psi: ArrayLike, phi: ArrayLike, joint_offset: float,
+        px: ArrayLike, py: ArrayLike,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:  # fmt: skip
+        """T of rear-section points (px, py) (P,) [m] of an articulated bus, in the joint frame (x along
+        the rear section), with the middle axle at road states (s, e_y, e_ψ) (N,), articulation φ (N,)
+        [rad] and the joint ``joint_offset`` d [m] behind the middle axle → (ŝ, ê_y, cos φ_loc), each
+        (N, P): the joint J = M − d t(θ) projected from s − d cos e_ψ, each point at
+        p = J + R(θ − φ) q projected from the hint ŝ_J + x_q cos(θ − φ − ψ(ŝ_J)) − y_q sin(…), and
+        φ_loc the rear section's heading relative to the road at ŝ. One compiled pass
+        (:func:`_section_feet`); equal to rounding to :meth:`to_road_with_tangent` of the Cartesian
+        points.
+
+        Raises :class:`GeometryError` for non-finite states, points or offset."""
+        arrays = [np.ascontiguousarray(v, dtype=np.float64).ravel() for v in (s, e_y, e_psi, phi, px, py)]
+        for name, a in zip(("s", "e_y", "e_psi", "phi", "px", "py"), arrays, strict=True):
+            if not np.isfinite(a).all():
+                raise GeometryError(f"{name} must be finite")
+        if not math.isfinite(joint_offset):
+            raise GeometryError("joint_offset must be finite")
+        s_, ey, ep, ph, qx, qy = arrays
+        if not (len(s_) == len(ey) == len(ep) == len(ph) and len(qx) == len(qy)):
+            raise GeometryError("s, e_y, e_psi, phi must have one length and px, py another")
+        out = [np.empty((len(s_), len(qx))) for _ in range(3)]
+        _section_feet(
+            self._tab, self._t.h, self.length, self._ends,
+            s_, ey, ep, ph, float(joint_offset), qx, qy, _MAX_ITERATIONS, *out,
+        )  # fmt: skip
+        return out[0], out[1], out[2]
+
     def _project(
         self, px: FloatArray, py: FloatArray, s: FloatArray, iterations: int, more: int = 0
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -620,6 +650,48 @@ def _body_feet(
             hint = s[i] + px[k] * ce - py[k] * se
             sh, eh, tx, ty = _foot(tab, h, length, ends, qx, qy, hint, max_steps)
             s_hat[i, k], e_hat[i, k], cos_phi[i, k] = sh, eh, c * tx + sn * ty
+
+
+@kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, f8, F1, F1, i8, F2, F2, F2")
+def _section_feet(
+    tab: FloatArray,
+    h: float,
+    length: float,
+    ends: tuple[float, ...],
+    s: FloatArray,
+    e_y: FloatArray,
+    e_psi: FloatArray,
+    phi: FloatArray,
+    d: float,
+    px: FloatArray,
+    py: FloatArray,
+    max_steps: int,
+    s_hat: FloatArray,
+    e_hat: FloatArray,
+    cos_phi: FloatArray,
+) -> None:
+    """:meth:`ReferencePath.section_feet`, station by station: the middle axle M = γ(s_i) + e_y,i n(s_i)
+    with heading θ_i = ψ(s_i) + e_ψ,i, the joint J = M − d (cos θ_i, sin θ_i) and its foot s_J
+    (from s_i − d cos e_ψ,i), the rear section's heading θ₂ = θ_i − φ_i; each point q at
+    p = J + R(θ₂) q, projected from the hint s_J + x_q cos(θ₂ − ψ(s_J)) − y_q sin(θ₂ − ψ(s_J));
+    cos φ = (cos θ₂, sin θ₂)·τ(ŝ)."""
+    for i in range(s.shape[0]):
+        gx, gy, dx, dy, _, _, _, _ = _spline_point(tab, h, length, ends, s[i])
+        speed = math.sqrt(dx * dx + dy * dy)
+        cx, cy = dx / speed, dy / speed  # (cos ψ, sin ψ)
+        ce, se = math.cos(e_psi[i]), math.sin(e_psi[i])
+        c, sn = cx * ce - cy * se, cy * ce + cx * se  # (cos θ, sin θ)
+        jx, jy = gx - e_y[i] * cy - d * c, gy + e_y[i] * cx - d * sn
+        sj, _, tx, ty = _foot(tab, h, length, ends, jx, jy, s[i] - d * ce, max_steps)
+        cp, sp = math.cos(phi[i]), math.sin(phi[i])
+        c2, s2 = c * cp + sn * sp, sn * cp - c * sp  # (cos θ₂, sin θ₂)
+        cj, sjn = c2 * tx + s2 * ty, s2 * tx - c2 * ty  # cos, sin of θ₂ − ψ(s_J)
+        for k in range(px.shape[0]):
+            qx = jx + c2 * px[k] - s2 * py[k]
+            qy = jy + s2 * px[k] + c2 * py[k]
+            hint = sj + px[k] * cj - py[k] * sjn
+            sh, eh, ux, uy = _foot(tab, h, length, ends, qx, qy, hint, max_steps)
+            s_hat[i, k], e_hat[i, k], cos_phi[i, k] = sh, eh, c2 * ux + s2 * uy
 
 
 @kernel("F2, f8, f8, ENDS, f8")

@@ -66,23 +66,6 @@ class SectionPoints:
         )  # fmt: skip
 
 
-def joint_states(
-    path: ReferencePath,
-    bus: ArticulatedBus,
-    s: FloatArray,
-    e_y: FloatArray,
-    e_psi: FloatArray,
-    phi: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Road states (s_J [m], e_J [m], heading error of the rear section e_ψ − φ + ψ_r(s) − ψ_r(s_J)
-    [rad]) of the joint for middle-axle states (s, e_y, e_ψ) and articulation φ (each (N,))."""
-    m = path.to_cartesian(s, e_y)
-    th = path.heading(s) + e_psi
-    j = m - bus.joint_offset * np.stack([np.cos(th), np.sin(th)], axis=-1)
-    s_j, e_j = path.to_road(j, s - bus.joint_offset * np.cos(e_psi))
-    return s_j, e_j, th - phi - path.heading(s_j)
-
-
 def articulated_offsets(
     path: ReferencePath,
     bus: ArticulatedBus,
@@ -107,9 +90,8 @@ def articulated_offsets(
         a[:, front] = np.cos(ep)[:, None] / k
         b[:, front] = px[front][None, :] / k
     if rear.any():
-        s_j, e_j, ep_j = joint_states(path, bus, s, ey, ep, ph)
         qx = px[rear]
-        sh, eh, cos_loc = path.body_feet(s_j, e_j, ep_j, qx, py[rear])
+        sh, eh, cos_loc = path.section_feet(s, ey, ep, ph, bus.joint_offset, qx, py[rear])
         k = np.maximum(cos_loc, 0.05)
         s_hat[:, rear], e_hat[:, rear] = sh, eh
         a[:, rear] = np.cos(ep - ph)[:, None] / k
