@@ -20,7 +20,8 @@ facing across the road (cos φ_loc ≤ 0.05) has its partials clipped at 1/0.05,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,7 +51,15 @@ class SectionPoints:
         cls, bus: ArticulatedBus, edge_points: int, face_points: int, wheelbase_points: int
     ) -> SectionPoints:
         """The points of ``bus`` at the densities of the rigid bus's settings (see
-        :meth:`ArticulatedBus.section_points`)."""
+        :meth:`ArticulatedBus.section_points`), read-only arrays, made once per bus and densities
+        (every plan of one bus asks for the same)."""
+        return _section_points(bus, edge_points, face_points, wheelbase_points)
+
+    @classmethod
+    def _make(
+        cls, bus: ArticulatedBus, edge_points: int, face_points: int, wheelbase_points: int
+    ) -> SectionPoints:
+        """:meth:`of`, made anew."""
         (bf, br), (wf, wr), (cf, cr) = (
             bus.section_points(edge_points, face_points),
             bus.low_points(wheelbase_points),
@@ -64,6 +73,23 @@ class SectionPoints:
             PointSet.concat(bf, br), rear(bf, br), PointSet.concat(wf, wr), rear(wf, wr),
             PointSet.concat(cf, cr), rear(cf, cr),
         )  # fmt: skip
+
+
+@lru_cache(maxsize=16)
+def _section_points(
+    bus: ArticulatedBus, edge_points: int, face_points: int, wheelbase_points: int
+) -> SectionPoints:
+    """:meth:`SectionPoints.of`, kept: the point sets with their arrays made read-only."""
+    pts = SectionPoints._make(bus, edge_points, face_points, wheelbase_points)
+    for points, rear in (
+        (pts.body, pts.body_rear),
+        (pts.wheels, pts.wheels_rear),
+        (pts.corners, pts.corners_rear),
+    ):
+        rear.setflags(write=False)
+        for f in fields(PointSet):
+            getattr(points, f.name).setflags(write=False)
+    return pts
 
 
 def articulated_offsets(
