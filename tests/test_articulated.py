@@ -183,7 +183,7 @@ def test_offset_partials_match_the_exact_fixed_station_offset(rear: bool) -> Non
         else [(8.7, 1.275), (-2.3, -1.275), (3.0, 1.275)]
     )
     px, py = np.array([q[0] for q in qs]), np.array([q[1] for q in qs])
-    off = articulated_offsets(path, BUS, s, z, px, py, np.full(3, rear))
+    off = articulated_offsets(path, BUS, s, z, px, py, np.full(3, rear), projection=False)
     assert off.c is not None
     h = 1e-6
     for i in range(3):
@@ -204,6 +204,38 @@ def test_offset_partials_match_the_exact_fixed_station_offset(rear: bool) -> Non
                 assert got == pytest.approx(want, abs=1e-5), (i, k, j)
         if not rear:
             assert np.all(off.c[i] == 0.0)
+
+
+@pytest.mark.parametrize("rear", [False, True])
+def test_offset_partials_are_the_gradient_of_the_projection(rear: bool) -> None:
+    """The default partials (a, b, c) against central differences of the point's own projection, its
+    station free, of the Cartesian point built here (point_of), at states turned against the road."""
+    path = curvy_path()
+    s = np.array([30.0, 55.0, 80.0])
+    z = np.array([[0.4, 0.25, 0.3], [-0.3, -0.3, -0.5], [0.1, 0.1, 0.7]])
+    qs = (
+        [(-7.6, 1.275), (-5.0, -1.275), (0.5, 1.275)]
+        if rear
+        else [(8.7, 1.275), (-2.3, -1.275), (3.0, 1.275)]
+    )
+    px, py = np.array([q[0] for q in qs]), np.array([q[1] for q in qs])
+    off = articulated_offsets(path, BUS, s, z, px, py, np.full(3, rear))
+    line = articulated_offsets(path, BUS, s, z, px, py, np.full(3, rear), projection=False)
+    assert off.c is not None and line.c is not None
+    assert np.array_equal(off.e_hat, line.e_hat)
+    h = 1e-6
+    for i in range(3):
+        for k, q in enumerate(qs):
+            for j, got in enumerate((off.a[i, k], off.b[i, k], off.c[i, k])):
+                dz = np.zeros(3)
+                dz[j] = h
+                pp, _ = point_of(path, s[i], z[i] + dz, q, rear)
+                pm, _ = point_of(path, s[i], z[i] - dz, q, rear)
+                hint = np.array([off.s_hat[i, k]])
+                e_plus, e_minus = path.to_road(pp[None, :], hint)[1][0], path.to_road(pm[None, :], hint)[1][0]
+                want = (e_plus - e_minus) / (2 * h)
+                assert got == pytest.approx(float(want), abs=1e-5), (i, k, j)
+    assert np.max(np.abs(off.b - line.b)) > 0.1  # turned against the road: not the fixed-station line's
 
 
 # ---------------------------------------------------------------------- judge

@@ -109,6 +109,16 @@ class Road:
         b = (f(s, e_y, e_psi + h, xq, yq, s_fixed) - f(s, e_y, e_psi - h, xq, yq, s_fixed)) / (2 * h)
         return a, b
 
+    def projection_partials(
+        self, s: float, e_y: float, e_psi: float, xq: float, yq: float, h: float = 1e-6
+    ) -> tuple[float, float]:
+        """Brute-force central differences (a, b) = ∂ê_y/∂(e_y, e_ψ) of the point's own projection
+        (its station free)."""
+        f = self.exact
+        a = (f(s, e_y + h, e_psi, xq, yq)[1] - f(s, e_y - h, e_psi, xq, yq)[1]) / (2 * h)
+        b = (f(s, e_y, e_psi + h, xq, yq)[1] - f(s, e_y, e_psi - h, xq, yq)[1]) / (2 * h)
+        return a, b
+
 
 STRAIGHT = Road(0)
 CURVES = (Road(+1), Road(-1))  # κ = ±0.1 1/m
@@ -333,6 +343,27 @@ def test_partials_match_a_brute_force_central_difference(road: Road, name: str) 
             a, b = road.fixed_station_partials(*state, xs[j], ys[j])
             assert got.a[0, j] == pytest.approx(a, rel=1e-4, abs=1e-4)
             assert got.b[0, j] == pytest.approx(b, rel=1e-4, abs=1e-4)
+
+
+@pytest.mark.parametrize("road", (STRAIGHT, *CURVES), ids=["straight", "left", "right"])
+def test_projection_partials_are_the_gradient_of_the_projection(road: Road) -> None:
+    """ExactProjection's closed form (a = cos(ē_ψ − φ), b = x_q cos φ − y_q sin φ) against a central
+    difference of the analytic T with the station free, at states turned up to 0.4 rad against the
+    road; every edge, face and corner point. Where the bus is turned, these differ from the
+    fixed-station partials by a first-order amount."""
+    sp = spec("projection")
+    xs, ys = sp.points.x, sp.points.y
+    differ = 0.0
+    for state in random_states(3, seed=7, e_psi=0.4):
+        got = offsets(sp.model, road, state, xs, ys)
+        line = offsets(ExactLine(), road, state, xs, ys)
+        for j in range(len(xs)):
+            a, b = road.projection_partials(*state, xs[j], ys[j])
+            assert got.a[0, j] == pytest.approx(a, rel=1e-4, abs=1e-4)
+            assert got.b[0, j] == pytest.approx(b, rel=1e-4, abs=1e-4)
+        assert np.array_equal(got.e_hat, line.e_hat)
+        differ = max(differ, float(np.max(np.abs(got.b - line.b))))
+    assert differ > 0.5  # [m/rad]: not the fixed-station partials
 
 
 def test_exact_partials_agree_with_finite_differences_where_the_curvature_changes() -> None:

@@ -386,7 +386,7 @@ def test_body_feet_are_the_projections_of_the_body_points(path: ReferencePath, s
     e_psi = rng.uniform(-0.4, 0.4, n)
     px = np.array([-2.7, 0.0, 3.0, 6.0, 9.3, -2.7, 9.3])
     py = np.array([1.27, 1.27, -1.27, 1.27, -1.27, -1.27, 0.0])
-    s_hat, e_hat, cos_phi = path.body_feet(s, e_y, e_psi, px, py)
+    s_hat, e_hat, cos_phi, sin_phi = path.body_feet(s, e_y, e_psi, px, py)
     xy = path.to_cartesian(s, e_y)
     th = path.heading(s) + e_psi
     c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
@@ -396,6 +396,7 @@ def test_body_feet_are_the_projections_of_the_body_points(path: ReferencePath, s
     np.testing.assert_allclose(s_hat, s_ref, atol=1e-9)
     np.testing.assert_allclose(e_hat, e_ref, atol=1e-9)
     np.testing.assert_allclose(cos_phi, np.cos(th[:, None] - path.heading(s_hat)), atol=1e-9)
+    np.testing.assert_allclose(sin_phi, np.sin(th[:, None] - path.heading(s_hat)), atol=1e-9)
     assert_projection(path, p.reshape(-1, 2), s_hat.ravel(), e_hat.ravel())
 
 
@@ -414,7 +415,7 @@ def test_section_feet_are_the_projections_of_the_rear_section_points(path: Refer
     phi = rng.uniform(-0.6, 0.6, n)
     px = np.array([-0.5, -3.0, -6.0, -9.0, -0.5, -9.0])
     py = np.array([1.27, -1.27, 1.27, -1.27, -1.27, 0.0])
-    s_hat, e_hat, cos_phi = path.section_feet(s, e_y, e_psi, phi, d, px, py)
+    s_hat, e_hat, cos_phi, sin_phi = path.section_feet(s, e_y, e_psi, phi, d, px, py)
     xy = path.to_cartesian(s, e_y)
     th = path.heading(s) + e_psi
     joint = xy - d * np.stack([np.cos(th), np.sin(th)], axis=-1)
@@ -428,6 +429,7 @@ def test_section_feet_are_the_projections_of_the_rear_section_points(path: Refer
     np.testing.assert_allclose(s_hat, s_ref, atol=1e-9)
     np.testing.assert_allclose(e_hat, e_ref, atol=1e-9)
     np.testing.assert_allclose(cos_phi, np.cos(th2[:, None] - path.heading(s_hat)), atol=1e-9)
+    np.testing.assert_allclose(sin_phi, np.sin(th2[:, None] - path.heading(s_hat)), atol=1e-9)
     assert_projection(path, p.reshape(-1, 2), s_hat.ravel(), e_hat.ravel())
 
 

@@ -154,8 +154,10 @@ def _load(v: Sequence[float] | None) -> str:
 _STRATEGY_TEXT = {
     "arc-circle": "the paper: exact ê_y = T(p̂) of edge, face, wheelbase and corner points, partials from "
     "the arc-circle (eqs. 2–5); wheelbase rows and overhang cost",
-    "exact": "the default: the same exact constant term, the exact partials of the fixed-station "
-    "offset in closed form (a = cos ē_ψ/cos φ, b = x_q/cos φ)",
+    "projection": "the default: the same exact constant term, the gradient of the exact projection of "
+    "each point (a = cos(ē_ψ − φ), b = x_q cos φ − y_q sin φ)",
+    "exact": "the same exact constant term, the exact partials of the fixed-station offset in closed "
+    "form (a = cos ē_ψ/cos φ, b = x_q/cos φ)",
     "finite-difference": "the same exact constant term, partials by central differences of T",
     "lima2017": "Lima et al. 2017: the 12 corners of rear overhang, wheelbase and front overhang, each "
     "part's edges as straight lines in the road frame at the grid stations just outside its corners",

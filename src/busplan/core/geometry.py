@@ -315,13 +315,13 @@ class ReferencePath:
 
     def body_feet(
         self, s: ArrayLike, e_y: ArrayLike, e_psi: ArrayLike, px: ArrayLike, py: ArrayLike
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """T of vehicle-frame points (px, py) (P,) [m] with the rear axle at road states
-        (s, e_y, e_ψ) (N,) → (ŝ, ê_y, cos φ), each (N, P): the exact projection of every point,
-        started at the hint s + x_q cos e_ψ − y_q sin e_ψ (the point's own stretch of road where
-        the path comes back near itself), and φ the bus's heading relative to the road at ŝ. One
-        compiled pass (:func:`_body_feet`); equal to rounding to :meth:`to_road_with_tangent` of
-        the Cartesian points.
+        (s, e_y, e_ψ) (N,) → (ŝ, ê_y, cos φ, sin φ), each (N, P): the exact projection of every
+        point, started at the hint s + x_q cos e_ψ − y_q sin e_ψ (the point's own stretch of road
+        where the path comes back near itself), and φ the bus's heading relative to the road at ŝ.
+        One compiled pass (:func:`_body_feet`); equal to rounding to :meth:`to_road_with_tangent`
+        of the Cartesian points.
 
         Raises :class:`GeometryError` for non-finite states or points."""
         arrays = [np.ascontiguousarray(v, dtype=np.float64).ravel() for v in (s, e_y, e_psi, px, py)]
@@ -331,21 +331,21 @@ class ReferencePath:
         s_, ey, ep, qx, qy = arrays
         if not (len(s_) == len(ey) == len(ep) and len(qx) == len(qy)):
             raise GeometryError("s, e_y, e_psi must have one length and px, py another")
-        out = [np.empty((len(s_), len(qx))) for _ in range(3)]
+        out = [np.empty((len(s_), len(qx))) for _ in range(4)]
         _body_feet(
             self._tab, self._t.h, self.length, self._ends,
             s_, ey, ep, qx, qy, _MAX_ITERATIONS, *out,
         )  # fmt: skip
-        return out[0], out[1], out[2]
+        return out[0], out[1], out[2], out[3]
 
     def section_feet(
         self, s: ArrayLike, e_y: ArrayLike, e_psi: ArrayLike, phi: ArrayLike, joint_offset: float,
         px: ArrayLike, py: ArrayLike,
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:  # fmt: skip
         """T of rear-section points (px, py) (P,) [m] of an articulated bus, in the joint frame (x along
         the rear section), with the middle axle at road states (s, e_y, e_ψ) (N,), articulation φ (N,)
-        [rad] and the joint ``joint_offset`` d [m] behind the middle axle → (ŝ, ê_y, cos φ_loc), each
-        (N, P): the joint J = M − d t(θ) projected from s − d cos e_ψ, each point at
+        [rad] and the joint ``joint_offset`` d [m] behind the middle axle → (ŝ, ê_y, cos φ_loc,
+        sin φ_loc), each (N, P): the joint J = M − d t(θ) projected from s − d cos e_ψ, each point at
         p = J + R(θ − φ) q projected from the hint ŝ_J + x_q cos(θ − φ − ψ(ŝ_J)) − y_q sin(…), and
         φ_loc the rear section's heading relative to the road at ŝ. One compiled pass
         (:func:`_section_feet`); equal to rounding to :meth:`to_road_with_tangent` of the Cartesian
@@ -361,12 +361,12 @@ class ReferencePath:
         s_, ey, ep, ph, qx, qy = arrays
         if not (len(s_) == len(ey) == len(ep) == len(ph) and len(qx) == len(qy)):
             raise GeometryError("s, e_y, e_psi, phi must have one length and px, py another")
-        out = [np.empty((len(s_), len(qx))) for _ in range(3)]
+        out = [np.empty((len(s_), len(qx))) for _ in range(4)]
         _section_feet(
             self._tab, self._t.h, self.length, self._ends,
             s_, ey, ep, ph, float(joint_offset), qx, qy, _MAX_ITERATIONS, *out,
         )  # fmt: skip
-        return out[0], out[1], out[2]
+        return out[0], out[1], out[2], out[3]
 
     def _project(
         self, px: FloatArray, py: FloatArray, s: FloatArray, iterations: int, more: int = 0
@@ -617,7 +617,7 @@ def _newton_feet(
         )
 
 
-@kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, F1, i8, F2, F2, F2")
+@kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, F1, i8, F2, F2, F2, F2")
 def _body_feet(
     tab: FloatArray,
     h: float,
@@ -632,11 +632,12 @@ def _body_feet(
     s_hat: FloatArray,
     e_hat: FloatArray,
     cos_phi: FloatArray,
+    sin_phi: FloatArray,
 ) -> None:
     """:meth:`ReferencePath.body_feet`, station by station: the rear axle at γ(s_i) + e_y,i n(s_i)
     with heading θ_i = ψ(s_i) + e_ψ,i ((cos ψ, sin ψ) the unit tangent, so no angle is unwrapped),
     each point q at p = rear axle + R(θ_i) q, projected from the hint s_i + x_q cos e_ψ − y_q sin e_ψ;
-    cos φ = (cos θ_i, sin θ_i)·τ(ŝ)."""
+    cos φ = (cos θ_i, sin θ_i)·τ(ŝ), sin φ = τ(ŝ) × (cos θ_i, sin θ_i)."""
     for i in range(s.shape[0]):
         gx, gy, dx, dy, _, _, _, _ = _spline_point(tab, h, length, ends, s[i])
         speed = math.sqrt(dx * dx + dy * dy)
@@ -650,9 +651,10 @@ def _body_feet(
             hint = s[i] + px[k] * ce - py[k] * se
             sh, eh, tx, ty = _foot(tab, h, length, ends, qx, qy, hint, max_steps)
             s_hat[i, k], e_hat[i, k], cos_phi[i, k] = sh, eh, c * tx + sn * ty
+            sin_phi[i, k] = sn * tx - c * ty
 
 
-@kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, f8, F1, F1, i8, F2, F2, F2")
+@kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, f8, F1, F1, i8, F2, F2, F2, F2")
 def _section_feet(
     tab: FloatArray,
     h: float,
@@ -669,12 +671,13 @@ def _section_feet(
     s_hat: FloatArray,
     e_hat: FloatArray,
     cos_phi: FloatArray,
+    sin_phi: FloatArray,
 ) -> None:
     """:meth:`ReferencePath.section_feet`, station by station: the middle axle M = γ(s_i) + e_y,i n(s_i)
     with heading θ_i = ψ(s_i) + e_ψ,i, the joint J = M − d (cos θ_i, sin θ_i) and its foot s_J
     (from s_i − d cos e_ψ,i), the rear section's heading θ₂ = θ_i − φ_i; each point q at
     p = J + R(θ₂) q, projected from the hint s_J + x_q cos(θ₂ − ψ(s_J)) − y_q sin(θ₂ − ψ(s_J));
-    cos φ = (cos θ₂, sin θ₂)·τ(ŝ)."""
+    cos φ = (cos θ₂, sin θ₂)·τ(ŝ), sin φ = τ(ŝ) × (cos θ₂, sin θ₂)."""
     for i in range(s.shape[0]):
         gx, gy, dx, dy, _, _, _, _ = _spline_point(tab, h, length, ends, s[i])
         speed = math.sqrt(dx * dx + dy * dy)
@@ -692,6 +695,7 @@ def _section_feet(
             hint = sj + px[k] * cj - py[k] * sjn
             sh, eh, ux, uy = _foot(tab, h, length, ends, qx, qy, hint, max_steps)
             s_hat[i, k], e_hat[i, k], cos_phi[i, k] = sh, eh, c2 * ux + s2 * uy
+            sin_phi[i, k] = s2 * ux - c2 * uy
 
 
 @kernel("F2, f8, f8, ENDS, f8")

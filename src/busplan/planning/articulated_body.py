@@ -4,18 +4,28 @@ The planner's state at station i is the middle axle's (e_y, e_ψ) and the articu
 section point q (planning frame, origin at the middle axle M) sits at p = M + R(θ) q; a rear section
 point q (joint frame, origin at the joint J = M − d t(θ), x along the rear section) at
 p = J + R(θ − φ) q. The constant term is the exact projection (ŝ, ê_y) = T(p̂) of p at the
-linearisation (the rear points' projection starts from the joint's own foot point). The partials
-are those of the offset at fixed ŝ of the line through p̂ along the point's own section (direction
-t_k, left normal n_k): (n(ŝ)·n_k) dê = n_k·dp, with n(ŝ)·n_k = cos φ_loc, φ_loc the section's heading
-relative to the road at ŝ. Moving M by n(s̄) de_y, turning the whole bus about M by de_ψ and the
-rear section about J by −dφ give
+linearisation (the rear points' projection starts from the joint's own foot point). Moving M by
+n(s̄) de_y, turning the whole bus about M by de_ψ and the rear section about J by −dφ moves p by
+dp = n(s̄) de_y + J(p − M) de_ψ for a front point and dp = n(s̄) de_y + (−d n_θ + J R(θ − φ) q) de_ψ
+− J R(θ − φ) q dφ for a rear one (n_θ the normal of the front section). With φ_loc the point's own
+section's heading relative to the road at ŝ, the partials are either
 
-    front:  a = cos ē_ψ / cos φ_loc,            b = x_q / cos φ_loc,                  c = 0;
-    rear:   a = cos(ē_ψ − φ̄) / cos φ_loc,      b = (x_q − d cos φ̄) / cos φ_loc,      c = −x_q / cos φ_loc,
+- the gradient of the projection (body model "projection", the default; as
+  :class:`busplan.planning.distortion.ExactProjection`): ∇_p ê = n(ŝ), so with
+  w = x_q cos φ_loc − y_q sin φ_loc
+
+      front:  a = cos(ē_ψ − φ_loc),          b = w,                              c = 0;
+      rear:   a = cos(ē_ψ − φ̄ − φ_loc),      b = w − d cos(φ̄ + φ_loc),           c = −w;
+
+- or those of the offset at fixed ŝ of the line through p̂ along the point's own section (direction
+  t_k, left normal n_k; body model "exact", as :class:`busplan.planning.distortion.ExactLine`):
+  (n(ŝ)·n_k) dê = n_k·dp, n(ŝ)·n_k = cos φ_loc, clipped at 0.05 for a point facing across the road,
+
+      front:  a = cos ē_ψ / cos φ_loc,            b = x_q / cos φ_loc,                  c = 0;
+      rear:   a = cos(ē_ψ − φ̄) / cos φ_loc,      b = (x_q − d cos φ̄) / cos φ_loc,      c = −x_q / cos φ_loc,
 
 with c = ∂ê_y/∂φ [m/rad] (x_q < 0 behind the joint, so c > 0: the rear section swings left as φ
-grows). For the front section these are :class:`busplan.planning.distortion.ExactLine`'s. A point
-facing across the road (cos φ_loc ≤ 0.05) has its partials clipped at 1/0.05, as there.
+grows).
 """
 
 from __future__ import annotations
@@ -100,27 +110,42 @@ def articulated_offsets(
     px: FloatArray,
     py: FloatArray,
     rear: BoolArray,
+    projection: bool = True,
 ) -> PointOffsets:
     """Offsets (ŝ, ê_y, a, b, c) (N, P) of points (px, py) (P,) — rear-section points (``rear``) in
     the joint frame, the others in the planning frame — with the middle axle at stations s (N,) and
-    states z (N, 3) = (e_y, e_ψ, φ) (module docstring)."""
+    states z (N, 3) = (e_y, e_ψ, φ): the gradient of the projection, or with ``projection`` False
+    the fixed-station line's partials (module docstring)."""
     ey, ep, ph = z[:, 0], z[:, 1], z[:, 2]
     n, p = len(s), len(px)
     s_hat, e_hat = np.empty((n, p)), np.empty((n, p))
     a, b, c = np.empty((n, p)), np.empty((n, p)), np.zeros((n, p))
+    d = bus.joint_offset
     front = ~rear
     if front.any():
-        sh, eh, cos_loc = path.body_feet(s, ey, ep, px[front], py[front])
-        k = np.maximum(cos_loc, 0.05)
+        qx, qy = px[front][None, :], py[front][None, :]
+        sh, eh, cos_loc, sin_loc = path.body_feet(s, ey, ep, px[front], py[front])
         s_hat[:, front], e_hat[:, front] = sh, eh
-        a[:, front] = np.cos(ep)[:, None] / k
-        b[:, front] = px[front][None, :] / k
+        if projection:
+            a[:, front] = np.cos(ep)[:, None] * cos_loc + np.sin(ep)[:, None] * sin_loc
+            b[:, front] = qx * cos_loc - qy * sin_loc
+        else:
+            k = np.maximum(cos_loc, 0.05)
+            a[:, front] = np.cos(ep)[:, None] / k
+            b[:, front] = qx / k
     if rear.any():
-        qx = px[rear]
-        sh, eh, cos_loc = path.section_feet(s, ey, ep, ph, bus.joint_offset, qx, py[rear])
-        k = np.maximum(cos_loc, 0.05)
+        qx, qy = px[rear][None, :], py[rear][None, :]
+        sh, eh, cos_loc, sin_loc = path.section_feet(s, ey, ep, ph, d, px[rear], py[rear])
         s_hat[:, rear], e_hat[:, rear] = sh, eh
-        a[:, rear] = np.cos(ep - ph)[:, None] / k
-        b[:, rear] = (qx[None, :] - bus.joint_offset * np.cos(ph)[:, None]) / k
-        c[:, rear] = -qx[None, :] / k
+        if projection:
+            w = qx * cos_loc - qy * sin_loc
+            rel, art = (ep - ph)[:, None], ph[:, None]
+            a[:, rear] = np.cos(rel) * cos_loc + np.sin(rel) * sin_loc
+            b[:, rear] = w - d * (np.cos(art) * cos_loc - np.sin(art) * sin_loc)
+            c[:, rear] = -w
+        else:
+            k = np.maximum(cos_loc, 0.05)
+            a[:, rear] = np.cos(ep - ph)[:, None] / k
+            b[:, rear] = (qx - d * np.cos(ph)[:, None]) / k
+            c[:, rear] = -qx / k
     return PointOffsets(s_hat, e_hat, a, b, c)

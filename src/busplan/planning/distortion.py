@@ -83,7 +83,7 @@ def exact_offsets(
     The Newton projection starts at the hint ŝ ≈ s̄ + x_q cos ē_ψ − y_q sin ē_ψ, so the projection
     is the one belonging to the bus's own stretch of road where the path comes back near itself.
     """
-    s_hat, e_hat, _ = path.body_feet(s, e_y, e_psi, px, py)
+    s_hat, e_hat, _, _ = path.body_feet(s, e_y, e_psi, px, py)
     return s_hat, e_hat
 
 
@@ -197,9 +197,48 @@ class ExactLine:
         py: FloatArray,
     ) -> PointOffsets:
         """The exact ŝ and ê_y, a = cos ē_ψ / cos φ and b = x_q / cos φ, cos φ clipped below at 0.05."""
-        s_hat, e_hat, cos_phi = path.body_feet(s, e_y, e_psi, px, py)  # φ: heading relative to the road at ŝ
+        s_hat, e_hat, cos_phi, _ = path.body_feet(s, e_y, e_psi, px, py)  # φ: relative to the road at ŝ
         c = np.maximum(cos_phi, 0.05)
         return PointOffsets(s_hat, e_hat, np.cos(e_psi)[:, None] / c, px[None, :] / c)
+
+
+@dataclass(frozen=True)
+class ExactProjection:
+    """The gradient of the exact projection ê_y = T_e(p(z)) itself, ŝ free (the default).
+
+    The signed offset of p from the reference at its own foot ŝ has the gradient ∇_p ê = n(ŝ) (the
+    foot's own motion is along the road and changes nothing to first order). The rear axle moves p
+    by n(s̄) de_y, and a rotation about it by J R(θ) q de_ψ, so with φ = θ − θ_r(ŝ) the bus's
+    heading relative to the road at ŝ
+
+        a = ∂ê_y/∂e_y = n(ŝ)·n(s̄) = cos(ē_ψ − φ),    b = ∂ê_y/∂e_ψ = n(ŝ)·J R(θ) q = x_q cos φ − y_q sin φ.
+
+    :class:`ExactLine` differentiates the offset of the line through p̂ at the fixed station ŝ; the
+    two differ by the slope of that line in the road-aligned frame times ∂ŝ/∂z, a first-order
+    difference wherever the bus is turned against the road (φ ≠ 0). With these partials a fixed
+    point of the SQP satisfies the optimality conditions of the exact point constraints
+    ê_y(z) ∈ [l, u], and the SQP converges faster than linearly near it; with the fixed-station
+    ones it converges linearly to a nearby point that does not (docs/design.md §2). Bounded (no
+    division by cos φ), also for a point facing across the road.
+    """
+
+    name: str = "projection"
+
+    def offsets(
+        self,
+        path: ReferencePath,
+        s: FloatArray,
+        e_y: FloatArray,
+        e_psi: FloatArray,
+        px: FloatArray,
+        py: FloatArray,
+    ) -> PointOffsets:
+        """The exact ŝ and ê_y, a = cos(ē_ψ − φ) and b = x_q cos φ − y_q sin φ."""
+        s_hat, e_hat, cos_phi, sin_phi = path.body_feet(s, e_y, e_psi, px, py)
+        c, sn = np.cos(e_psi)[:, None], np.sin(e_psi)[:, None]
+        return PointOffsets(
+            s_hat, e_hat, c * cos_phi + sn * sin_phi, px[None, :] * cos_phi - py[None, :] * sin_phi
+        )
 
 
 # ====================================================================== baselines (issue 6)
@@ -337,6 +376,7 @@ class BodySpec:
 
 #: The body-approximation strategies by name.
 BODY_MODELS = (
+    "projection",
     "arc-circle",
     "exact",
     "finite-difference",
@@ -353,6 +393,8 @@ def body_spec(name: str, bus: Bus, *, edge_points: int, face_points: int, step: 
     zero = np.zeros(len(edges))
     if name == "arc-circle":
         return BodySpec(ArcCircle(), edges, zero, True)
+    if name == "projection":
+        return BodySpec(ExactProjection(), edges, zero, True)
     if name == "exact":
         return BodySpec(ExactLine(), edges, zero, True)
     if name == "finite-difference":

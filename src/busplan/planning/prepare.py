@@ -105,7 +105,9 @@ class Problem:
         art = self.articulated
         if art is None:
             return self.model.offsets(self.grid.path, s, z_bar[i : i + 1, 0], z_bar[i : i + 1, 1], d.px, d.py)
-        return articulated_offsets(self.grid.path, art, s, z_bar[i : i + 1], d.px, d.py, d.rear)
+        return articulated_offsets(
+            self.grid.path, art, s, z_bar[i : i + 1], d.px, d.py, d.rear, self.model.name == "projection"
+        )
 
     def offsets(self, z_bar: FloatArray) -> PointOffsets:
         """The points' offsets at stations 1..N of the linearisation z̄ (N+1, n_state)."""
@@ -113,7 +115,9 @@ class Problem:
         art = self.articulated
         if art is None or self.rear is None:
             return self.model.offsets(self.grid.path, s, z_bar[1:, 0], z_bar[1:, 1], self.px, self.py)
-        return articulated_offsets(self.grid.path, art, s, z_bar[1:], self.px, self.py, self.rear)
+        return articulated_offsets(
+            self.grid.path, art, s, z_bar[1:], self.px, self.py, self.rear, self.model.name == "projection"
+        )
 
 
 def resolve_settings(scenario: Scenario, settings: PlannerSettings | None) -> PlannerSettings:
@@ -188,13 +192,13 @@ def prepare(
     bus = scenario.bus
     rear = None
     if isinstance(bus, ArticulatedBus):
-        if cfg.body_model != "exact":
+        if cfg.body_model not in ARTICULATED_MODELS:
             raise SettingsError(
                 f"planner setting body_model = {cfg.body_model!r} is for the rigid bus; the articulated "
-                'bus is planned with body_model = "exact" only'
+                f"bus is planned with body_model = {' or '.join(repr(m) for m in ARTICULATED_MODELS)} only"
             )
         pts = SectionPoints.of(bus, cfg.edge_points, cfg.face_points, cfg.wheelbase_points)
-        spec = body_spec("exact", _FRONT_PROXY, edge_points=2, face_points=0, step=cfg.step)
+        spec = body_spec(cfg.body_model, _FRONT_PROXY, edge_points=2, face_points=0, step=cfg.step)
         body = pts.body
         wheels = pts.wheels if cfg.wheelbase_constraint else None
         corners = pts.corners if cfg.overhang_cost else None
@@ -289,9 +293,11 @@ def _stop_grid(
     return step, max(total, k), build_docking(scenario, stop, k, pose.s, pose, cfg.clearance_margin, total)
 
 
-#: A stand-in rigid bus for the articulated bus's body-model slot (its front section is planned with
-#: the exact body model; :meth:`Problem.offsets` does the work).
+#: A stand-in rigid bus for the articulated bus's body-model slot (its model's name chooses the
+#: partials; :meth:`Problem.offsets` does the work).
 _FRONT_PROXY = Bus()
+#: The body models the articulated bus is planned with (busplan.planning.articulated_body).
+ARTICULATED_MODELS = ("projection", "exact")
 
 
 def _station_count(

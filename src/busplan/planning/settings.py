@@ -38,16 +38,20 @@ class PlannerSettings:
     wheelbase_constraint: keep the wheelbase points inside the drivable corridor (default True).
     overhang_cost: penalise the corners outside the drivable corridor (default True).
     sweepable_is_obstacle: count sweepable space as obstacle: the binary labelling (default False).
-    body_model: how the body is represented (busplan.planning.distortion.BODY_MODELS): "exact" (default: the
-        exact partials of the fixed-ŝ offset in closed form, busplan.planning.distortion.ExactLine),
-        "arc-circle" (the paper's approximation of the same partials; its reproduction uses it),
-        "finite-difference" (the same partials numerically), "lima2017", "rigid-frenet", "circles",
-        "half-width"; the last four use the body corridor only (no wheelbase or overhang rows).
-        "exact", "arc-circle" and "finite-difference" use the exact constant term, so they converge
-        to the same path; "exact" has the exact partials, so it needs fewer SQP iterations where the
-        curvature changes along the bus. "lima2017" uses straight part edges through the exact
-        corners, and "rigid-frenet", "circles" and "half-width" rigid offsets that ignore the
-        distortion of the road-aligned frame, so their converged paths can differ on curves.
+    body_model: how the body is represented (busplan.planning.distortion.BODY_MODELS): "projection"
+        (default: the gradient of the exact projection of each point,
+        busplan.planning.distortion.ExactProjection), "exact" (the exact partials of the fixed-ŝ
+        offset in closed form, busplan.planning.distortion.ExactLine), "arc-circle" (the paper's
+        approximation of the fixed-ŝ partials; its reproduction uses it), "finite-difference" (the
+        fixed-ŝ partials numerically), "lima2017", "rigid-frenet", "circles", "half-width"; the last
+        four use the body corridor only (no wheelbase or overhang rows). The first four use the
+        exact constant term. "projection" converges to the optimum of the exact point constraints,
+        faster than linearly; the three fixed-ŝ models converge linearly, to a nearby point where
+        the bus is turned against the road ("exact" needs fewer SQP iterations than "arc-circle"
+        where the curvature changes along the bus). "lima2017" uses straight part edges through
+        the exact corners, and "rigid-frenet", "circles" and "half-width" rigid offsets that ignore
+        the distortion of the road-aligned frame, so their converged paths can differ on curves.
+        The articulated bus takes "projection" or "exact".
     qp_solver: "active-set" (default: an exact dual active-set method, busplan.qp.active_set, which
         gives its own checked Farkas certificate for an infeasible QP; OSQP only where that method
         neither solves a QP, proves it infeasible nor reaches the time limit) or "osqp" (OSQP alone:
@@ -92,7 +96,7 @@ class PlannerSettings:
     wheelbase_constraint: bool = True
     overhang_cost: bool = True
     sweepable_is_obstacle: bool = False
-    body_model: str = "exact"
+    body_model: str = "projection"
     qp_solver: str = "active-set"
     clearance_margin: float = 0.01
     wheel_margin: float = 0.005

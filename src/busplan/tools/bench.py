@@ -551,10 +551,10 @@ ARTICULATED_RATIO_TARGET = 2.0
 
 def run_articulated(cfg: BenchConfig, progress: Progress, horizon: float = 100.0) -> dict[str, Any]:
     """Cold plans of ``citybus-12m`` and ``articulated-18m`` over the same ``horizon`` [m] of the speed
-    street (body model "exact", the one the articulated bus is planned with), alternating, ``repeats``
+    street (the default body model "projection", which the articulated bus takes), alternating, ``repeats``
     pairs (at least 9): medians, the split, SQP iterations and the time ratio against
     :data:`ARTICULATED_RATIO_TARGET`."""
-    settings = cfg.settings("exact")
+    settings = cfg.settings("projection")
     buses: dict[str, Vehicle] = {"citybus-12m": Bus(), "articulated-18m": ArticulatedBus()}
     scenarios = {name: speed_scenario(horizon, bus) for name, bus in buses.items()}
     for sc in scenarios.values():  # imports, caches and allocators, not timed
@@ -568,7 +568,7 @@ def run_articulated(cfg: BenchConfig, progress: Progress, horizon: float = 100.0
             times[name].append(t)
             plans[name].append(p)
         progress(f"articulated: repeat {rep + 1} done")
-    out: dict[str, Any] = {"horizon": horizon, "body_model": "exact", "buses": {}}
+    out: dict[str, Any] = {"horizon": horizon, "body_model": "projection", "buses": {}}
     for name in buses:
         ps = plans[name]
         out["buses"][name] = {
