@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import json
 import math
@@ -52,10 +53,10 @@ def assert_limits_hold(plan: busplan.Plan) -> None:
     assert np.all(np.abs(np.diff(u)) <= bus.max_curvature_rate * travel + 1e-9)
 
 
-@pytest.mark.parametrize("model", ["exact", "arc-circle"])
+@pytest.mark.parametrize("model", ["projection", "exact", "arc-circle"])
 @pytest.mark.parametrize("path", EXAMPLE_FILES, ids=[p.stem for p in EXAMPLE_FILES])
 def test_every_bundled_example_is_solved_and_confirmed_by_the_judge(path: Path, model: str) -> None:
-    """With the default partials and with the paper's arc-circle."""
+    """With the default partials, the fixed-station ones and the paper's arc-circle."""
     plan = planned(path.name, body_model=model)
     assert plan.status is PlanStatus.SOLVED, plan.message
     scenario = busplan.load_scenario(path)
@@ -105,15 +106,40 @@ def test_binary_labelling_makes_the_tight_passage_infeasible_with_a_diagnosis() 
 
 @pytest.mark.parametrize("name", ["tight_passage.toml", "turn.toml"])
 def test_finite_difference_partials_converge_to_the_same_path(name: str) -> None:
-    """The paper's arc-circle, the exact closed form (the default) and finite differences of the
-    exact T linearise the same exact constant term, so they converge to the same path (2 cm)."""
+    """The paper's arc-circle, the fixed-station closed form and finite differences of the exact T
+    linearise the same exact constant term, so they converge to the same path (2 cm); the default
+    partials (the projection's gradient) to a path within 2 cm of it."""
     arc = planned(name, body_model="arc-circle")
     fd = planned(name, body_model="finite-difference")
-    exact = planned(name)
-    for p in (arc, fd, exact):
+    exact = planned(name, body_model="exact")
+    default = planned(name)
+    for p in (arc, fd, exact, default):
         assert p.status is PlanStatus.SOLVED, p.message
     assert np.abs(arc.path.e_y - fd.path.e_y).max() < 0.02
     assert np.abs(exact.path.e_y - fd.path.e_y).max() < 0.02
+    assert np.abs(default.path.e_y - exact.path.e_y).max() < 0.02
+
+
+def test_an_infeasible_first_qp_falls_back_to_the_fixed_station_partials(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Fuzz case 1433 (seed 1): from the first guess, the projection's rows make the QP infeasible
+    and the fixed-station line's do not. The SQP goes on with the latter, as the model "exact" would,
+    and the plan is solved and judged safe; without the fallback it would be refused."""
+    from busplan.planning.prepare import Problem
+    from busplan.tools.fuzz import generate_case
+
+    sc = generate_case(1, 1433).scenario
+    cfg = planner.resolve_settings(sc, None)
+    p = busplan.plan(sc, cfg)
+    assert p.status is PlanStatus.SOLVED and p.verified, p.message
+    exact = busplan.plan(sc, dataclasses.replace(cfg, body_model="exact"))
+    changes = [it.max_change_lateral for it in p.iterations]
+    assert changes == [it.max_change_lateral for it in exact.iterations]
+    monkeypatch.setattr(Problem, "line_fallback", property(lambda self: False))
+    refused = busplan.plan(sc, cfg)
+    assert refused.status is PlanStatus.INFEASIBLE
+    assert refused.iterations[0].qp_status.infeasible
 
 
 def test_a_gap_narrower_than_the_bus_is_infeasible_never_solved() -> None:

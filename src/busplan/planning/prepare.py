@@ -18,7 +18,7 @@ from busplan.core.model import StationGrid, discretize, rollout_states
 from busplan.core.vehicle import ArticulatedBus, Bus, PointSet
 from busplan.planning.articulated_body import SectionPoints, articulated_offsets
 from busplan.planning.corridors import Corridors, CorridorSettings
-from busplan.planning.distortion import BodyModel, PointOffsets, body_spec
+from busplan.planning.distortion import BodyModel, ExactLine, PointOffsets, body_spec
 from busplan.planning.docking import Docking, build_docking, docking_pose, gap_window
 from busplan.planning.plan import Diagnosis
 from busplan.planning.settings import PlannerSettings
@@ -96,28 +96,39 @@ class Problem:
             return discretize(self.grid, z_bar, u_bar)
         return discretize_articulated(self.grid, z_bar, u_bar, art.joint_offset, art.rear_wheelbase)
 
-    def door_offsets(self, z_bar: FloatArray) -> PointOffsets:
-        """The door points' offsets (1, doors) at the stop station of the linearisation z̄."""
+    def door_offsets(self, z_bar: FloatArray, line: bool = False) -> PointOffsets:
+        """The door points' offsets (1, doors) at the stop station of the linearisation z̄ (``line``:
+        see :meth:`offsets`)."""
         d = self.docking
         assert d is not None
         i = d.index
         s = self.grid.stations[i : i + 1]
         art = self.articulated
         if art is None:
-            return self.model.offsets(self.grid.path, s, z_bar[i : i + 1, 0], z_bar[i : i + 1, 1], d.px, d.py)
-        return articulated_offsets(
-            self.grid.path, art, s, z_bar[i : i + 1], d.px, d.py, d.rear, self.model.name == "projection"
-        )
+            model = self._model(line)
+            return model.offsets(self.grid.path, s, z_bar[i : i + 1, 0], z_bar[i : i + 1, 1], d.px, d.py)
+        projection = self.model.name == "projection" and not line
+        return articulated_offsets(self.grid.path, art, s, z_bar[i : i + 1], d.px, d.py, d.rear, projection)
 
-    def offsets(self, z_bar: FloatArray) -> PointOffsets:
-        """The points' offsets at stations 1..N of the linearisation z̄ (N+1, n_state)."""
+    def offsets(self, z_bar: FloatArray, line: bool = False) -> PointOffsets:
+        """The points' offsets at stations 1..N of the linearisation z̄ (N+1, n_state); with ``line``
+        the fixed-station line's partials in place of the projection's (the SQP's fallback for a QP
+        the projection's rows make infeasible, :func:`busplan.planning.sqp.iterate`)."""
         s = self.grid.stations[1:]
         art = self.articulated
         if art is None or self.rear is None:
-            return self.model.offsets(self.grid.path, s, z_bar[1:, 0], z_bar[1:, 1], self.px, self.py)
-        return articulated_offsets(
-            self.grid.path, art, s, z_bar[1:], self.px, self.py, self.rear, self.model.name == "projection"
-        )
+            return self._model(line).offsets(self.grid.path, s, z_bar[1:, 0], z_bar[1:, 1], self.px, self.py)
+        projection = self.model.name == "projection" and not line
+        return articulated_offsets(self.grid.path, art, s, z_bar[1:], self.px, self.py, self.rear, projection)
+
+    @property
+    def line_fallback(self) -> bool:
+        """Whether :meth:`offsets` with ``line`` differs from without (the default body model)."""
+        return self.model.name == "projection"
+
+    def _model(self, line: bool) -> BodyModel:
+        """The body model, or with ``line`` and the projection model the fixed-station line's."""
+        return ExactLine() if line and self.model.name == "projection" else self.model
 
 
 def resolve_settings(scenario: Scenario, settings: PlannerSettings | None) -> PlannerSettings:

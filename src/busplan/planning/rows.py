@@ -34,14 +34,16 @@ ANCHOR_SLACK = 0.5
 
 
 # ---------------------------------------------------------------------- entries
-def stop_rows(prob: Problem, z_bar: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+def stop_rows(
+    prob: Problem, z_bar: FloatArray, line: bool = False
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
     """The stop block's entries (COO order) and bounds at the linearisation z̄ (docs/design.md §13,
-    :mod:`busplan.planning.docking`), or None without a stop."""
+    :mod:`busplan.planning.docking`; ``line``: :meth:`Problem.offsets`), or None without a stop."""
     d = prob.docking
     if d is None:
         return None
     i = d.index
-    off = prob.door_offsets(z_bar)
+    off = prob.door_offsets(z_bar, line)
     m = prob.layout.n_state
     zb = z_bar[i]
     values, lower, upper = [], [], []

@@ -69,8 +69,9 @@ class SQPState:
 
     u_bar, z_bar, sigma_bar: the linearisation (curvature (N,) [1/m], states (N+1, 2), travel (N+1,)
     [m]); u_prev: the previous linearisation's curvature (for back-offs); anchor: where each point
-    reads its corridor bounds (N, P) [m]; trust: the trust radius [m]; history and iterates: every
-    iteration's record and rolled-out path."""
+    reads its corridor bounds (N, P) [m]; trust: the trust radius [m]; line: the body points are
+    linearised by the fixed-station line's partials from now on (:func:`iterate`); history and
+    iterates: every iteration's record and rolled-out path."""
 
     u_bar: FloatArray
     z_bar: FloatArray
@@ -80,6 +81,7 @@ class SQPState:
     u_prev: FloatArray | None = None
     anchor: FloatArray | None = None
     backoffs: int = 0
+    line: bool = False
     history: list[IterationRecord] = field(default_factory=list)
     iterates: list[Rollout] = field(default_factory=list)
 
@@ -181,6 +183,16 @@ def iterate(
     t2 = time.perf_counter()
     res = solve(prob, state, lin)
     t3 = state.spend("solve", t2)
+    if res.status.infeasible and prob.line_fallback and not state.line:
+        # the projection's rows linearise the exact offsets, but far from the solution (a first
+        # guess turned across the road) they can make a QP infeasible that the fixed-station line's
+        # rows, which lean on e_ψ by 1/cos φ, do not: go on with those, so that no refusal is
+        # owed to the choice of partials
+        state.line = True
+        lin = linearise(prob, state, t3, warm_anchors)
+        t2 = time.perf_counter()
+        res = solve(prob, state, lin)
+        t3 = state.spend("solve", t2)
     if not res.status.solved:
         state.history.append(
             IterationRecord(math.nan, math.nan, math.nan, res.status, res.iterations, t3 - t_it)
@@ -199,13 +211,13 @@ def linearise(
     bounds the other rows imply when the QP has no previous active set (assembly)."""
     s = prob.grid.stations
     A, B, G, _ = prob.discretize(state.z_bar, state.u_bar)
-    off = prob.offsets(state.z_bar)
+    off = prob.offsets(state.z_bar, state.line)
     t1 = state.spend("geometry", t_it)
     if state.anchor is None:
         state.anchor = first_anchors(off.s_hat, s[1:], warm_anchors, prob.settings.step)
     moved = np.abs(off.s_hat - state.anchor) > ANCHOR_SLACK * prob.corridors.spacing
     state.anchor[moved] = off.s_hat[moved]
-    stop = stop_rows(prob, state.z_bar)
+    stop = stop_rows(prob, state.z_bar, state.line)
     lower, upper, closed = row_bounds(
         prob,
         state.z_bar,
