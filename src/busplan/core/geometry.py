@@ -617,6 +617,23 @@ def _newton_feet(
         )
 
 
+@kernel()
+def _place_points(
+    tab: FloatArray, h: float, length: float, ends: tuple[float, ...], ox: float, oy: float, c: float,
+    sn: float, base: float, ch: float, sh: float, px: FloatArray, py: FloatArray, max_steps: int, i: int,
+    s_hat: FloatArray, e_hat: FloatArray, cos_phi: FloatArray, sin_phi: FloatArray,
+) -> None:  # fmt: skip
+    """Row i of :func:`_body_feet` and :func:`_section_feet`: each point q of a section with origin
+    (ox, oy) and heading (c, sn) = (cos θ, sin θ) at p = o + R(θ) q, projected from the hint
+    base + x_q ch − y_q sh (:func:`_foot`); cos φ = (c, sn)·τ(ŝ), sin φ = τ(ŝ) × (c, sn)."""
+    for k in range(px.shape[0]):
+        qx = ox + c * px[k] - sn * py[k]
+        qy = oy + sn * px[k] + c * py[k]
+        s_k, e_k, tx, ty = _foot(tab, h, length, ends, qx, qy, base + px[k] * ch - py[k] * sh, max_steps)
+        s_hat[i, k], e_hat[i, k] = s_k, e_k
+        cos_phi[i, k], sin_phi[i, k] = c * tx + sn * ty, sn * tx - c * ty
+
+
 @kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, F1, i8, F2, F2, F2, F2")
 def _body_feet(
     tab: FloatArray,
@@ -645,13 +662,10 @@ def _body_feet(
         ax, ay = gx - e_y[i] * cy, gy + e_y[i] * cx
         ce, se = math.cos(e_psi[i]), math.sin(e_psi[i])
         c, sn = cx * ce - cy * se, cy * ce + cx * se  # (cos θ, sin θ)
-        for k in range(px.shape[0]):
-            qx = ax + c * px[k] - sn * py[k]
-            qy = ay + sn * px[k] + c * py[k]
-            hint = s[i] + px[k] * ce - py[k] * se
-            sh, eh, tx, ty = _foot(tab, h, length, ends, qx, qy, hint, max_steps)
-            s_hat[i, k], e_hat[i, k], cos_phi[i, k] = sh, eh, c * tx + sn * ty
-            sin_phi[i, k] = sn * tx - c * ty
+        _place_points(
+            tab, h, length, ends, ax, ay, c, sn, s[i], ce, se, px, py, max_steps, i, s_hat, e_hat, cos_phi,
+            sin_phi,
+        )  # fmt: skip
 
 
 @kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, f8, F1, F1, i8, F2, F2, F2, F2")
@@ -689,13 +703,10 @@ def _section_feet(
         cp, sp = math.cos(phi[i]), math.sin(phi[i])
         c2, s2 = c * cp + sn * sp, sn * cp - c * sp  # (cos θ₂, sin θ₂)
         cj, sjn = c2 * tx + s2 * ty, s2 * tx - c2 * ty  # cos, sin of θ₂ − ψ(s_J)
-        for k in range(px.shape[0]):
-            qx = jx + c2 * px[k] - s2 * py[k]
-            qy = jy + s2 * px[k] + c2 * py[k]
-            hint = sj + px[k] * cj - py[k] * sjn
-            sh, eh, ux, uy = _foot(tab, h, length, ends, qx, qy, hint, max_steps)
-            s_hat[i, k], e_hat[i, k], cos_phi[i, k] = sh, eh, c2 * ux + s2 * uy
-            sin_phi[i, k] = s2 * ux - c2 * uy
+        _place_points(
+            tab, h, length, ends, jx, jy, c2, s2, sj, cj, sjn, px, py, max_steps, i, s_hat, e_hat, cos_phi,
+            sin_phi,
+        )  # fmt: skip
 
 
 @kernel("F2, f8, f8, ENDS, f8")
