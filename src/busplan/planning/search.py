@@ -298,17 +298,22 @@ class _Search:
         layers = [self._root()]
         while time.perf_counter() < self.deadline:
             children, done = self._expand(layers[-1], margin)
-            if len(children.x) == 0 and margin > self.cfg.min_margin:  # a tight spot: look closer
-                children, done = self._expand(layers[-1], self.cfg.min_margin)
+            if len(children.x) == 0 and margin > self.cfg.min_margin and self._time_left():
+                children, done = self._expand(layers[-1], self.cfg.min_margin)  # a tight spot: look closer
             if len(children.x) == 0:
                 return None
-            if len(done):
+            if len(done) and self._time_left():
                 path = self._try_goals(layers, children, done)
                 if path is not None:
                     return path
             children = self._prune(children, beam)
             layers.append(children)
         return None
+
+    def _time_left(self) -> bool:
+        """Whether the budget has time left (checked before each further expansion or judgement, so
+        that the search overruns its deadline by at most one of them)."""
+        return time.perf_counter() < self.deadline
 
     def _root(self) -> _Layer:
         x0, y0, h0 = self.scenario.start_pose()
