@@ -43,7 +43,8 @@ def scenario() -> Scenario:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=20)
-    ap.add_argument("--body-model", default="exact", help="planner setting body_model (default exact)")
+    default = busplan.PlannerSettings().body_model
+    ap.add_argument("--body-model", default=default, help=f"planner setting body_model (default {default})")
     ap.add_argument("--solvers", default="active-set,osqp", help="comma-separated QP solvers")
     args = ap.parse_args()
     sc = scenario()
