@@ -173,13 +173,9 @@ def iterate(
     lin = linearise(prob, state, t_it, warm_anchors)
     if lin.closed:
         return Outcome(PlanStatus.INFEASIBLE, lin.closed[0].text, tuple(lin.closed))
-    left = deadline - time.perf_counter()
-    if left <= 0:
-        message = f"time limit {prob.settings.time_limit} s reached after {len(state.history)} SQP iterations"
-        return Outcome(PlanStatus.NOT_CONVERGED, message)
-    if math.isfinite(left):
-        prob.workspace.settings["time_limit"] = left
-        prob.workspace.update_settings(time_limit=left)
+    late = hand_time(prob, state, deadline)
+    if late is not None:
+        return late
     t2 = time.perf_counter()
     res = solve(prob, state, lin)
     t3 = state.spend("solve", t2)
@@ -187,9 +183,12 @@ def iterate(
         # the projection's rows linearise the exact offsets, but far from the solution (a first
         # guess turned across the road) they can make a QP infeasible that the fixed-station line's
         # rows, which lean on e_ψ by 1/cos φ, do not: go on with those, so that no refusal is
-        # owed to the choice of partials
+        # owed to the choice of partials (and none to the clock: out of time, not converged)
         state.line = True
         lin = linearise(prob, state, t3, warm_anchors)
+        late = hand_time(prob, state, deadline)
+        if late is not None:
+            return late
         t2 = time.perf_counter()
         res = solve(prob, state, lin)
         t3 = state.spend("solve", t2)
@@ -201,6 +200,18 @@ def iterate(
             return AGAIN
         return failure(prob, state, res, lin)
     return accept(prob, state, res, t_it)
+
+
+def hand_time(prob: Problem, state: SQPState, deadline: float) -> Outcome | None:
+    """Give the QP solver the time left before ``deadline``; the not-converged outcome if none is."""
+    left = deadline - time.perf_counter()
+    if left <= 0:
+        message = f"time limit {prob.settings.time_limit} s reached after {len(state.history)} SQP iterations"
+        return Outcome(PlanStatus.NOT_CONVERGED, message)
+    if math.isfinite(left):
+        prob.workspace.settings["time_limit"] = left
+        prob.workspace.update_settings(time_limit=left)
+    return None
 
 
 def linearise(
