@@ -107,7 +107,7 @@ class Problem:
         if art is None:
             model = self._model(line)
             return model.offsets(self.grid.path, s, z_bar[i : i + 1, 0], z_bar[i : i + 1, 1], d.px, d.py)
-        projection = self.model.name == "projection" and not line
+        projection = self.line_fallback and not line
         return articulated_offsets(self.grid.path, art, s, z_bar[i : i + 1], d.px, d.py, d.rear, projection)
 
     def offsets(self, z_bar: FloatArray, line: bool = False) -> PointOffsets:
@@ -118,7 +118,7 @@ class Problem:
         art = self.articulated
         if art is None or self.rear is None:
             return self._model(line).offsets(self.grid.path, s, z_bar[1:, 0], z_bar[1:, 1], self.px, self.py)
-        projection = self.model.name == "projection" and not line
+        projection = self.line_fallback and not line
         return articulated_offsets(self.grid.path, art, s, z_bar[1:], self.px, self.py, self.rear, projection)
 
     @property
@@ -128,7 +128,7 @@ class Problem:
 
     def _model(self, line: bool) -> BodyModel:
         """The body model, or with ``line`` and the projection model the fixed-station line's."""
-        return ExactLine() if line and self.model.name == "projection" else self.model
+        return ExactLine() if line and self.line_fallback else self.model
 
 
 def resolve_settings(scenario: Scenario, settings: PlannerSettings | None) -> PlannerSettings:

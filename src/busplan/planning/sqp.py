@@ -169,29 +169,25 @@ def iterate(
 ) -> Outcome | str:
     """One SQP iteration: CONVERGED, NEXT (go on), AGAIN (backed off; go on), or the
     :class:`Outcome` that ends the loop."""
-    t_it = time.perf_counter()
-    lin = linearise(prob, state, t_it, warm_anchors)
-    if lin.closed:
-        return Outcome(PlanStatus.INFEASIBLE, lin.closed[0].text, tuple(lin.closed))
-    late = hand_time(prob, state, deadline)
-    if late is not None:
-        return late
-    t2 = time.perf_counter()
-    res = solve(prob, state, lin)
-    t3 = state.spend("solve", t2)
-    if res.status.infeasible and prob.line_fallback and not state.line:
-        # the projection's rows linearise the exact offsets, but far from the solution (a first
-        # guess turned across the road) they can make a QP infeasible that the fixed-station line's
-        # rows, which lean on e_ψ by 1/cos φ, do not: go on with those, so that no refusal is
-        # owed to the choice of partials (and none to the clock: out of time, not converged)
-        state.line = True
+    t_it = t3 = time.perf_counter()
+    while True:
         lin = linearise(prob, state, t3, warm_anchors)
+        if lin.closed:
+            return Outcome(PlanStatus.INFEASIBLE, lin.closed[0].text, tuple(lin.closed))
         late = hand_time(prob, state, deadline)
         if late is not None:
             return late
         t2 = time.perf_counter()
         res = solve(prob, state, lin)
         t3 = state.spend("solve", t2)
+        if not (res.status.infeasible and prob.line_fallback and not state.line):
+            break
+        # the projection's rows linearise the exact offsets, but far from the solution (a first
+        # guess turned across the road) they can make a QP infeasible that the fixed-station line's
+        # rows, which lean on e_ψ by 1/cos φ, do not: once more with those, and go on with them, so
+        # that no refusal is owed to the choice of partials (and none to the clock: out of time,
+        # not converged)
+        state.line = True
     if not res.status.solved:
         state.history.append(
             IterationRecord(math.nan, math.nan, math.nan, res.status, res.iterations, t3 - t_it)
