@@ -453,6 +453,73 @@ def test_on_a_curve_claimed_space_is_free_up_to_the_chord_bend() -> None:
     assert depth.max(initial=0.0) <= bend
 
 
+def _clothoid(k0: float, k1: float, length: float) -> ReferencePath:
+    """A road whose curvature goes linearly from k0 to k1 [1/m] over ``length`` [m] (dense points)."""
+    s = np.linspace(0.0, length, 2001)
+    heading = k0 * s + 0.5 * (k1 - k0) / length * s**2
+    ds = np.diff(s)
+    x = np.r_[0.0, np.cumsum(np.cos(0.5 * (heading[1:] + heading[:-1])) * ds)]
+    y = np.r_[0.0, np.cumsum(np.sin(0.5 * (heading[1:] + heading[:-1])) * ds)]
+    return ReferencePath.from_points(np.c_[x, y])
+
+
+@pytest.mark.parametrize(
+    ("k0", "k1", "length"),
+    [
+        (1 / 15, 1 / 15, 40.0),
+        (-1 / 8, -1 / 8, 20.0),
+        (0.0, 0.12, 40.0),
+        (0.1, -0.1, 40.0),
+        (-0.02, -0.2, 25.0),
+    ],
+)
+def test_a_cell_piece_of_a_straight_edge_lies_within_its_bend_bounds(
+    k0: float, k1: float, length: float
+) -> None:
+    """Each piece of a straight edge between two normals, from its exact crossings (or ends), widened
+    by the bend bound on the sides :func:`_bulge` gives, holds the edge's image in (s, t): checked by
+    projecting 400 points of the piece, on circles and on roads whose curvature changes (also
+    through zero)."""
+    path = _clothoid(k0, k1, length)
+    stations = np.arange(2.0, length - 2.0 + 1e-9, H)
+    f = corridor_cuts.Frame.of(path, stations, 12.0, 0.9)
+    rng = np.random.default_rng(11)
+    reach = 0.6 / max(abs(k0), abs(k1))
+    checked = 0
+    for _ in range(300):
+        s_mid = rng.uniform(4.0, length - 4.0)
+        t_mid = rng.uniform(-reach, reach)
+        mid = path.to_cartesian(np.array([s_mid]), np.array([t_mid]))[0]
+        angle = rng.uniform(0.0, np.pi)
+        half = rng.uniform(0.02, 0.4)
+        v = mid - half * np.array([np.cos(angle), np.sin(angle)])
+        w = mid + half * np.array([np.cos(angle), np.sin(angle)])
+        lam = np.linspace(0.0, 1.0, 4001)
+        pts = v + lam[:, None] * (w - v)
+        ps, pt = path.to_road(pts)
+        (sv, sw), (tv, tw) = path.to_road(np.stack([v, w]))
+        for c in range(int((min(sv, sw) - stations[0]) // H), int((max(sv, sw) - stations[0]) // H) + 1):
+            lo_s, hi_s = stations[c], stations[c + 1]
+            ends = []
+            for j, edge_s in ((c, lo_s), (c + 1, hi_s)):
+                if min(sv, sw) <= edge_s <= max(sv, sw):
+                    found, t = corridor_cuts._normal_crossing(v[0], v[1], w[0], w[1], f.cols, j)
+                    assert found
+                    ends.append((edge_s, t))
+            ends += [(s_end, t_end) for s_end, t_end in ((sv, tv), (sw, tw)) if lo_s <= s_end <= hi_s]
+            (sa, ta), (sb, tb) = sorted(ends)[0], sorted(ends)[-1]
+            a, b = min(ta, tb), max(ta, tb)
+            delta = corridor_cuts._bend(f.kappa_cell[c], a, b, sb - sa, 0.9)
+            below, above = corridor_cuts._bulge(f.kappa[c], f.kappa[c + 1], H, a, b, delta)
+            inside = (ps >= lo_s) & (ps <= hi_s)
+            if inside.sum() < 3:
+                continue
+            assert pt[inside].min() >= a - below - 1e-9
+            assert pt[inside].max() <= b + above + 1e-9
+            checked += 1
+    assert checked > 300
+
+
 # ---------------------------------------------------------------------- input errors
 @pytest.mark.parametrize(
     "kw",

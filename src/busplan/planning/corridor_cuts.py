@@ -5,7 +5,7 @@ Notation: stations s_0 < … < s_n (spacing h) with points p_j = γ(s_j), unit t
 n_j and curvatures κ_j. A point x lies ahead of station j by d_j(x) = (x − p_j)·τ_j [m] and beside it
 by e_j(x) = (x − p_j)·n_j [m].
 
-The region boundaries are rings of edges no longer than h/2 (:class:`Boundary`). Every vertex v gets
+The region boundaries are rings of edges no longer than h (:class:`Boundary`). Every vertex v gets
 its foot points on the path (:func:`find_feet`): the stations s with (v − γ(s))·τ(s) = 0, one per
 stretch of the path within reach, so a road that comes back near itself gives a vertex a foot in each
 branch. Since ∂/∂s [(v − γ(s))·τ(s)] = −(1 − κ(s) e(s)) with e(s) = (v − γ(s))·n(s), the offsets d_j(v)
@@ -655,41 +655,151 @@ def clear_cells(
 ) -> None:
     """Tighten the cell bounds (cl, cu) [m], shape (parts, n), in place so that no boundary piece of
     a part lies inside its cells' intervals (step 3 of :meth:`Corridors.build`): each edge is cut at
-    the cell ends (u ∈ [u0, u1] along v → w, u linear in s), each piece's t-range [a, b] widened by
-    the bend bound δ (:func:`_cell_pieces`); an edge within one cell is a single piece (u ∈ [0, 1])."""
+    the normals of the cell ends, each piece's t-range [a, b] widened by the bend bound δ
+    (:func:`_cell_pieces`); an edge within one cell is a single piece."""
     flat_l, flat_u = cl.reshape(-1), cu.reshape(-1)
     v = edges.v
+    w = b.nxt[v]
     cg, c, k, lo, hi = _cell_pieces(
-        edges.sv, edges.tv, edges.sw, edges.tw, b.part[v], f.stations, f.n, f.h, f.kappa_cell,
-        singular_margin, flat_l, flat_u,
+        edges.sv, edges.tv, edges.sw, edges.tw, b.x[v], b.y[v], b.x[w], b.y[w], b.part[v], f.stations,
+        f.cols, f.n, f.h, f.kappa, f.kappa_cell, singular_margin, flat_l, flat_u,
     )  # fmt: skip
     _clear(flat_l, flat_u, cg, c, v[k], edges.sv[k], lo, hi, b, f.stations)
 
 
-@kernel("F1, F1, F1, F1, I1, F1, i8, f8, F1, f8, F1, F1")
+@kernel()
+def _bend(kap: float, a: float, b: float, ds: float, mu: float) -> float:
+    """The bend bound δ = 2|κ| (q_max² Δs² + 2 (b − a)²) / (8 q_min) [m] of a straight edge whose exact
+    projections span Δs = ``ds`` in s and [a, b] in t, at curvature κ, q = 1 − κt (q_min ≥ 1 − μ)."""
+    qa, qb = 1.0 - kap * a, 1.0 - kap * b
+    q_min = max(min(qa, qb), 1.0 - mu)
+    q_max = max(qa, qb)
+    return 2.0 * abs(kap) * (q_max * q_max * (ds * ds) + 2.0 * ((b - a) * (b - a))) / (8.0 * q_min)
+
+
+@kernel()
+def _bulge(k0: float, k1: float, h: float, a: float, b: float, delta: float) -> tuple[float, float]:
+    """How far below a and above b [m] the image of a straight edge between the normals of a cell
+    (curvatures κ₀, κ₁ at its ends, κ linear between, spacing h) may reach, given the exact t of its
+    piece's ends, a ≤ b, and its bend bound δ.
+
+    Along the image, t(s) of a straight line satisfies t'' = −[κ (q² + 2t'²) + κ' t t'] / q with
+    q = 1 − κt. Where κ₀ and κ₁ have one sign, q > 0 and |κ'| |t| < 2√2 |κ|_min q_min (the
+    discriminant of the bracket in |t'| is then negative), t'' has the sign of −κ for every t': the
+    image is concave on a left curve (κ > 0), so it lies above its chord and reaches at most δ above b
+    and nowhere below a, and convex on a right curve (at most δ below a). Otherwise (δ, δ)."""
+    if k0 * k1 > 0.0:
+        reach = max(abs(a), abs(b)) + delta
+        q_min = 1.0 - max(abs(k0), abs(k1)) * reach
+        if q_min > 0.0 and abs(k1 - k0) / h * reach < 2.0 * math.sqrt(2.0) * min(abs(k0), abs(k1)) * q_min:
+            return (0.0, delta) if k0 > 0.0 else (delta, 0.0)
+    return delta, delta
+
+
+@kernel()
+def _normal_crossing(
+    vx: float, vy: float, wx: float, wy: float, cols: FloatArray, j: int
+) -> tuple[bool, float]:
+    """Whether the edge (vx, vy) → (wx, wy) crosses the normal line of station j, and at which t [m]:
+    with the ends' offsets (d_P, t_P), (d_Q, t_Q) from the station, t_P + d_P/(d_P − d_Q)·(t_Q − t_P)
+    where d_P d_Q ≤ 0 ≠ d_P − d_Q (``cols``: p_x, p_y, τ_x, τ_y)."""
+    px, py, tx, ty = cols[0, j], cols[1, j], cols[2, j], cols[3, j]
+    dx, dy = vx - px, vy - py
+    dP, tP = dx * tx + dy * ty, dy * tx - dx * ty
+    dx, dy = wx - px, wy - py
+    dQ, tQ = dx * tx + dy * ty, dy * tx - dx * ty
+    if dP * dQ <= 0.0 and dP != dQ:
+        return True, tP + dP / (dP - dQ) * (tQ - tP)
+    return False, 0.0
+
+
+@kernel()
+def _piece_ends(
+    sv: float,
+    tv: float,
+    sw: float,
+    tw: float,
+    vx: float,
+    vy: float,
+    wx: float,
+    wy: float,
+    st: FloatArray,
+    cols: FloatArray,
+    c: int,
+) -> tuple[float, float, float, float, bool]:
+    """The piece in cell c of an edge (s, t) = (sv, tv) → (sw, tw) [m] (Cartesian (vx, vy) → (wx, wy))
+    that spans more than one cell, sv ≠ sw: (u0, u1) along it, u = (s − s_v)/(s_w − s_v) clipped to
+    [0, 1] (empty unless u1 > u0), the t [m] of its ends (the edge's own where u is 0 or 1, else its
+    crossing with the normal, :func:`_normal_crossing`), and whether both were found (else the
+    missing one is interpolated linearly in u)."""
+    ds = sw - sv
+    ua, ub = (st[c] - sv) / ds, (st[c + 1] - sv) / ds
+    u0 = min(max(min(ua, ub), 0.0), 1.0)
+    u1 = min(max(max(ua, ub), 0.0), 1.0)
+    ta, tb = tv + u0 * (tw - tv), tv + u1 * (tw - tv)
+    exact = True
+    for end in range(2):
+        u = u0 if end == 0 else u1
+        if u1 <= u0 or u == 0.0 or u == 1.0:
+            continue
+        found, t = _normal_crossing(vx, vy, wx, wy, cols, c if u == ua else c + 1)
+        if not found:
+            exact = False
+        elif end == 0:
+            ta = t
+        else:
+            tb = t
+    return u0, u1, ta, tb, exact
+
+
+@kernel()
+def _edge_bend(tv: float, tw: float, ds: float, kappa_cell: FloatArray, c0: int, c1: int, mu: float) -> float:
+    """The bend bound of :func:`_bend` for a whole edge from t = tv to tw [m] over ds in s [m] across
+    the cells c0..c1, at their largest |κ| on either side of the reference (q = 1 ± |κ| max|t|)."""
+    kap = 0.0
+    for c in range(c0, c1 + 1):
+        kap = max(kap, abs(kappa_cell[c]))
+    far = kap * max(abs(tv), abs(tw))
+    q_min, q_max, dt = max(1.0 - far, 1.0 - mu), 1.0 + far, tw - tv
+    return 2.0 * kap * (q_max * q_max * (ds * ds) + 2.0 * (dt * dt)) / (8.0 * q_min)
+
+
+@kernel("F1, F1, F1, F1, F1, F1, F1, F1, I1, F1, F2, i8, f8, F1, F1, f8, F1, F1")
 def _cell_pieces(
     sv: FloatArray,
     tv: FloatArray,
     sw: FloatArray,
     tw: FloatArray,
+    vx: FloatArray,
+    vy: FloatArray,
+    wx: FloatArray,
+    wy: FloatArray,
     part: IntArray,
     st: FloatArray,
+    cols: FloatArray,
     n: int,
     h: float,
+    kappa: FloatArray,
     kappa_cell: FloatArray,
     mu: float,
     cl: FloatArray,
     cu: FloatArray,
 ) -> tuple[IntArray, IntArray, IntArray, FloatArray, FloatArray]:
-    """The pieces of the edges (s, t) = (sv, tv) → (sw, tw) [m] in the cells they cross that enter
-    their part's cell interval: (flat cell index part·n + c, cell c, edge, a − δ, b + δ).
+    """The pieces of the edges (s, t) = (sv, tv) → (sw, tw) [m] (Cartesian ends (vx, vy) → (wx, wy))
+    in the cells they cross that enter their part's cell interval: (flat cell index part·n + c, cell
+    c, edge, a − δ, b + δ).
 
-    An edge within one cell [s_c, s_c+1] is one piece, u ∈ [0, 1]; another is cut at the ends of the
-    cells c0..c1 of its s-range (clipped to the grid), u = (s − s_v)/(s_w − s_v), u ∈ [u0, u1] (a
-    flat edge, s_v = s_w, is whole in its cell). A piece from t_a to t_b over ds in s, in a cell of
-    (larger-|κ|) curvature κ, with q = 1 − κt (≥ 1 − μ), has the t-range [a − δ, b + δ], a, b its
-    smaller and larger end, δ = 2|κ| (q_max² ds² + 2 (b − a)²) / (8 q_min), which bounds the bend of
-    the straight edge in (s, t). It enters the interval if b + δ > cl + TOL and a − δ < cu − TOL."""
+    An edge within one cell [s_c, s_c+1] is one piece; another is cut at the normals of the cells
+    c0..c1 of its s-range (clipped to the grid), and its piece in cell c runs from its end or its
+    exact crossing with normal c (:func:`_normal_crossing`) to its end or its crossing with normal
+    c + 1 (a flat edge, s_v = s_w, is whole in its cell). A piece is then a straight edge with exact
+    projections at both ends: with Δs and [a, b] its extent in s and t, in a cell of (larger-|κ|)
+    curvature κ, its image lies within [a − δ, b + δ], δ the bend bound of :func:`_bend`, and on one
+    side of [a, b] only where :func:`_bulge` shows it concave or convex. Where a crossing is not
+    found (a frame folding near its singular distance), the piece's end is interpolated linearly in s
+    between the edge's ends, and δ is the whole edge's, at the largest |κ| of its cells, on both
+    sides (so for a flat edge). A piece [a', b'] so widened enters the interval if b' > cl + TOL and
+    a' < cu − TOL."""
     m = sv.shape[0]
     s0 = st[0]
     first = np.empty(m, dtype=np.intp)
@@ -714,32 +824,36 @@ def _cell_pieces(
     hi = np.empty(total)
     q = 0
     for e in range(m):
-        ev, ew = tv[e], tw[e]
         ds = sw[e] - sv[e]
+        flat = ds == 0.0
+        whole = -1.0  # the whole edge's bend bound, made when a crossing is not found
         for c in range(first[e], last[e] + 1):
+            curved = True  # a piece with exact ends whose bulge may be one-sided (:func:`_bulge`)
             if single[e]:
-                ta, tb, piece = ev, ev + (ew - ev), ds
-            else:
-                flat = ds == 0.0
-                safe = ds + 1.0 if flat else ds
-                ua, ub = (st[c] - sv[e]) / safe, (st[c + 1] - sv[e]) / safe
-                u0 = 0.0 if flat else min(max(min(ua, ub), 0.0), 1.0)
-                u1 = 1.0 if flat else min(max(max(ua, ub), 0.0), 1.0)
-                if flat:
-                    if not (sv[e] >= st[c] and sv[e] <= st[c + 1]):
-                        continue
-                elif not u1 > u0:
+                ta, tb = tv[e], tw[e]
+                delta = _bend(kappa_cell[c], min(ta, tb), max(ta, tb), ds, mu)
+            elif flat:
+                if not (sv[e] >= st[c] and sv[e] <= st[c + 1]):
                     continue
-                ta, tb, piece = ev + u0 * (ew - ev), ev + u1 * (ew - ev), ds * (u1 - u0)
+                ta, tb = tv[e], tw[e]
+                delta = _bend(kappa_cell[c], min(ta, tb), max(ta, tb), 0.0, mu)
+                curved = False
+            else:
+                u0, u1, ta, tb, exact = _piece_ends(
+                    sv[e], tv[e], sw[e], tw[e], vx[e], vy[e], wx[e], wy[e], st, cols, c
+                )
+                if not u1 > u0:
+                    continue
+                if exact:
+                    delta = _bend(kappa_cell[c], min(ta, tb), max(ta, tb), ds * (u1 - u0), mu)
+                else:
+                    if whole < 0.0:
+                        whole = _edge_bend(tv[e], tw[e], ds, kappa_cell, first[e], last[e], mu)
+                    delta = whole
+                    curved = False
             a, b = min(ta, tb), max(ta, tb)
-            kap = kappa_cell[c]
-            qa, qb = 1.0 - kap * a, 1.0 - kap * b
-            q_min = max(min(qa, qb), 1.0 - mu)
-            q_max = max(qa, qb)
-            delta = (
-                2.0 * abs(kap) * (q_max * q_max * (piece * piece) + 2.0 * ((b - a) * (b - a))) / (8.0 * q_min)
-            )
-            a, b = a - delta, b + delta
+            below, above = _bulge(kappa[c], kappa[c + 1], h, a, b, delta) if curved else (delta, delta)
+            a, b = a - below, b + above
             g = part[e] * n + c
             if b > cl[g] + TOL and a < cu[g] - TOL:
                 cg[q], cell[q], edge[q], lo[q], hi[q] = g, c, e, a, b

@@ -36,6 +36,11 @@ from busplan.planning.corridor_cuts import (
 from busplan.world.labels import Label, Region
 from busplan.world.space import LabelledSpace
 
+#: Longest boundary edge, in units of the station spacing h: the cells' pieces are cut at exact
+#: crossings with the normals, so longer edges cost less and change the bounds by the bend bound
+#: only (docs/design.md §3).
+EDGE = 1.0
+
 
 # ====================================================================== lateral corridors
 class CorridorKind(StrEnum):
@@ -265,7 +270,7 @@ def _boundary_edges(
     clock: Deadline,
 ) -> tuple[Boundary, Edges]:
     """Step 1 of :meth:`Corridors.build`, normal segments: the boundary rings of ``geoms`` (allowed
-    space for BODY, drivable space for WHEELS) in edges of length ≤ h/2 [m], and the edges mapped to
+    space for BODY, drivable space for WHEELS) in edges of length ≤ EDGE·h [m], and the edges mapped to
     (s, t) by the exact projections of their ends, one per branch of the path within reach, ready to
     cut the normals (:func:`~busplan.planning.corridor_cuts.station_intervals`).
 
@@ -273,7 +278,7 @@ def _boundary_edges(
     outside of the curve and min(R, μ/|κ(s_j)|) on the inside (left if κ > 0, right if κ < 0), is cut
     with ``space.allowed`` (BODY) and ``space.drivable`` (WHEELS), all stations at once: its crossings
     with the region's boundary edges split it, and each piece is kept iff its midpoint is inside the
-    region. The boundary rings (exteriors and holes) are split into edges of length ≤ h/2, and each
+    region. The boundary rings (exteriors and holes) are split into edges of length ≤ EDGE·h, and each
     vertex v gets its foot points on the path, one per stretch of the path within reach (so a road that
     comes back near itself sees the vertex in each branch): the bracket [s_j, s_{j+1}) with
     d_j(v) ≥ 0 > d_{j+1}(v), d_j(v) = (v − γ(s_j))·τ(s_j), then the exact projection (``to_road``).
@@ -284,7 +289,7 @@ def _boundary_edges(
     is that end (finite). The deadline is checked during the foot-point search.
     """
     R, mu = settings.lateral_range, settings.singular_margin
-    max_edge = 0.5 * frame.h
+    max_edge = EDGE * frame.h
     ring = Boundary.of(geoms, max_edge)
     feet = find_feet(ring, frame, path, R + 2.0 * max_edge, mu, clock)
     return ring, edge_feet(ring, feet, frame, path, max_edge, R, mu)
@@ -331,16 +336,17 @@ def _cell_bounds(
     """Step 3 of :meth:`Corridors.build`: the (lower, upper) [m] of every open cell (s_j, s_{j+1}), shape
     (2, n) each (rows BODY, WHEELS), (+inf, −inf) where closed.
 
-    The bound starts as the tightest of the cell's two stations, [max(lo_j, lo_{j+1}),
-    min(hi_j, hi_{j+1})], and is then cleared of every piece of the region's boundary inside it: the
-    edges of step 1, mapped to (s, t) by the exact projections of their ends (both in the same branch),
-    are cut at the cell ends. A piece with t-range [a, b] (widened by δ below) that enters the cell
-    interval tightens it: reaching the upper bound → upper = a − δ; reaching the lower bound →
-    lower = b + δ; reaching both (something crosses the corridor between the stations) → the cell is
-    closed; reaching neither (an island in the cell) → the side of the interval's midpoint it lies on.
-    The cell interval then holds no boundary point, so it is free. δ bounds the bend of a straight edge
-    in (s, t): with q = 1 − κt, δ = 2|κ| (q_max² Δs² + 2 Δt²) / (8 q_min) for a piece of extents Δs, Δt
-    (0 on straight roads; 2e-5 m for Δs = 0.05 m at κ = 0.05 1/m) (:func:`clear_cells`)."""
+    The bound starts as the tightest of the cell's two stations, [max(lo_j, lo_{j+1}), min(hi_j,
+    hi_{j+1})], and is then cleared of every piece of the region's boundary inside it: the edges of step
+    1, mapped to (s, t) by the exact projections of their ends (both in the same branch), are cut at
+    their exact crossings with the cell ends' normals. A piece with t-range [a, b] (widened by δ below)
+    that enters the cell interval tightens it: reaching the upper bound → upper = a − δ; reaching the
+    lower bound → lower = b + δ; reaching both (something crosses the corridor between the stations) →
+    the cell is closed; reaching neither (an island in the cell) → the side of the interval's midpoint
+    it lies on. The cell interval then holds no boundary point, so it is free. δ bounds the bend of a
+    straight edge in (s, t): with q = 1 − κt, δ = 2|κ| (q_max² Δs² + 2 Δt²) / (8 q_min) for a piece of
+    extents Δs, Δt (0 on straight roads; 1.3e-4 m for Δs = 0.1 m at κ = 0.05 1/m), on one side only
+    where the image is concave or convex (:func:`clear_cells`)."""
     cl = np.maximum(st_lo[:, :-1], st_lo[:, 1:])
     cu = np.minimum(st_hi[:, :-1], st_hi[:, 1:])
     clear_cells(ring, edges, frame, cl, cu, mu)
