@@ -520,6 +520,21 @@ def test_a_cell_piece_of_a_straight_edge_lies_within_its_bend_bounds(
     assert checked > 300
 
 
+def test_scatter_min_and_max_are_numpys_at_with_repeats_and_nan() -> None:
+    rng = np.random.default_rng(5)
+    index = rng.integers(0, 40, 500)
+    values = rng.normal(size=500)
+    values[[3, 77]] = np.nan
+    start = rng.normal(size=40)
+    start[7] = np.nan
+    for ours, theirs in ((corridor_cuts.scatter_min, np.minimum), (corridor_cuts.scatter_max, np.maximum)):
+        got, want = start.copy(), start.copy()
+        ours(got, index, values)
+        with np.errstate(invalid="ignore"):
+            theirs.at(want, index, values)
+        np.testing.assert_array_equal(got, want)
+
+
 # ---------------------------------------------------------------------- input errors
 @pytest.mark.parametrize(
     "kw",

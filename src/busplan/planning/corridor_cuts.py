@@ -649,6 +649,28 @@ def _classify(
     return free
 
 
+@kernel("F1, I1, F1")
+def scatter_min(target: FloatArray, index: IntArray, values: FloatArray) -> None:
+    """target[index[i]] = min(target[index[i]], values[i]) for every i, in place, NaN propagating
+    (``np.minimum.at``)."""
+    for i in range(index.shape[0]):
+        k = index[i]
+        v = values[i]
+        if v < target[k] or v != v:
+            target[k] = v
+
+
+@kernel("F1, I1, F1")
+def scatter_max(target: FloatArray, index: IntArray, values: FloatArray) -> None:
+    """target[index[i]] = max(target[index[i]], values[i]) for every i, in place, NaN propagating
+    (``np.maximum.at``)."""
+    for i in range(index.shape[0]):
+        k = index[i]
+        v = values[i]
+        if v > target[k] or v != v:
+            target[k] = v
+
+
 # ---------------------------------------------------------------------- step 3: cells
 def clear_cells(
     b: Boundary, edges: Edges, f: Frame, cl: FloatArray, cu: FloatArray, singular_margin: float
@@ -903,12 +925,12 @@ def _clear(
     top = np.bincount(chain, weights=b >= cu[cg] - TOL, minlength=m) > 0
     bottom = np.bincount(chain, weights=a <= cl[cg] + TOL, minlength=m) > 0
     lo_t, hi_t = np.full(m, np.inf), np.full(m, -np.inf)
-    np.minimum.at(lo_t, chain, a)
-    np.maximum.at(hi_t, chain, b)
+    scatter_min(lo_t, chain, a)
+    scatter_max(hi_t, chain, b)
     g = np.flatnonzero(chain == np.arange(m))  # one label per chain
     cc, top, bottom, lo_t, hi_t = cg[g], top[g], bottom[g], lo_t[g], hi_t[g]
     above = np.where(top | bottom, top, lo_t + hi_t > cl[cc] + cu[cc])
     cross = top & bottom
-    np.minimum.at(cu, cc[above & ~cross], lo_t[above & ~cross])
-    np.maximum.at(cl, cc[~above & ~cross], hi_t[~above & ~cross])
+    scatter_min(cu, cc[above & ~cross], lo_t[above & ~cross])
+    scatter_max(cl, cc[~above & ~cross], hi_t[~above & ~cross])
     cl[cc[cross]] = np.inf

@@ -30,6 +30,8 @@ from busplan.planning.corridor_cuts import (
     clear_cells,
     edge_feet,
     find_feet,
+    scatter_max,
+    scatter_min,
     segment_cuts,
     station_intervals,
 )
@@ -256,9 +258,9 @@ def _side_caps(sides: Sequence[Region], frame: Frame, n_stations: int) -> tuple[
     for region in sides:
         st, t = segment_cuts(region.polygon, frame)
         if region.side == "left":
-            np.minimum.at(hi_cap, st, t)
+            scatter_min(hi_cap, st, t)
         else:
-            np.maximum.at(lo_cap, st, t)
+            scatter_max(lo_cap, st, t)
     return lo_cap, hi_cap
 
 
