@@ -520,6 +520,38 @@ def test_a_cell_piece_of_a_straight_edge_lies_within_its_bend_bounds(
     assert checked > 300
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_on_roads_of_changing_curvature_space_claimed_at_the_bounds_is_free(seed: int) -> None:
+    """On a road whose curvature changes linearly (|κ| ≤ 0.25 1/m, also through zero), with a lane,
+    a kerb and three boxes at random angles, points just inside the bounds (1e-9 m) of both
+    corridors map into their region (shapely, no buffer)."""
+    rng = np.random.default_rng(seed)
+    length = 30.0
+    path = _clothoid(*rng.uniform(-0.25, 0.25, 2), length)
+    centre = shapely.LineString(path.position(np.linspace(-5.0, length + 5.0, 801)))
+    regions = [
+        Region(Label.DRIVABLE, centre.buffer(2.0 + rng.uniform(0.0, 1.0), cap_style="flat"), "lane"),
+        Region(Label.SWEEPABLE, centre.buffer(3.5, cap_style="flat"), "kerb"),
+    ]
+    for _ in range(3):
+        s0, e0 = rng.uniform(3.0, length - 3.0), rng.uniform(-3.0, 3.0)
+        (cx, cy), psi = path.position(s0) + e0 * path.normal(s0), float(path.heading(s0)) + rng.uniform(-1, 1)
+        box = shapely.box(-rng.uniform(0.2, 1.5), -0.3, rng.uniform(0.2, 1.5), 0.3)
+        box = shapely.affinity.rotate(box, psi, use_radians=True)
+        regions.append(obstacle(shapely.affinity.translate(box, cx, cy)))
+    space = label_space(regions)
+    c = Corridors.build(space, path, regions, s_min=0.0, s_max=length)
+    for kind, geom in ((BODY, space.allowed), (WHEELS, space.drivable)):
+        s = rng.uniform(c.s_min, c.s_max, 20_000)
+        lower, upper = c.bounds(kind, s)
+        ok = lower < upper
+        s, lower, upper = s[ok], lower[ok], upper[ok]
+        t = np.where(rng.random(len(s)) < 0.5, lower + 1e-9, upper - 1e-9)
+        xy = path.to_cartesian(s, t)
+        inside = shapely.contains_xy(geom, xy[:, 0], xy[:, 1])
+        assert inside.all(), f"{kind}: claimed (s, t) = {s[~inside][:3]}, {t[~inside][:3]} not free"
+
+
 def test_scatter_min_and_max_are_numpys_at_with_repeats_and_nan() -> None:
     rng = np.random.default_rng(5)
     index = rng.integers(0, 40, 500)
