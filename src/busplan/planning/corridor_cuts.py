@@ -809,7 +809,7 @@ def _cell_pieces(
 ) -> tuple[IntArray, IntArray, IntArray, FloatArray, FloatArray]:
     """The pieces of the edges (s, t) = (sv, tv) → (sw, tw) [m] (Cartesian ends (vx, vy) → (wx, wy))
     in the cells they cross that enter their part's cell interval: (flat cell index part·n + c, cell
-    c, edge, a − δ, b + δ).
+    c, edge, and the piece's widened t-range a', b').
 
     An edge within one cell [s_c, s_c+1] is one piece; another is cut at the normals of the cells
     c0..c1 of its s-range (clipped to the grid), and its piece in cell c runs from its end or its
