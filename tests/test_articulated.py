@@ -172,17 +172,23 @@ def point_of(
     return j + np.array([c * q[0] - sn * q[1], sn * q[0] + c * q[1]]), th2
 
 
-@pytest.mark.parametrize("rear", [False, True])
-def test_offset_partials_match_the_exact_fixed_station_offset(rear: bool) -> None:
-    path = curvy_path()
-    s = np.array([30.0, 55.0, 80.0])
-    z = np.array([[0.4, 0.05, 0.3], [-0.3, -0.08, -0.5], [0.1, 0.1, 0.7]])
+def section_points(rear: bool) -> tuple[list[tuple[float, float]], np.ndarray, np.ndarray]:
+    """Three body points (x, y) [m] of the rear section (in its joint frame) or the front one, and
+    their x and y as arrays."""
     qs = (
         [(-7.6, 1.275), (-5.0, -1.275), (0.5, 1.275)]
         if rear
         else [(8.7, 1.275), (-2.3, -1.275), (3.0, 1.275)]
     )
-    px, py = np.array([q[0] for q in qs]), np.array([q[1] for q in qs])
+    return qs, np.array([q[0] for q in qs]), np.array([q[1] for q in qs])
+
+
+@pytest.mark.parametrize("rear", [False, True])
+def test_offset_partials_match_the_exact_fixed_station_offset(rear: bool) -> None:
+    path = curvy_path()
+    s = np.array([30.0, 55.0, 80.0])
+    z = np.array([[0.4, 0.05, 0.3], [-0.3, -0.08, -0.5], [0.1, 0.1, 0.7]])
+    qs, px, py = section_points(rear)
     off = articulated_offsets(path, BUS, s, z, px, py, np.full(3, rear), projection=False)
     assert off.c is not None
     h = 1e-6
@@ -213,12 +219,7 @@ def test_offset_partials_are_the_gradient_of_the_projection(rear: bool) -> None:
     path = curvy_path()
     s = np.array([30.0, 55.0, 80.0])
     z = np.array([[0.4, 0.25, 0.3], [-0.3, -0.3, -0.5], [0.1, 0.1, 0.7]])
-    qs = (
-        [(-7.6, 1.275), (-5.0, -1.275), (0.5, 1.275)]
-        if rear
-        else [(8.7, 1.275), (-2.3, -1.275), (3.0, 1.275)]
-    )
-    px, py = np.array([q[0] for q in qs]), np.array([q[1] for q in qs])
+    qs, px, py = section_points(rear)
     off = articulated_offsets(path, BUS, s, z, px, py, np.full(3, rear))
     line = articulated_offsets(path, BUS, s, z, px, py, np.full(3, rear), projection=False)
     assert off.c is not None and line.c is not None

@@ -373,6 +373,25 @@ def test_round_trips_with_hints_on_random_paths_that_may_loop(path: ReferencePat
     assert_projection(path, p, s_r, e_r)
 
 
+def _assert_feet(
+    path: ReferencePath,
+    p: np.ndarray,
+    hint: np.ndarray,
+    heading: np.ndarray,
+    feet: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """``feet`` = (ŝ, ê, cos φ, sin φ) of the points p (N, P, 2) with the body heading ``heading``
+    (N,) against their hinted projections (to_road_with_tangent), the headings' differences with
+    ψ(ŝ), and the projection's own conditions."""
+    s_hat, e_hat, cos_phi, sin_phi = feet
+    s_ref, e_ref, _ = path.to_road_with_tangent(p, hint)
+    np.testing.assert_allclose(s_hat, s_ref, atol=1e-9)
+    np.testing.assert_allclose(e_hat, e_ref, atol=1e-9)
+    np.testing.assert_allclose(cos_phi, np.cos(heading[:, None] - path.heading(s_hat)), atol=1e-9)
+    np.testing.assert_allclose(sin_phi, np.sin(heading[:, None] - path.heading(s_hat)), atol=1e-9)
+    assert_projection(path, p.reshape(-1, 2), s_hat.ravel(), e_hat.ravel())
+
+
 @FAST
 @given(path=smooth_paths(max_turn=None), seed=st.integers(0, 2**32 - 1))
 def test_body_feet_are_the_projections_of_the_body_points(path: ReferencePath, seed: int) -> None:
@@ -392,12 +411,7 @@ def test_body_feet_are_the_projections_of_the_body_points(path: ReferencePath, s
     c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
     p = np.stack([xy[:, :1] + c * px - sn * py, xy[:, 1:] + sn * px + c * py], axis=-1)
     hint = s[:, None] + px * np.cos(e_psi)[:, None] - py * np.sin(e_psi)[:, None]
-    s_ref, e_ref, _ = path.to_road_with_tangent(p, hint)
-    np.testing.assert_allclose(s_hat, s_ref, atol=1e-9)
-    np.testing.assert_allclose(e_hat, e_ref, atol=1e-9)
-    np.testing.assert_allclose(cos_phi, np.cos(th[:, None] - path.heading(s_hat)), atol=1e-9)
-    np.testing.assert_allclose(sin_phi, np.sin(th[:, None] - path.heading(s_hat)), atol=1e-9)
-    assert_projection(path, p.reshape(-1, 2), s_hat.ravel(), e_hat.ravel())
+    _assert_feet(path, p, hint, th, (s_hat, e_hat, cos_phi, sin_phi))
 
 
 @FAST
@@ -425,12 +439,7 @@ def test_section_feet_are_the_projections_of_the_rear_section_points(path: Refer
     p = np.stack([joint[:, :1] + c * px - sn * py, joint[:, 1:] + sn * px + c * py], axis=-1)
     rel = th2 - np.arctan2(tangent[:, 1], tangent[:, 0])
     hint = s_j[:, None] + px * np.cos(rel)[:, None] - py * np.sin(rel)[:, None]
-    s_ref, e_ref, _ = path.to_road_with_tangent(p, hint)
-    np.testing.assert_allclose(s_hat, s_ref, atol=1e-9)
-    np.testing.assert_allclose(e_hat, e_ref, atol=1e-9)
-    np.testing.assert_allclose(cos_phi, np.cos(th2[:, None] - path.heading(s_hat)), atol=1e-9)
-    np.testing.assert_allclose(sin_phi, np.sin(th2[:, None] - path.heading(s_hat)), atol=1e-9)
-    assert_projection(path, p.reshape(-1, 2), s_hat.ravel(), e_hat.ravel())
+    _assert_feet(path, p, hint, th2, (s_hat, e_hat, cos_phi, sin_phi))
 
 
 def test_section_feet_reject_non_finite_states() -> None:

@@ -634,6 +634,19 @@ def _place_points(
         cos_phi[i, k], sin_phi[i, k] = c * tx + sn * ty, sn * tx - c * ty
 
 
+@kernel()
+def _axle_pose(
+    tab: FloatArray, h: float, length: float, ends: tuple[float, ...], s: float, e_y: float, e_psi: float
+) -> tuple[float, float, float, float, float, float]:
+    """The axle at γ(s) + e_y n(s) with heading θ = ψ(s) + e_ψ: (x, y [m], cos θ, sin θ, cos e_ψ,
+    sin e_ψ), from the unit tangent (cos ψ, sin ψ) so that no angle is unwrapped."""
+    gx, gy, dx, dy, _, _, _, _ = _spline_point(tab, h, length, ends, s)
+    speed = math.sqrt(dx * dx + dy * dy)
+    cx, cy = dx / speed, dy / speed  # (cos ψ, sin ψ)
+    ce, se = math.cos(e_psi), math.sin(e_psi)
+    return gx - e_y * cy, gy + e_y * cx, cx * ce - cy * se, cy * ce + cx * se, ce, se
+
+
 @kernel("F2, f8, f8, ENDS, F1, F1, F1, F1, F1, i8, F2, F2, F2, F2")
 def _body_feet(
     tab: FloatArray,
@@ -656,12 +669,7 @@ def _body_feet(
     each point q at p = rear axle + R(θ_i) q, projected from the hint s_i + x_q cos e_ψ − y_q sin e_ψ;
     cos φ = (cos θ_i, sin θ_i)·τ(ŝ), sin φ = τ(ŝ) × (cos θ_i, sin θ_i)."""
     for i in range(s.shape[0]):
-        gx, gy, dx, dy, _, _, _, _ = _spline_point(tab, h, length, ends, s[i])
-        speed = math.sqrt(dx * dx + dy * dy)
-        cx, cy = dx / speed, dy / speed  # (cos ψ, sin ψ)
-        ax, ay = gx - e_y[i] * cy, gy + e_y[i] * cx
-        ce, se = math.cos(e_psi[i]), math.sin(e_psi[i])
-        c, sn = cx * ce - cy * se, cy * ce + cx * se  # (cos θ, sin θ)
+        ax, ay, c, sn, ce, se = _axle_pose(tab, h, length, ends, s[i], e_y[i], e_psi[i])
         _place_points(
             tab, h, length, ends, ax, ay, c, sn, s[i], ce, se, px, py, max_steps, i, s_hat, e_hat, cos_phi,
             sin_phi,
@@ -693,12 +701,8 @@ def _section_feet(
     p = J + R(θ₂) q, projected from the hint s_J + x_q cos(θ₂ − ψ(s_J)) − y_q sin(θ₂ − ψ(s_J));
     cos φ = (cos θ₂, sin θ₂)·τ(ŝ), sin φ = τ(ŝ) × (cos θ₂, sin θ₂)."""
     for i in range(s.shape[0]):
-        gx, gy, dx, dy, _, _, _, _ = _spline_point(tab, h, length, ends, s[i])
-        speed = math.sqrt(dx * dx + dy * dy)
-        cx, cy = dx / speed, dy / speed  # (cos ψ, sin ψ)
-        ce, se = math.cos(e_psi[i]), math.sin(e_psi[i])
-        c, sn = cx * ce - cy * se, cy * ce + cx * se  # (cos θ, sin θ)
-        jx, jy = gx - e_y[i] * cy - d * c, gy + e_y[i] * cx - d * sn
+        mx, my, c, sn, ce, _ = _axle_pose(tab, h, length, ends, s[i], e_y[i], e_psi[i])
+        jx, jy = mx - d * c, my - d * sn
         sj, _, tx, ty = _foot(tab, h, length, ends, jx, jy, s[i] - d * ce, max_steps)
         cp, sp = math.cos(phi[i]), math.sin(phi[i])
         c2, s2 = c * cp + sn * sp, sn * cp - c * sp  # (cos θ₂, sin θ₂)
