@@ -29,6 +29,35 @@ def test_lu_solve_matches_superlu(seed: int) -> None:
     np.testing.assert_allclose(K @ out, b, atol=1e-9)
 
 
+@pytest.mark.parametrize("count", [1, ds.COLUMN_BLOCK, 2 * ds.COLUMN_BLOCK + 7])
+def test_solve_columns_are_the_dense_solutions_of_sparse_rows(count: int) -> None:
+    """The columns K⁻¹[g_c; 0] for sparse rows g_c (some with a repeated entry, one empty), in one
+    block and across several: NumPy's dense solve to rounding, and exactly what :func:`lu_solve`
+    gives each column alone."""
+    rng = np.random.default_rng(count)
+    nk, n = 90, 60
+    K = sp.random(nk, nk, density=0.05, random_state=rng, data_rvs=rng.standard_normal)
+    K = (K + K.T + sp.diags(rng.choice([-3.0, 3.0], nk))).tocsc()
+    parts = _lu_parts(spla.splu(K, permc_spec="COLAMD"))
+    sizes = rng.integers(1, 4, size=count)
+    sizes[count // 2] = 0
+    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+    cols = rng.integers(0, n, size=starts[-1]).astype(np.intp)
+    if starts[-1] > 1:
+        cols[1] = cols[0]  # a repeated entry adds up
+    vals = rng.normal(size=starts[-1])
+    out = np.empty((nk, count + 3), order="F")
+    ds.solve_columns(*parts, starts, cols, vals, out)
+    rhs = np.zeros((nk, count))
+    for c in range(count):
+        np.add.at(rhs[:, c], cols[starts[c] : starts[c + 1]], vals[starts[c] : starts[c + 1]])
+    np.testing.assert_allclose(out[:, :count], np.linalg.solve(K.toarray(), rhs), rtol=1e-9, atol=1e-11)
+    alone = np.empty(nk)
+    for c in range(count):
+        lu_solve(*parts, rhs[:, c].copy(), np.empty(nk), alone)
+        np.testing.assert_array_equal(out[:, c], alone)
+
+
 @pytest.mark.parametrize("jd", [0, 3, 6, 7])
 def test_remove_updates_the_factor_of_the_reduced_matrix(jd: int) -> None:
     """Removing a position leaves the columns, multipliers and ids shifted down and a lower factor

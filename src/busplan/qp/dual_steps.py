@@ -90,6 +90,10 @@ def lu_solve(
         out[i] = work[perm_c[i]]
 
 
+#: Right-hand sides :func:`solve_columns` carries through the triangular factors together.
+COLUMN_BLOCK = 64
+
+
 @kernel("I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, I1, I1, F1, F2F")
 def solve_columns(
     Lp: IntArray,
@@ -109,17 +113,49 @@ def solve_columns(
 ) -> None:
     """out[:, c] = K⁻¹[g_c; 0] for the sparse rows g_c (entries vals[starts[c]:starts[c+1]] at
     columns cols[...]), c = 0..len(starts) − 2, with K's factors as :func:`lu_solve` reads them;
-    ``out`` (Fortran order) has at least that many columns."""
+    ``out`` (Fortran order) has at least that many columns.
+
+    The columns go through the factors :data:`COLUMN_BLOCK` at a time, side by side in a
+    row-major block, so that each factor entry is read once per block and its update runs along
+    contiguous memory; each column gets :func:`lu_solve`'s operations, in its order (the same
+    result, bit for bit), and a factor column is skipped when it meets zeros in every column."""
     nk = out.shape[0]
-    rhs, work, col = np.zeros(nk), np.empty(nk), np.empty(nk)
-    for c in range(starts.shape[0] - 1):
-        for k in range(starts[c], starts[c + 1]):
-            rhs[cols[k]] += vals[k]
-        lu_solve(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, rhs, work, col)
-        for r in range(nk):
-            out[r, c] = col[r]
-        for k in range(starts[c], starts[c + 1]):
-            rhs[cols[k]] = 0.0
+    total = starts.shape[0] - 1
+    block = np.empty((nk, COLUMN_BLOCK))
+    for c0 in range(0, total, COLUMN_BLOCK):
+        k = min(COLUMN_BLOCK, total - c0)
+        block[:, :k] = 0.0
+        for c in range(k):
+            for q in range(starts[c0 + c], starts[c0 + c + 1]):
+                block[perm_r[cols[q]], c] += vals[q]
+        _sweep(Lp, Li, Lx, Ld, block, k, True)
+        _sweep(Up, Ui, Ux, Ud, block, k, False)
+        for i in range(nk):
+            src = perm_c[i]
+            for c in range(k):
+                out[i, c0 + c] = block[src, c]
+
+
+@kernel()
+def _sweep(
+    Tp: IntArray, Ti: IntArray, Tx: FloatArray, Td: FloatArray, block: FloatArray, k: int, forward: bool
+) -> None:
+    """block[:, :k] = T⁻¹ block[:, :k] for the triangular T (strict part in CSC, diagonal Td): lower
+    (``forward``, columns first to last) or upper (last to first), as :func:`lu_solve`'s loops."""
+    nk = Td.shape[0]
+    for step in range(nk):
+        j = step if forward else nk - 1 - step
+        d, nonzero = Td[j], False
+        for c in range(k):
+            v = block[j, c] / d
+            block[j, c] = v
+            nonzero |= v != 0.0
+        if not nonzero:
+            continue
+        for q in range(Tp[j], Tp[j + 1]):
+            i, a = Ti[q], Tx[q]
+            for c in range(k):
+                block[i, c] -= a * block[j, c]
 
 
 @kernel("F1, F1, U1")
