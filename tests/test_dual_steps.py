@@ -295,3 +295,25 @@ def test_row_slacks_equal_the_sparse_product() -> None:
     G = sp.random(50, 20, density=0.2, random_state=rng, data_rvs=rng.standard_normal, format="csr")
     x, h = rng.normal(size=20), rng.normal(size=50)
     np.testing.assert_array_equal(ds.row_slacks(G.indptr, G.indices, G.data, x, h), G @ x - h)
+
+
+@pytest.mark.parametrize("move", [0.0, 1e-4, 0.05, 3.0])
+def test_violated_rows_are_those_of_the_full_product(move: float) -> None:
+    """The screened search finds exactly the rows that the full product finds violated (less the held
+    ones), whatever x's move since the reference slacks, with rows placed just inside, at and just
+    outside their bounds."""
+    rng = np.random.default_rng(int(move * 1e4) + 3)
+    m, n, tol = 400, 60, 1e-9
+    G = sp.random(m, n, density=0.05, random_state=rng, data_rvs=rng.standard_normal, format="csr")
+    x_ref = rng.normal(size=n)
+    x = x_ref + move * rng.uniform(-1.0, 1.0, size=n)
+    h = G @ x + rng.choice([-1.0, 1.0], size=m) * rng.choice([0.0, 1e-10, 2e-9, 1e-3, 0.1, 1.0], size=m)
+    ref = ds.row_slacks(G.indptr, G.indices, G.data, x_ref, h)
+    held = rng.uniform(size=m) < 0.1
+    l1 = ds.row_l1(G.indptr, G.data)
+    shift = float(np.max(np.abs(x - x_ref)))
+    found = ds.violated_rows(G.indptr, G.indices, G.data, x, h, l1, ref, shift, tol, held)
+    full = ds.row_slacks(G.indptr, G.indices, G.data, x, h)
+    expect = np.flatnonzero((full > tol) & ~held)
+    assert len(expect) > 0
+    np.testing.assert_array_equal(found, expect)

@@ -45,6 +45,7 @@ from busplan.qp.dual_steps import (
     row_slacks,
     solve_columns,
     split_triangle,
+    violated_rows,
 )
 from busplan.qp.interior import InteriorResult, predict_active_set
 from busplan.qp.status import QPStatus
@@ -397,11 +398,17 @@ class DualActiveSet:
         """The primal-dual active-set shortcut: up to :data:`FAST_ROUNDS` times, the QP with the rows
         js held as equalities (:func:`_equality_optimum`), then js corrected (the rows with λ < 0
         dropped, the violated ones added). Returns (the "solved" result, 0 steps, once a try meets
-        every optimality condition, else None; the last try's x, zeros if none succeeded)."""
+        every optimality condition, else None; the last try's x, zeros if none succeeded). The
+        first try evaluates every row; a later one only those that the first try's slacks and x's
+        move since then do not prove satisfied (:func:`~busplan.qp.dual_steps.violated_rows`: the
+        same rows are found violated)."""
         kkt, Gs = qp.rows.kkt, qp.rows.Gs
         K_up = kkt.upper
         K_up.data = qp.values[kkt.gather_upper]
         x = np.zeros(qp.n)
+        ref: tuple[FloatArray, FloatArray] | None = None  # the first try's x and slacks
+        l1 = np.zeros(0)  # the rows' ‖g_j‖₁, from the second try on
+        held = np.zeros(len(qp.h), bool)
         for _try in range(FAST_ROUNDS):
             sol = _equality_optimum(
                 self._shortcut, kkt.eq_rows.tobytes(), K_up, qp.R, qp.rows.crow[js], qp.rows.csgn[js],
@@ -411,9 +418,19 @@ class DualActiveSet:
                 break
             x, nu, lam = sol
             negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
-            sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, qp.h_norm)
-            sn[js] = 0.0
-            violated = np.flatnonzero(sn > qp.tol)
+            held[js] = True
+            if ref is None:  # the first try's slacks: every row, and the later tries' reference
+                sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, qp.h_norm)
+                violated = np.flatnonzero((sn > qp.tol) & ~held)
+                ref = (x, sn)
+            else:  # a try moves x little: only the rows near their bounds are evaluated
+                if not len(l1):
+                    l1 = row_l1(Gs.indptr, Gs.data)
+                shift = float(np.max(np.abs(x - ref[0]), initial=0.0))
+                violated = violated_rows(
+                    Gs.indptr, Gs.indices, Gs.data, x, qp.h_norm, l1, ref[1], shift, qp.tol, held
+                )
+            held[js] = False
             if not negative.any() and not len(violated):
                 y = qp.multipliers(nu, js, np.maximum(lam, 0.0))
                 return qp.result(QPStatus.SOLVED, x, js, iterations=0, y=y), x

@@ -314,6 +314,41 @@ def row_slacks(Gp: IntArray, Gi: IntArray, Gx: FloatArray, x: FloatArray, h: Flo
     return out
 
 
+#: Allowance [normalised row units] on the bound of :func:`violated_rows`, far above its rounding.
+SCREEN_SLACK = 1e-12
+
+
+@kernel("J1, J1, F1, F1, F1, F1, F1, f8, f8, B1")
+def violated_rows(
+    Gp: IntArray,
+    Gi: IntArray,
+    Gx: FloatArray,
+    x: FloatArray,
+    h: FloatArray,
+    l1: FloatArray,
+    ref: FloatArray,
+    shift: float,
+    tol: float,
+    held: NDArray[np.bool_],
+) -> IntArray:
+    """The rows j (ascending) not ``held`` with g_jᵀx − h_j > tol, as :func:`row_slacks` computes
+    them, given each row's slack ``ref`` at another point x_r with max|x − x_r| = ``shift`` and the
+    rows' ‖g_j‖₁ (``l1``): since |g_jᵀ(x − x_r)| ≤ ‖g_j‖₁·shift, a row with ref_j + ‖g_j‖₁·shift ≤
+    tol − :data:`SCREEN_SLACK` cannot be violated and is not evaluated (the others are)."""
+    out = np.empty(Gp.shape[0] - 1, dtype=np.intp)
+    m = 0
+    for j in range(out.shape[0]):
+        if held[j] or ref[j] + l1[j] * shift <= tol - SCREEN_SLACK:
+            continue
+        acc = 0.0
+        for k in range(Gp[j], Gp[j + 1]):
+            acc += Gx[k] * x[Gi[k]]
+        if acc - h[j] > tol:
+            out[m] = j
+            m += 1
+    return out[:m]
+
+
 @kernel("J1, J1, F1, F1, F1")
 def symmetric_product(
     indptr: IntArray, indices: IntArray, data: FloatArray, v: FloatArray, out: FloatArray
