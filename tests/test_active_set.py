@@ -8,7 +8,8 @@ import osqp
 import pytest
 import scipy.sparse as sp
 
-from busplan.qp.active_set import DualActiveSet
+from busplan.qp.active_set import DualActiveSet, _factorise
+from busplan.qp.dual_steps import lu_solve
 
 
 def random_qp(
@@ -48,6 +49,26 @@ def check_kkt(
     assert np.all(ax >= lo - tol) and np.all(ax <= up + tol), "primal feasibility"
     assert np.abs(Pf @ x + q + A.T @ y).max() <= tol * (1 + np.abs(q).max()), "stationarity"
     assert np.all(y[ax < up - tol] <= tol) and np.all(y[ax > lo + tol] >= -tol), "complementarity / sign"
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_banded_factorisation_solves_the_kkt_system(seed: int) -> None:
+    """K₀'s LU, taken in its reverse Cuthill–McKee order and read back as factors of K₀ itself, solves
+    K₀ x = b as NumPy's dense solve does, and base is the equality-constrained optimum K₀⁻¹[−q; b]."""
+    P, q, A, lo, up = random_qp(seed)
+    D = DualActiveSet(P, A)
+    for _ in range(2):  # the second solve reuses the cached pattern and order
+        qp = D._problem(A.data.copy(), lo, up, q, None)
+        factored = _factorise(qp)
+        assert factored is not None
+        factors, base = factored
+        K = qp.K.toarray()
+        assert not np.array_equal(qp.rows.kkt.order, np.arange(len(K)))  # a real reordering
+        np.testing.assert_allclose(base, np.linalg.solve(K, np.concatenate([-q, qp.b_eq])), atol=1e-10)
+        b = np.random.default_rng(seed).normal(size=len(K))
+        out = np.empty(len(K))
+        lu_solve(*factors, b, np.empty(len(K)), out)
+        np.testing.assert_allclose(out, np.linalg.solve(K, b), rtol=1e-9, atol=1e-10)
 
 
 @pytest.mark.parametrize("seed", range(8))

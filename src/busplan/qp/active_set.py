@@ -27,6 +27,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from busplan.qp.dual_steps import (
     DONE,
@@ -259,13 +260,26 @@ class DualActiveSet:
                 ),
                 shape=(nk, nk),
             ).tocsc()
+            gather = np.rint(K.data).astype(np.intp) - 1
+            # the banded order of the stations' variables and multipliers (reverse Cuthill–McKee) for
+            # the LU factorisation: K' = K[order][:, order], its values gathered the same way
+            order = np.asarray(reverse_cuthill_mckee(K.tocsr(), symmetric_mode=True), dtype=np.intp)
+            inverse = np.empty_like(order)
+            inverse[order] = np.arange(len(order))
+            K_perm = sp.csc_matrix((gather + 1.0, K.indices, K.indptr), shape=K.shape)
+            K_perm = K_perm[order][:, order].tocsc()
+            K_perm.sort_indices()  # canonical before the gather is read (SuperLU would sort it in place)
             self._kkt[key] = _KKTPattern(
                 eq_rows,
                 sel,
                 K,
-                np.rint(K.data).astype(np.intp) - 1,
+                gather,
                 K_up,
                 np.rint(K_up.data).astype(np.intp) - 1,
+                order,
+                inverse,
+                K_perm,
+                np.rint(K_perm.data).astype(np.intp) - 1,
             )
         return self._kkt[key]
 
@@ -340,11 +354,11 @@ class DualActiveSet:
                     js, x = predicted, x_pred
         if qp.K.shape[0] * len(js) * 8 > WARM_BYTES:  # a warm start this large would not fit:
             js = np.zeros(0, np.intp)  # the dual method from the empty set
-        factored = _factorise(qp.K, qp.qv, qp.b_eq)
+        factored = _factorise(qp)
         if factored is None:
             return qp.result(QPStatus.NUMERICAL_FAILURE, x)
-        lu, base = factored
-        return self._dual_method(qp, W, js, lu, base, max_iter, deadline)
+        factors, base = factored
+        return self._dual_method(qp, W, js, factors, base, max_iter, deadline)
 
     def _problem(
         self,
@@ -442,7 +456,7 @@ class DualActiveSet:
         qp: _Problem,
         W: _ActiveSet,
         js: IntArray,
-        lu: spla.SuperLU,
+        factors: LUParts,
         base: FloatArray,
         max_iter: int,
         deadline: float,
@@ -452,9 +466,9 @@ class DualActiveSet:
         rounds of compiled steps until no row is violated by more than tol (:meth:`_Steps.run`), each
         followed by the optimum on W recomputed from scratch (:meth:`_Problem.refit`,
         :meth:`_Problem.primal`: no drift), accepted once no row is violated by more than 100·tol;
-        "numerical failure" if 3 rounds do not get there or the answer is not finite."""
+        "numerical failure" if 3 rounds do not get there or the answer is not finite. K₀'s factors:
+        ``factors`` (:func:`_factorise`)."""
         active = np.zeros(len(qp.h), bool)
-        factors = _lu_parts(lu)
         if len(js):
             self._warm_start(W, js, qp, factors, base)
             active[W.idx] = True
@@ -520,12 +534,19 @@ class DualActiveSet:
 STEPS_PER_CALL = 16
 
 
-def _lu_parts(lu: spla.SuperLU) -> LUParts:
-    """SuperLU's factors Pr K Pc = L U split as :func:`busplan.qp.dual_steps.lu_solve` reads them."""
+def _lu_parts(lu: spla.SuperLU, inverse: IntArray | None = None) -> LUParts:
+    """SuperLU's factors Pr K Pc = L U split as :func:`busplan.qp.dual_steps.lu_solve` reads them;
+    with ``inverse`` (the inverse of ``order``) those of K' = K[order][:, order], read as factors
+    of K: Kx = b is K'x' = b' with x' = x[order], b' = b[order], so both permutations are taken
+    through ``inverse``."""
     L, U = lu.L, lu.U
     Lp, Li, Lx, Ld = split_triangle(L.indptr, L.indices, L.data, True)
     Up, Ui, Ux, Ud = split_triangle(U.indptr, U.indices, U.data, False)
-    return LUParts(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, lu.perm_r, lu.perm_c)
+    perm_r, perm_c = lu.perm_r, lu.perm_c
+    Ld, Ud = 1.0 / Ld, 1.0 / Ud
+    if inverse is not None:
+        perm_r, perm_c = perm_r[inverse], perm_c[inverse]
+    return LUParts(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c)
 
 
 #: A preferred row whose part of S = G H Gᵀ outside the span of the rows before it is below this
@@ -582,10 +603,12 @@ FAST_ROUNDS = 12
 
 class _KKTPattern(NamedTuple):
     """K₀ = [[P, Eᵀ], [E, 0]] for one set of equality rows E: the rows, their entries in A's CSC
-    data (sel), K₀'s full pattern and the upper triangle with −δ on the multipliers' diagonal
-    (the matrix QDLDL factorises), each with the gather from the values
-    [P data, A data of the equality rows, the costless variables' regularisation, −δ]. Each solve
-    puts its values into ``full`` and ``upper`` (their data is replaced, the patterns stay)."""
+    data (sel), K₀'s full pattern, the upper triangle with −δ on the multipliers' diagonal (the
+    matrix QDLDL factorises) and K₀ in the reverse Cuthill–McKee order (``order``, its
+    ``inverse``; the matrix SuperLU factorises, :func:`_factorise`), each with the gather from the
+    values [P data, A data of the equality rows, the costless variables' regularisation, −δ]. Each
+    solve puts its values into ``full``, ``upper`` and ``permuted`` (their data is replaced, the
+    patterns stay)."""
 
     eq_rows: IntArray
     sel: IntArray
@@ -593,6 +616,10 @@ class _KKTPattern(NamedTuple):
     gather: IntArray
     upper: sp.csc_matrix
     gather_upper: IntArray
+    order: IntArray
+    inverse: IntArray
+    permuted: sp.csc_matrix
+    gather_permuted: IntArray
 
 
 class _Rows(NamedTuple):
@@ -751,18 +778,26 @@ class _Steps:
                 return QPStatus.PRIMAL_INFEASIBLE, qp.farkas_ray(W, self.hp, self.vv, int(info[2]))
 
 
-def _factorise(K: sp.csc_matrix, qv: FloatArray, b_eq: FloatArray) -> tuple[spla.SuperLU, FloatArray] | None:
-    """K₀'s sparse LU (SuperLU, COLAMD ordering) and the equality-constrained optimum
-    base = K₀⁻¹[−q; b] (x, then the equality multipliers); None if K₀ is singular (dependent equality
-    rows) or base is not finite (P singular on the equalities' null space, e.g. a zero weight)."""
+def _factorise(qp: _Problem) -> tuple[LUParts, FloatArray] | None:
+    """K₀'s sparse LU in the reverse Cuthill–McKee order of its pattern (SuperLU with partial pivoting:
+    Pr K' Pc = L U for K' = K₀[order][:, order], whose band keeps the fill as low as COLAMD's and the
+    factorisation faster), as :func:`busplan.qp.dual_steps.lu_solve` reads it for K₀ itself, and the
+    equality-constrained optimum base = K₀⁻¹[−q; b] (x, then the equality multipliers); None if K₀
+    is singular (dependent equality rows) or base is not finite (P singular on the equalities' null
+    space, e.g. a zero weight)."""
+    kkt = qp.rows.kkt
+    K = kkt.permuted
+    K.data = qp.values[kkt.gather_permuted]
     try:
-        lu = spla.splu(K, permc_spec="COLAMD")
+        lu = spla.splu(K, permc_spec="NATURAL")
     except RuntimeError:
         return None
-    base = lu.solve(np.concatenate([-qv, b_eq]))
+    rhs = np.concatenate([-qp.qv, qp.b_eq])
+    base = np.empty_like(rhs)
+    base[kkt.order] = lu.solve(rhs[kkt.order])
     if not np.all(np.isfinite(base)):
         return None
-    return lu, base
+    return _lu_parts(lu, kkt.inverse), base
 
 
 #: Variables from which a solve without preferred rows, or whose preferred rows were not proved,

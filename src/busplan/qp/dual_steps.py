@@ -30,8 +30,8 @@ IntArray = NDArray[np.intp]
 
 class LUParts(NamedTuple):
     """Sparse LU factors Pr K Pc = L U as :func:`lu_solve` reads them: the strictly lower part of L
-    (CSC indptr, indices, data) and L's diagonal, the same for U, and the permutations (SuperLU's
-    perm_r, perm_c)."""
+    (CSC indptr, indices, data) and the reciprocals of L's diagonal (a product per unknown, not a
+    division), the same for U, and the permutations (SuperLU's perm_r, perm_c)."""
 
     Lp: IntArray
     Li: IntArray
@@ -70,18 +70,18 @@ def lu_solve(
 ) -> None:
     """out = K⁻¹b for Pr K Pc = L U: y[perm_r] = b, L w = y (forward), U v = w (backward),
     out = v[perm_c]. (Lp, Li, Lx) and (Up, Ui, Ux) are the strictly lower / upper parts in CSC,
-    Ld and Ud the diagonals."""
+    Ld and Ud the reciprocals of the diagonals (:class:`LUParts`)."""
     n = b.shape[0]
     for i in range(n):
         work[perm_r[i]] = b[i]
     for j in range(n):
-        wj = work[j] / Ld[j]
+        wj = work[j] * Ld[j]
         work[j] = wj
         if wj != 0.0:
             for k in range(Lp[j], Lp[j + 1]):
                 work[Li[k]] -= Lx[k] * wj
     for j in range(n - 1, -1, -1):
-        vj = work[j] / Ud[j]
+        vj = work[j] * Ud[j]
         work[j] = vj
         if vj != 0.0:
             for k in range(Up[j], Up[j + 1]):
@@ -140,14 +140,15 @@ def solve_columns(
 def _sweep(
     Tp: IntArray, Ti: IntArray, Tx: FloatArray, Td: FloatArray, block: FloatArray, k: int, forward: bool
 ) -> None:
-    """block[:, :k] = T⁻¹ block[:, :k] for the triangular T (strict part in CSC, diagonal Td): lower
-    (``forward``, columns first to last) or upper (last to first), as :func:`lu_solve`'s loops."""
+    """block[:, :k] = T⁻¹ block[:, :k] for the triangular T (strict part in CSC, reciprocals of its
+    diagonal Td): lower (``forward``, columns first to last) or upper (last to first), as
+    :func:`lu_solve`'s loops."""
     nk = Td.shape[0]
     for step in range(nk):
         j = step if forward else nk - 1 - step
         d, nonzero = Td[j], False
         for c in range(k):
-            v = block[j, c] / d
+            v = block[j, c] * d
             block[j, c] = v
             nonzero |= v != 0.0
         if not nonzero:
