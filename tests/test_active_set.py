@@ -262,3 +262,36 @@ def test_the_shortcut_keeps_its_analysis_when_other_bounds_change(seed: int) -> 
     assert qp._shortcut.solver is analysed  # refactorised in place, not analysed anew
     check_kkt(P, q, A, lo2, up2, again.x, again.y)
     np.testing.assert_allclose(again.x, cold.x, atol=1e-9)
+
+
+def test_a_solved_answer_holds_its_equality_rows_on_a_nearly_infeasible_qp(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Fuzz case 1653 of seed 1 opens with QPs infeasible by a small margin, where a nearly dependent
+    working set can blow the multipliers up until x = x₀ − H_W λ misses the dynamics rows by
+    millimetres while every one-sided row holds: an answer the dual method calls solved must hold
+    its equality rows and its other rows (per unit row norm) to within the loosest tolerance it
+    is asked for, and the plan still be solved."""
+    import busplan
+    from busplan.planning.planner import resolve_settings
+    from busplan.tools.fuzz import generate_case
+
+    answers: list[tuple[str, float]] = []
+    solve = DualActiveSet.solve
+
+    def recorded(self: DualActiveSet, data: np.ndarray, lower: np.ndarray, upper: np.ndarray, *a, **k):  # type: ignore[no-untyped-def]
+        res = solve(self, data, lower, upper, *a, **k)
+        A = sp.csc_matrix((data, self._indices, self._indptr), shape=(self.m, self.n))
+        ax = A @ res.x
+        norm = np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel())
+        norm[norm == 0.0] = 1.0
+        answers.append((str(res.status), float(np.max(np.maximum(lower - ax, ax - upper) / norm))))
+        return res
+
+    monkeypatch.setattr(DualActiveSet, "solve", recorded)
+    sc = generate_case(1, 1653).scenario
+    plan = busplan.plan(sc, resolve_settings(sc, None))
+    assert plan.status == "solved"
+    assert answers
+    for status, miss in answers:
+        assert status != "solved" or miss <= 2e-6, (status, miss)

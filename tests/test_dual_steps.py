@@ -317,3 +317,21 @@ def test_violated_rows_are_those_of_the_full_product(move: float) -> None:
     expect = np.flatnonzero((full > tol) & ~held)
     assert len(expect) > 0
     np.testing.assert_array_equal(found, expect)
+
+
+def test_equality_residual_is_the_largest_normalised_miss() -> None:
+    """max |a_rᵀx − b| / ‖a_r‖ over chosen rows against NumPy, an empty row counting with norm 1, and
+    NaN when a residual is NaN."""
+    rng = np.random.default_rng(11)
+    A = sp.random(40, 15, density=0.2, random_state=rng, data_rvs=rng.standard_normal, format="csr")
+    A = sp.vstack([A, sp.csr_matrix((1, 15))]).tocsr()  # row 40 is empty
+    rows = np.array([0, 3, 7, 40, 22], dtype=np.intp)
+    x, b = rng.normal(size=15), rng.normal(size=len(rows))
+    dense = A.toarray()[rows]
+    norm = np.linalg.norm(dense, axis=1)
+    norm[norm == 0.0] = 1.0
+    want = np.max(np.abs(dense @ x - b) / norm)
+    got = ds.equality_residual(A.indptr, A.indices, A.data, rows, x, b)
+    assert got == pytest.approx(want, rel=1e-12)
+    x[int(A.indices[A.indptr[0]])] = np.nan
+    assert np.isnan(ds.equality_residual(A.indptr, A.indices, A.data, rows, x, b))

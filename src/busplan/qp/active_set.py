@@ -38,6 +38,7 @@ from busplan.qp.dual_steps import (
     LUParts,
     bound_kinds,
     dual_steps,
+    equality_residual,
     gather_columns,
     kkt_residual,
     one_sided_pattern,
@@ -466,8 +467,9 @@ class DualActiveSet:
         rounds of compiled steps until no row is violated by more than tol (:meth:`_Steps.run`), each
         followed by the optimum on W recomputed from scratch (:meth:`_Problem.refit`,
         :meth:`_Problem.primal`: no drift), accepted once no row is violated by more than 100·tol;
-        "numerical failure" if 3 rounds do not get there or the answer is not finite. K₀'s factors:
-        ``factors`` (:func:`_factorise`)."""
+        "numerical failure" if 3 rounds do not get there, the answer is not finite or it misses an
+        equality row by more than 100·tol (per unit row norm). K₀'s factors: ``factors``
+        (:func:`_factorise`)."""
         active = np.zeros(len(qp.h), bool)
         if len(js):
             self._warm_start(W, js, qp, factors, base)
@@ -485,6 +487,12 @@ class DualActiveSet:
         else:
             return qp.result(QPStatus.NUMERICAL_FAILURE, x, W.idx, steps.iterations)
         if not np.all(np.isfinite(full)):
+            return qp.result(QPStatus.NUMERICAL_FAILURE, x, W.idx, steps.iterations)
+        # x = x₀ − H_W λ holds the equality rows only as far as λ is moderate: multipliers blown up by
+        # a nearly dependent working set (a QP infeasible by a margin near rounding) carry the
+        # columns' rounding into them
+        eq_rows = qp.rows.kkt.eq_rows
+        if not equality_residual(qp.R.indptr, qp.R.indices, qp.R.data, eq_rows, x, qp.b_eq) <= 100 * qp.tol:
             return qp.result(QPStatus.NUMERICAL_FAILURE, x, W.idx, steps.iterations)
         y = qp.multipliers(full[qp.n :], W.idx, W.lam[: len(W)])
         return qp.result(QPStatus.SOLVED, x, W.idx, steps.iterations, y)

@@ -315,6 +315,28 @@ def row_slacks(Gp: IntArray, Gi: IntArray, Gx: FloatArray, x: FloatArray, h: Flo
     return out
 
 
+@kernel("J1, J1, F1, I1, F1, F1")
+def equality_residual(
+    indptr: IntArray, indices: IntArray, data: FloatArray, rows: IntArray, x: FloatArray, b: FloatArray
+) -> float:
+    """max_k |a_rᵀx − b_k| / ‖a_r‖ over the rows r = rows[k] of A (CSR: indptr, indices, data; ‖a‖
+    taken as 1 for an empty row): how far x is from satisfying the equality rows, in the units of
+    the one-sided rows' violations; NaN if any residual is NaN."""
+    worst = 0.0
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        acc, sq = 0.0, 0.0
+        for q in range(indptr[r], indptr[r + 1]):
+            acc += data[q] * x[indices[q]]
+            sq += data[q] * data[q]
+        res = abs(acc - b[k]) / (math.sqrt(sq) if sq > 0.0 else 1.0)
+        if not res <= worst:  # larger, or NaN
+            if res != res:
+                return math.nan
+            worst = res
+    return worst
+
+
 #: Allowance [normalised row units] on the bound of :func:`violated_rows`, far above its rounding.
 SCREEN_SLACK = 1e-12
 
