@@ -8,7 +8,8 @@ import osqp
 import pytest
 import scipy.sparse as sp
 
-from busplan.qp.active_set import DualActiveSet, _factorise
+from busplan.qp import active_set as active_set_module
+from busplan.qp.active_set import DualActiveSet, _corrected, _factorise, _preferred, _Try
 from busplan.qp.dual_steps import lu_solve
 
 
@@ -295,3 +296,64 @@ def test_a_solved_answer_holds_its_equality_rows_on_a_nearly_infeasible_qp(
     assert answers
     for status, miss in answers:
         assert status != "solved" or miss <= 2e-6, (status, miss)
+
+
+def chain_qp(seed: int) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix, np.ndarray, np.ndarray]:
+    """A QP shaped like the planner's: a third-difference penalty on 40 chained variables and tight
+    bounds on x_i + c_i x_(i+1) (c_i random in ±3), pulled hard against them."""
+    rng = np.random.default_rng(seed)
+    n = 40
+    d3 = sp.diags(
+        [np.ones(n - 3), -3.0 * np.ones(n - 3), 3.0 * np.ones(n - 3), -np.ones(n - 3)],
+        [0, 1, 2, 3],
+        shape=(n - 3, n),
+    )
+    P = sp.triu((10.0 * d3.T @ d3 + 1e-2 * sp.eye(n)).tocsc(), format="csc")
+    c = rng.uniform(-3.0, 3.0, n - 1)
+    i = np.arange(n - 1)
+    A = sp.csc_matrix((np.concatenate([np.ones(n - 1), c]), (np.r_[i, i], np.r_[i, i + 1])), shape=(n - 1, n))
+    A.sort_indices()
+    ax = A @ (0.1 * rng.normal(size=n))
+    return (
+        P,
+        -5.0 * rng.normal(size=n),
+        A,
+        ax - rng.uniform(0.0, 0.05, n - 1),
+        ax + rng.uniform(0.0, 0.05, n - 1),
+    )
+
+
+def test_the_shortcut_changes_one_row_a_try_once_its_corrections_stop_shrinking(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """From 70 % of the optimal active set of a chained QP, the plain primal-dual corrections do not
+    reach a proof in the tries allowed; with one change per try once a correction is no smaller
+    than the one before, they prove the optimum the dual method finds from scratch."""
+    P, q, A, lo, up = chain_qp(2)
+    D = DualActiveSet(P, A)
+    cold = D.solve(A.data.copy(), lo, up, q)
+    assert cold.status == "solved"
+    keep = np.random.default_rng(2).uniform(size=len(cold.active_rows)) < 0.7
+    qp = D._problem(A.data.copy(), lo, up, q, None)
+    js = _preferred((cold.active_rows[keep], cold.active_sides[keep]), qp.rows.position)
+    proved, _ = D._try_preferred(qp, js)
+    assert proved is not None and proved.iterations == 0
+    np.testing.assert_allclose(proved.x, cold.x, atol=1e-8)
+    monkeypatch.setattr(active_set_module, "_corrected", lambda t, single: _corrected(t, False))
+    assert D._try_preferred(qp, js)[0] is None
+
+
+def test_a_single_correction_drops_the_most_negative_multiplier_else_adds_the_most_violated_row() -> None:
+    held = np.array([2, 5, 9])
+    t = _Try(
+        held,
+        np.array([0.5, -2.0, -0.1]),
+        np.array([False, True, True]),
+        np.array([4, 7]),
+        np.array([1e-3, 5e-3]),
+    )
+    np.testing.assert_array_equal(_corrected(t, False), [2, 4, 7])
+    np.testing.assert_array_equal(_corrected(t, True), [2, 9])
+    t = _Try(held, np.array([0.5, 2.0, 0.1]), np.zeros(3, bool), np.array([4, 7]), np.array([1e-3, 5e-3]))
+    np.testing.assert_array_equal(_corrected(t, True), [2, 5, 7, 9])
+    assert t.changes == 2

@@ -300,8 +300,8 @@ def test_row_slacks_equal_the_sparse_product() -> None:
 @pytest.mark.parametrize("move", [0.0, 1e-4, 0.05, 3.0])
 def test_violated_rows_are_those_of_the_full_product(move: float) -> None:
     """The screened search finds exactly the rows that the full product finds violated (less the held
-    ones), whatever x's move since the reference slacks, with rows placed just inside, at and just
-    outside their bounds."""
+    ones), and their slacks to the bit, whatever x's move since the reference slacks, with rows placed
+    just inside, at and just outside their bounds."""
     rng = np.random.default_rng(int(move * 1e4) + 3)
     m, n, tol = 400, 60, 1e-9
     G = sp.random(m, n, density=0.05, random_state=rng, data_rvs=rng.standard_normal, format="csr")
@@ -312,11 +312,12 @@ def test_violated_rows_are_those_of_the_full_product(move: float) -> None:
     held = rng.uniform(size=m) < 0.1
     l1 = ds.row_l1(G.indptr, G.data)
     shift = float(np.max(np.abs(x - x_ref)))
-    found = ds.violated_rows(G.indptr, G.indices, G.data, x, h, l1, ref, shift, tol, held)
+    found, excess = ds.violated_rows(G.indptr, G.indices, G.data, x, h, l1, ref, shift, tol, held)
     full = ds.row_slacks(G.indptr, G.indices, G.data, x, h)
     expect = np.flatnonzero((full > tol) & ~held)
     assert len(expect) > 0
     np.testing.assert_array_equal(found, expect)
+    np.testing.assert_array_equal(excess, full[expect])
 
 
 def test_equality_residual_is_the_largest_normalised_miss() -> None:

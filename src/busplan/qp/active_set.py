@@ -411,12 +411,18 @@ class DualActiveSet:
 
     def _try_preferred(self, qp: _Problem, js: IntArray) -> tuple[ActiveSetResult | None, FloatArray]:
         """The primal-dual active-set shortcut: up to :data:`FAST_ROUNDS` times, the QP with the rows
-        js held as equalities (:func:`_equality_optimum`), then js corrected (the rows with λ < 0
-        dropped, the violated ones added). Returns (the "solved" result, 0 steps, once a try meets
-        every optimality condition, else None; the last try's x, zeros if none succeeded). The
-        first try evaluates every row; a later one only those that the first try's slacks and x's
-        move since then do not prove satisfied (:func:`~busplan.qp.dual_steps.violated_rows`: the
-        same rows are found violated)."""
+        js held as equalities (:func:`_equality_optimum`), then js corrected (:func:`_corrected`).
+        Returns (the "solved" result, 0 steps, once a try meets every optimality condition, else
+        None; the last try's x, zeros if none succeeded).
+
+        The corrections are those of the primal-dual active-set method (every row with λ < 0
+        dropped, every violated one added), which can cycle or hold dependent rows: once a
+        correction is no smaller than the one before (from try :data:`SINGLE_FROM` on), and when a
+        try's system is singular (the tries then go back to the last one that was not), one change
+        per try (the most negative λ dropped, else the most violated row added). The first try evaluates every
+        row; a later one only those that the first try's slacks and x's move since then do not
+        prove satisfied (:func:`~busplan.qp.dual_steps.violated_rows`: the same rows are found
+        violated)."""
         kkt, Gs = qp.rows.kkt, qp.rows.Gs
         K_up = kkt.upper
         K_up.data = qp.values[kkt.gather_upper]
@@ -424,32 +430,41 @@ class DualActiveSet:
         ref: tuple[FloatArray, FloatArray] | None = None  # the first try's x and slacks
         l1 = np.zeros(0)  # the rows' ‖g_j‖₁, from the second try on
         held = np.zeros(len(qp.h), bool)
-        for _try in range(FAST_ROUNDS):
+        last: _Try | None = None  # the last try whose system was not singular
+        single = False
+        for k in range(FAST_ROUNDS):
             sol = _equality_optimum(
                 self._shortcut, kkt.eq_rows.tobytes(), K_up, qp.R, qp.rows.crow[js], qp.rows.csgn[js],
                 qp.h[js], qp.qv, qp.b_eq,
             )  # fmt: skip
             if sol is None:
-                break
+                if last is None or single:
+                    break
+                single = True
+                js = _corrected(last, single)
+                continue
             x, nu, lam = sol
             negative = lam < -1e-10 * max(1.0, float(np.max(np.abs(lam), initial=0.0)))
             held[js] = True
             if ref is None:  # the first try's slacks: every row, and the later tries' reference
                 sn = row_slacks(Gs.indptr, Gs.indices, Gs.data, x, qp.h_norm)
                 violated = np.flatnonzero((sn > qp.tol) & ~held)
+                excess = sn[violated]
                 ref = (x, sn)
             else:  # a try moves x little: only the rows near their bounds are evaluated
                 if not len(l1):
                     l1 = row_l1(Gs.indptr, Gs.data)
                 shift = float(np.max(np.abs(x - ref[0]), initial=0.0))
-                violated = violated_rows(
+                violated, excess = violated_rows(
                     Gs.indptr, Gs.indices, Gs.data, x, qp.h_norm, l1, ref[1], shift, qp.tol, held
                 )
             held[js] = False
             if not negative.any() and not len(violated):
                 y = qp.multipliers(nu, js, np.maximum(lam, 0.0))
                 return qp.result(QPStatus.SOLVED, x, js, iterations=0, y=y), x
-            js = np.union1d(js[~negative], violated)
+            now = _Try(js, lam, negative, violated, excess)
+            single = single or (k >= SINGLE_FROM and last is not None and now.changes >= last.changes)
+            js, last = _corrected(now, single), now
         return None, x
 
     def _dual_method(
@@ -596,6 +611,34 @@ def _preferred(prefer: tuple[IntArray, IntArray], index: IntArray) -> IntArray:
     return np.unique(js[js >= 0])
 
 
+class _Try(NamedTuple):
+    """One try of the KKT shortcut (:meth:`DualActiveSet._try_preferred`): the rows held (positions
+    among the one-sided rows), their multipliers λ and which are negative, the violated rows and
+    their slacks (normalised units)."""
+
+    held: IntArray
+    lam: FloatArray
+    negative: NDArray[np.bool_]
+    violated: IntArray
+    excess: FloatArray
+
+    @property
+    def changes(self) -> int:
+        """How many rows the full correction would change."""
+        return int(self.negative.sum()) + len(self.violated)
+
+
+def _corrected(t: _Try, single: bool) -> IntArray:
+    """The rows the next try holds (sorted): the rows with λ < 0 dropped and the violated ones added,
+    or with ``single`` one change only, the most negative λ dropped, else the most violated row
+    added."""
+    if not single:
+        return np.union1d(t.held[~t.negative], t.violated)
+    if t.negative.any():
+        return np.delete(t.held, int(np.argmin(t.lam)))
+    return np.union1d(t.held, t.violated[int(np.argmax(t.excess))])
+
+
 #: Regularisation δ of the multipliers' diagonal block in :func:`_equality_optimum`'s LDLᵀ
 #: factorisation (QP units). With −δ there the KKT matrix is quasi-definite (P is positive
 #: definite), so QDLDL factorises it without pivoting whatever the equality or preferred rows
@@ -607,6 +650,9 @@ REFINEMENTS = 4
 #: Tries of the preferred active set (each corrected by the last one's signs and violations) before
 #: the dual method takes over, started from the preferred set itself.
 FAST_ROUNDS = 12
+#: The try (counted from 0) from which a correction of the shortcut no smaller than the one before
+#: makes the later tries change one row each (:meth:`DualActiveSet._try_preferred`).
+SINGLE_FROM = 4
 
 
 class _KKTPattern(NamedTuple):

@@ -353,12 +353,14 @@ def violated_rows(
     shift: float,
     tol: float,
     held: NDArray[np.bool_],
-) -> IntArray:
+) -> tuple[IntArray, FloatArray]:
     """The rows j (ascending) not ``held`` with g_jᵀx − h_j > tol, as :func:`row_slacks` computes
-    them, given each row's slack ``ref`` at another point x_r with max|x − x_r| = ``shift`` and the
-    rows' ‖g_j‖₁ (``l1``): since |g_jᵀ(x − x_r)| ≤ ‖g_j‖₁·shift, a row with ref_j + ‖g_j‖₁·shift ≤
-    tol − :data:`SCREEN_SLACK` cannot be violated and is not evaluated (the others are)."""
+    them, and those slacks, given each row's slack ``ref`` at another point x_r with
+    max|x − x_r| = ``shift`` and the rows' ‖g_j‖₁ (``l1``): since |g_jᵀ(x − x_r)| ≤ ‖g_j‖₁·shift, a
+    row with ref_j + ‖g_j‖₁·shift ≤ tol − :data:`SCREEN_SLACK` cannot be violated and is not
+    evaluated (the others are)."""
     out = np.empty(Gp.shape[0] - 1, dtype=np.intp)
+    excess = np.empty(Gp.shape[0] - 1)
     m = 0
     for j in range(out.shape[0]):
         if held[j] or ref[j] + l1[j] * shift <= tol - SCREEN_SLACK:
@@ -368,8 +370,9 @@ def violated_rows(
             acc += Gx[k] * x[Gi[k]]
         if acc - h[j] > tol:
             out[m] = j
+            excess[m] = acc - h[j]
             m += 1
-    return out[:m]
+    return out[:m], excess[:m]
 
 
 @kernel("J1, J1, F1, F1, F1")
