@@ -649,7 +649,7 @@ REGULARISATION = 1e-12
 REFINEMENTS = 4
 #: Tries of the preferred active set (each corrected by the last one's signs and violations) before
 #: the dual method takes over, started from the preferred set itself.
-FAST_ROUNDS = 12
+FAST_ROUNDS = 16
 #: The try (counted from 0) from which a correction of the shortcut no smaller than the one before
 #: makes the later tries change one row each (:meth:`DualActiveSet._try_preferred`).
 SINGLE_FROM = 4
