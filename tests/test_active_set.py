@@ -9,7 +9,7 @@ import pytest
 import scipy.sparse as sp
 
 from busplan.qp import active_set as active_set_module
-from busplan.qp.active_set import DualActiveSet, _corrected, _factorise, _preferred, _Try
+from busplan.qp.active_set import DualActiveSet, _banded, _corrected, _factorise, _preferred, _Try
 from busplan.qp.dual_steps import lu_solve
 
 
@@ -64,7 +64,7 @@ def test_the_banded_factorisation_solves_the_kkt_system(seed: int) -> None:
         assert factored is not None
         factors, base = factored
         K = qp.K.toarray()
-        assert not np.array_equal(qp.rows.kkt.order, np.arange(len(K)))  # a real reordering
+        assert not np.array_equal(_banded(qp.rows.kkt).order, np.arange(len(K)))  # a real reordering
         np.testing.assert_allclose(base, np.linalg.solve(K, np.concatenate([-q, qp.b_eq])), atol=1e-10)
         b = np.random.default_rng(seed).normal(size=len(K))
         out = np.empty(len(K))

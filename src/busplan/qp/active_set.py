@@ -261,26 +261,14 @@ class DualActiveSet:
                 ),
                 shape=(nk, nk),
             ).tocsc()
-            gather = np.rint(K.data).astype(np.intp) - 1
-            # the banded order of the stations' variables and multipliers (reverse Cuthill–McKee) for
-            # the LU factorisation: K' = K[order][:, order], its values gathered the same way
-            order = np.asarray(reverse_cuthill_mckee(K.tocsr(), symmetric_mode=True), dtype=np.intp)
-            inverse = np.empty_like(order)
-            inverse[order] = np.arange(len(order))
-            K_perm = sp.csc_matrix((gather + 1.0, K.indices, K.indptr), shape=K.shape)
-            K_perm = K_perm[order][:, order].tocsc()
-            K_perm.sort_indices()  # canonical before the gather is read (SuperLU would sort it in place)
             self._kkt[key] = _KKTPattern(
                 eq_rows,
                 sel,
                 K,
-                gather,
+                np.rint(K.data).astype(np.intp) - 1,
                 K_up,
                 np.rint(K_up.data).astype(np.intp) - 1,
-                order,
-                inverse,
-                K_perm,
-                np.rint(K_perm.data).astype(np.intp) - 1,
+                [],
             )
         return self._kkt[key]
 
@@ -655,14 +643,38 @@ FAST_ROUNDS = 16
 SINGLE_FROM = 4
 
 
+class _Banded(NamedTuple):
+    """K₀ in the reverse Cuthill–McKee order of its pattern, the matrix SuperLU factorises
+    (:func:`_factorise`): K' = K₀[order][:, order] (``permuted``, its data replaced by each
+    factorisation), the gather of its values and the order's ``inverse``."""
+
+    order: IntArray
+    inverse: IntArray
+    permuted: sp.csc_matrix
+    gather: IntArray
+
+
+def _banded(kkt: _KKTPattern) -> _Banded:
+    """K₀'s banded order for this pattern (made once, kept in ``kkt.banded``)."""
+    if not kkt.banded:
+        K = kkt.full
+        order = np.asarray(reverse_cuthill_mckee(K.tocsr(), symmetric_mode=True), dtype=np.intp)
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(len(order))
+        K_perm = sp.csc_matrix((kkt.gather + 1.0, K.indices, K.indptr), shape=K.shape)
+        K_perm = K_perm[order][:, order].tocsc()
+        K_perm.sort_indices()  # canonical before the gather is read (SuperLU would sort it in place)
+        kkt.banded.append(_Banded(order, inverse, K_perm, np.rint(K_perm.data).astype(np.intp) - 1))
+    return kkt.banded[0]
+
+
 class _KKTPattern(NamedTuple):
     """K₀ = [[P, Eᵀ], [E, 0]] for one set of equality rows E: the rows, their entries in A's CSC
-    data (sel), K₀'s full pattern, the upper triangle with −δ on the multipliers' diagonal (the
-    matrix QDLDL factorises) and K₀ in the reverse Cuthill–McKee order (``order``, its
-    ``inverse``; the matrix SuperLU factorises, :func:`_factorise`), each with the gather from the
-    values [P data, A data of the equality rows, the costless variables' regularisation, −δ]. Each
-    solve puts its values into ``full``, ``upper`` and ``permuted`` (their data is replaced, the
-    patterns stay)."""
+    data (sel), K₀'s full pattern and the upper triangle with −δ on the multipliers' diagonal (the
+    matrix QDLDL factorises), each with the gather from the values [P data, A data of the equality
+    rows, the costless variables' regularisation, −δ], and K₀ in its banded order once a solve has
+    needed its LU (:class:`_Banded`; most solves of a warm SQP never do). Each solve puts its values
+    into ``full`` and ``upper`` (their data is replaced, the patterns stay)."""
 
     eq_rows: IntArray
     sel: IntArray
@@ -670,10 +682,7 @@ class _KKTPattern(NamedTuple):
     gather: IntArray
     upper: sp.csc_matrix
     gather_upper: IntArray
-    order: IntArray
-    inverse: IntArray
-    permuted: sp.csc_matrix
-    gather_permuted: IntArray
+    banded: list[_Banded]  # K₀ in its banded order, made by the first factorisation (:func:`_banded`)
 
 
 class _Rows(NamedTuple):
@@ -839,19 +848,19 @@ def _factorise(qp: _Problem) -> tuple[LUParts, FloatArray] | None:
     equality-constrained optimum base = K₀⁻¹[−q; b] (x, then the equality multipliers); None if K₀
     is singular (dependent equality rows) or base is not finite (P singular on the equalities' null
     space, e.g. a zero weight)."""
-    kkt = qp.rows.kkt
-    K = kkt.permuted
-    K.data = qp.values[kkt.gather_permuted]
+    band = _banded(qp.rows.kkt)
+    K = band.permuted
+    K.data = qp.values[band.gather]
     try:
         lu = spla.splu(K, permc_spec="NATURAL")
     except RuntimeError:
         return None
     rhs = np.concatenate([-qp.qv, qp.b_eq])
     base = np.empty_like(rhs)
-    base[kkt.order] = lu.solve(rhs[kkt.order])
+    base[band.order] = lu.solve(rhs[band.order])
     if not np.all(np.isfinite(base)):
         return None
-    return _lu_parts(lu, kkt.inverse), base
+    return _lu_parts(lu, band.inverse), base
 
 
 #: Variables from which a solve without preferred rows, or whose preferred rows were not proved,
