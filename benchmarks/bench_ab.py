@@ -30,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -38,8 +39,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def inner(root: Path, repeat: int) -> dict[str, tuple[list[float], list[float]]]:
-    """Plan every suite scenario of checkout ``root`` (imported from PYTHONPATH): times [s] and QP times."""
+def scenes(root: Path) -> Iterator[tuple[str, Any, Any]]:
+    """(name, scenario, settings) of every suite scenario of checkout ``root`` (imported from
+    PYTHONPATH), each after one uncounted plan (the compiled kernels and the scene's memo)."""
     sys.path.insert(0, str(root / "benchmarks"))
     import bench_suite
     import busplan
@@ -47,7 +49,6 @@ def inner(root: Path, repeat: int) -> dict[str, tuple[list[float], list[float]]]
     from busplan.world.scenario import load_scenario
 
     m = bench_suite._examples()
-    out: dict[str, tuple[list[float], list[float]]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, _what, preset, before, make in bench_suite.suite():
             m.PRESET, m.BEFORE = preset, before
@@ -56,13 +57,22 @@ def inner(root: Path, repeat: int) -> dict[str, tuple[list[float], list[float]]]
             sc = load_scenario(path)
             cfg = resolve_settings(sc, None)
             busplan.plan(sc, cfg)
-            times, solves = [], []
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                p = busplan.plan(sc, cfg)
-                times.append(time.perf_counter() - t0)
-                solves.append(p.timing.solve_s)
-            out[name] = (times, solves)
+            yield name, sc, cfg
+
+
+def inner(root: Path, repeat: int) -> dict[str, tuple[list[float], list[float]]]:
+    """Plan every suite scenario of checkout ``root`` (imported from PYTHONPATH): times [s] and QP times."""
+    import busplan
+
+    out: dict[str, tuple[list[float], list[float]]] = {}
+    for name, sc, cfg in scenes(root):
+        times, solves = [], []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            p = busplan.plan(sc, cfg)
+            times.append(time.perf_counter() - t0)
+            solves.append(p.timing.solve_s)
+        out[name] = (times, solves)
     return out
 
 
@@ -71,14 +81,10 @@ def qp_inner(root: Path, repeat: int) -> dict[str, tuple[list[float], list[int]]
     PYTHONPATH), solved again once uncounted and then ``repeat`` times by solvers of the same
     matrices (kept between the repeats, as the repeated plans keep theirs): times [s] and the last
     repeat's dual steps per QP."""
-    sys.path.insert(0, str(root / "benchmarks"))
     import scipy.sparse as sp
 
-    import bench_suite
     import busplan
-    from busplan.planning.planner import resolve_settings
     from busplan.qp.active_set import DualActiveSet
-    from busplan.world.scenario import load_scenario
 
     calls: list[tuple[DualActiveSet, tuple[Any, ...], dict[str, Any]]] = []
     solve = DualActiveSet.solve
@@ -95,31 +101,23 @@ def qp_inner(root: Path, repeat: int) -> dict[str, tuple[list[float], list[int]]
         pattern = sp.csc_matrix((ones, dual._indices, dual._indptr), shape=(dual.m, dual.n))
         return DualActiveSet(P, pattern, dual.tolerance)
 
-    m = bench_suite._examples()
     out: dict[str, tuple[list[float], list[int]]] = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for name, _what, preset, before, make in bench_suite.suite():
-            m.PRESET, m.BEFORE = preset, before
-            path = Path(tmp) / f"{name}.toml"
-            path.write_text(make(m), encoding="utf-8")
-            sc = load_scenario(path)
-            cfg = resolve_settings(sc, None)
-            busplan.plan(sc, cfg)  # compiled kernels and the scene's memo, as for the plans
-            DualActiveSet.solve = recording_solve  # type: ignore[method-assign]
-            calls.clear()
-            try:
-                busplan.plan(sc, cfg)
-            finally:
-                DualActiveSet.solve = solve  # type: ignore[method-assign]
-            twins = {id(d): twin(d) for d, _, _ in calls}
-            times: list[float] = []
-            steps: list[int] = []
-            for k in range(repeat + 1):
-                t0 = time.perf_counter()
-                steps = [twins[id(d)].solve(*args, **kw).iterations for d, args, kw in calls]
-                if k:
-                    times.append(time.perf_counter() - t0)
-            out[name] = (times, steps)
+    for name, sc, cfg in scenes(root):
+        DualActiveSet.solve = recording_solve  # type: ignore[method-assign]
+        calls.clear()
+        try:
+            busplan.plan(sc, cfg)
+        finally:
+            DualActiveSet.solve = solve  # type: ignore[method-assign]
+        twins = {id(d): twin(d) for d, _, _ in calls}
+        times: list[float] = []
+        steps: list[int] = []
+        for k in range(repeat + 1):
+            t0 = time.perf_counter()
+            steps = [twins[id(d)].solve(*args, **kw).iterations for d, args, kw in calls]
+            if k:
+                times.append(time.perf_counter() - t0)
+        out[name] = (times, steps)
     return out
 
 
