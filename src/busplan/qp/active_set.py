@@ -407,10 +407,11 @@ class DualActiveSet:
         dropped, every violated one added), which can cycle or hold dependent rows: once a
         correction is no smaller than the one before (from try :data:`SINGLE_FROM` on), and when a
         try's system is singular (the tries then go back to the last one that was not), one change
-        per try (the most negative λ dropped, else the most violated row added). The first try evaluates every
-        row; a later one only those that the first try's slacks and x's move since then do not
-        prove satisfied (:func:`~busplan.qp.dual_steps.violated_rows`: the same rows are found
-        violated)."""
+        per try (the most negative λ dropped, else the most violated row added).
+
+        The first try evaluates every row; a later one only those that the first try's slacks and
+        x's move since then do not prove satisfied (:func:`~busplan.qp.dual_steps.violated_rows`:
+        the same rows are found violated)."""
         kkt, Gs = qp.rows.kkt, qp.rows.Gs
         K_up = kkt.upper
         K_up.data = qp.values[kkt.gather_upper]
@@ -842,12 +843,12 @@ class _Steps:
 
 
 def _factorise(qp: _Problem) -> tuple[LUParts, FloatArray] | None:
-    """K₀'s sparse LU in the reverse Cuthill–McKee order of its pattern (SuperLU with partial pivoting:
-    Pr K' Pc = L U for K' = K₀[order][:, order], whose band keeps the fill as low as COLAMD's and the
-    factorisation faster), as :func:`busplan.qp.dual_steps.lu_solve` reads it for K₀ itself, and the
-    equality-constrained optimum base = K₀⁻¹[−q; b] (x, then the equality multipliers); None if K₀
-    is singular (dependent equality rows) or base is not finite (P singular on the equalities' null
-    space, e.g. a zero weight)."""
+    """K₀'s sparse LU in the reverse Cuthill–McKee order of its pattern (:func:`_banded`; SuperLU with
+    partial pivoting: Pr K' Pc = L U for K' = K₀[order][:, order], in which the stations' variables and
+    multipliers form a narrow band), as :func:`busplan.qp.dual_steps.lu_solve` reads it for K₀
+    itself, and the equality-constrained optimum base = K₀⁻¹[−q; b] (x, then the equality
+    multipliers); None if K₀ is singular (dependent equality rows) or base is not finite (P singular
+    on the equalities' null space, e.g. a zero weight)."""
     band = _banded(qp.rows.kkt)
     K = band.permuted
     K.data = qp.values[band.gather]
