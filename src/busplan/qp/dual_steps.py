@@ -4,8 +4,9 @@ One step of Goldfarb–Idnani costs a sparse solve with K₀, a product with the
 and an update of every one-sided row's violation. In numpy each of these is a separate call with a
 fixed overhead, repeated at every step; here the whole loop runs in compiled code, on the same data:
 
-- K₀'s sparse LU factors (SuperLU's, split into strictly triangular CSC parts and diagonals:
-  Pr K₀ Pc = L U), solved by :func:`lu_solve`;
+- K₀'s sparse LU factors (SuperLU's, split into strictly triangular CSC parts and the diagonals'
+  reciprocals: Pr K₀ Pc = L U), solved by :func:`lu_solve` (by :func:`solve_columns` for many
+  sparse right-hand sides at once);
 - the one-sided rows gⱼ/‖gⱼ‖ (CSR), their norms and violations sn (= gⱼᵀx/‖gⱼ‖ − hⱼ/‖gⱼ‖);
 - the working set: columns Hw = K₀⁻¹[G_Wᵀ; 0], S = G_W H G_Wᵀ, its Cholesky factor, the multipliers
   λ and the rows' positions.
