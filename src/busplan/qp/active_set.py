@@ -384,7 +384,7 @@ class DualActiveSet:
         )  # fmt: skip
         tol = self.tolerance if tolerance is None else tolerance
         b_eq = 0.5 * (lower[kkt.eq_rows] + upper[kkt.eq_rows])
-        return _Problem(n, m, key, rows, values, K, R, qv, b_eq, gnorm, h, h_norm, tol)
+        return _Problem(n, m, key, rows, values, K, R, qv, b_eq, gnorm, h, h_norm, tol, [])
 
     def _predicted(self, qp: _Problem, deadline: float) -> IntArray:
         """The active rows the interior-point method predicts for this QP
@@ -417,7 +417,6 @@ class DualActiveSet:
         K_up.data = qp.values[kkt.gather_upper]
         x = np.zeros(qp.n)
         ref: tuple[FloatArray, FloatArray] | None = None  # the first try's x and slacks
-        l1 = np.zeros(0)  # the rows' ‖g_j‖₁, from the second try on
         held = np.zeros(len(qp.h), bool)
         last: _Try | None = None  # the last try whose system was not singular
         single = False
@@ -441,11 +440,9 @@ class DualActiveSet:
                 excess = sn[violated]
                 ref = (x, sn)
             else:  # a try moves x little: only the rows near their bounds are evaluated
-                if not len(l1):
-                    l1 = row_l1(Gs.indptr, Gs.data)
                 shift = float(np.max(np.abs(x - ref[0]), initial=0.0))
                 violated, excess = violated_rows(
-                    Gs.indptr, Gs.indices, Gs.data, x, qp.h_norm, l1, ref[1], shift, qp.tol, held
+                    Gs.indptr, Gs.indices, Gs.data, x, qp.h_norm, qp.l1(), ref[1], shift, qp.tol, held
                 )
             held[js] = False
             if not negative.any() and not len(violated):
@@ -709,7 +706,8 @@ class _Problem(NamedTuple):
     bound pattern (key, rows: :class:`_Rows`, whose Gs holds this solve's normalised one-sided rows
     g_j/‖g_j‖); K₀'s source values (values) and K₀ itself (K, CSC); A by rows (R, CSR); the linear
     cost qv, the equality rows' right-hand side b_eq; for each one-sided row g_jᵀx ≤ h_j its norm
-    ‖g_j‖ (gnorm), h_j and h_j/‖g_j‖ (h_norm); the tolerance on violation/‖g‖ (tol)."""
+    ‖g_j‖ (gnorm), h_j and h_j/‖g_j‖ (h_norm); the tolerance on violation/‖g‖ (tol); the normalised
+    rows' ‖g_j‖₁, once asked for (:meth:`l1`)."""
 
     n: int
     m: int
@@ -724,6 +722,15 @@ class _Problem(NamedTuple):
     h: FloatArray
     h_norm: FloatArray
     tol: float
+    l1_kept: list[FloatArray]
+
+    def l1(self) -> FloatArray:
+        """‖g_j‖₁ of each normalised one-sided row (:func:`~busplan.qp.dual_steps.row_l1`), computed
+        at the first call of this solve: the shortcut's later tries and the dual steps share it."""
+        if not self.l1_kept:
+            Gs = self.rows.Gs
+            self.l1_kept.append(row_l1(Gs.indptr, Gs.data))
+        return self.l1_kept[0]
 
     def result(
         self,
@@ -792,12 +799,11 @@ class _Steps:
     capacity; hp and vv hold the Farkas ray's parts after an infeasible step) and the rows' ‖g_j‖₁."""
 
     def __init__(self, factors: LUParts, W: _ActiveSet, qp: _Problem) -> None:
-        Gs = qp.rows.Gs
         self.factors = factors
         self.info = np.array([len(W), 0, -1], dtype=np.intp)
         self.hp = np.empty(qp.K.shape[0])
         self.vv = np.empty(W.cap)
-        self.l1 = row_l1(Gs.indptr, Gs.data)
+        self.l1 = qp.l1()
 
     @property
     def iterations(self) -> int:
