@@ -313,7 +313,7 @@ def test_violated_rows_are_those_of_the_full_product(move: float) -> None:
     l1 = ds.row_l1(G.indptr, G.data)
     shift = float(np.max(np.abs(x - x_ref)))
     found, excess = ds.violated_rows(G.indptr, G.indices, G.data, x, h, l1, ref, shift, tol, held)
-    full = ds.row_slacks(G.indptr, G.indices, G.data, x, h)
+    full = G @ x - h  # SciPy's product (row_slacks sums in the same order)
     expect = np.flatnonzero((full > tol) & ~held)
     assert len(expect) > 0
     np.testing.assert_array_equal(found, expect)
