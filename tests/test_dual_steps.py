@@ -189,6 +189,49 @@ def test_the_kept_kkt_pattern_gives_the_exact_equality_optimum() -> None:
     assert _equality_optimum(shortcut, key, K_up, R, twice, np.array([1.0, -1.0]), h[twice], q, b_eq) is None
 
 
+def test_a_new_kept_pattern_takes_the_rows_a_later_try_may_hold() -> None:
+    """When a try needs a new pattern, the rows passed as ``extra`` (the last try's violated rows)
+    join it unheld: a later try that holds some of them is refactorised in the same pattern, not
+    analysed anew, and its answer is still that of exactly its own rows (dense KKT solve)."""
+    rng = np.random.default_rng(11)
+    n, n_eq, rows = 30, 4, 40
+    M = rng.normal(size=(n, n))
+    P = M @ M.T + n * np.eye(n)
+    E = rng.normal(size=(n_eq, n))
+    A = rng.normal(size=(rows, n)) * (rng.random((rows, n)) < 0.15)
+    A[np.arange(rows), rng.integers(0, n, rows)] = 1.0
+    R = sp.csr_matrix(A)
+    q, b_eq, h = rng.normal(size=n), rng.normal(size=n_eq), rng.normal(size=rows)
+    K = np.block([[P, E.T], [E, np.zeros((n_eq, n_eq))]])
+    K_up = sp.triu(sp.csc_matrix(K + np.diag(np.r_[np.zeros(n), np.full(n_eq, -1e-12)])), format="csc")
+    shortcut, key = _Shortcut(), b"qp"
+    first = np.array([4, 8])
+    assert (
+        _equality_optimum(shortcut, key, K_up, R, first, np.ones(2), h[first], q, b_eq, np.array([30, 33, 8]))
+        is not None
+    )
+    assert set(shortcut.rows.tolist()) == {4, 8, 30, 33}
+    analysed = shortcut.solver
+    for js in ([4, 8, 33], [30, 8], [33, 30, 4]):
+        j = np.array(js)
+        sol = _equality_optimum(shortcut, key, K_up, R, j, np.ones(len(j)), h[j], q, b_eq, np.array([1, 2]))
+        assert shortcut.solver is analysed  # the same pattern: no new analysis, the extra rows unused
+        assert sol is not None
+        KKT = np.block(
+            [[K, np.r_[A[j].T, np.zeros((n_eq, len(j)))]], [A[j], np.zeros((len(j), n_eq + len(j)))]]
+        )
+        np.testing.assert_allclose(
+            np.concatenate(sol), np.linalg.solve(KKT, np.r_[-q, b_eq, h[j]]), atol=1e-9
+        )
+    outside = np.array([4, 12])  # a row outside the pattern: a new one, with this call's extra rows
+    assert (
+        _equality_optimum(shortcut, key, K_up, R, outside, np.ones(2), h[outside], q, b_eq, np.array([1, 2]))
+        is not None
+    )
+    assert shortcut.solver is not analysed
+    assert {1, 2, 4, 12} <= set(shortcut.rows.tolist())
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_gather_columns_in_place_equals_fancy_indexing(seed: int) -> None:
     """Permutations with cycles, subsets with dropped columns, and the identity: A[:, :m] = A[:, keep]."""

@@ -423,7 +423,7 @@ class DualActiveSet:
         for k in range(FAST_ROUNDS):
             sol = _equality_optimum(
                 self._shortcut, kkt.eq_rows.tobytes(), K_up, qp.R, qp.rows.crow[js], qp.rows.csgn[js],
-                qp.h[js], qp.qv, qp.b_eq,
+                qp.h[js], qp.qv, qp.b_eq, None if last is None else qp.rows.crow[last.violated],
             )  # fmt: skip
             if sol is None:
                 if last is None or single:
@@ -625,6 +625,9 @@ def _corrected(t: _Try, single: bool) -> IntArray:
     return np.union1d(t.held, t.violated[int(np.argmax(t.excess))])
 
 
+#: A kept pattern of the shortcut (:class:`_Shortcut`) serves a try holding k rows while it has at
+#: most ROOM_FACTOR·k + ROOM_ROWS rows.
+ROOM_FACTOR, ROOM_ROWS = 4, 256
 #: Regularisation δ of the multipliers' diagonal block in :func:`_equality_optimum`'s LDLᵀ
 #: factorisation (QP units). With −δ there the KKT matrix is quasi-definite (P is positive
 #: definite), so QDLDL factorises it without pivoting whatever the equality or preferred rows
@@ -898,8 +901,10 @@ class _Shortcut:
     −1 on its diagonal, so its multiplier is exactly 0 and the system is exactly that of J. U is a
     set of rows of A, not of one bound pattern's one-sided rows, so it survives a change of bounds
     that leaves K₀ as it was (a trust region that becomes finite, a corridor cell that closes). U
-    grows when a try brings a row outside it, and starts again from J when it has become more than
-    twice as large as needed (a long run of replans)."""
+    grows when a try brings a row outside it, taking with it the rows the caller names as likely
+    next (the last try's violated rows), and starts again from J (and those rows) when it would
+    exceed ROOM_FACTOR·|J| + ROOM_ROWS rows (a long run of replans). Rows held as −1 cost a
+    refactorisation little; a new analysis costs several refactorisations."""
 
     def __init__(self) -> None:
         self.key = b""
@@ -909,17 +914,27 @@ class _Shortcut:
         self._up = sp.csc_matrix((0, 0))  # the augmented matrix in U's pattern (data replaced per try)
 
     def matrix(
-        self, key: bytes, K_up: sp.csc_matrix, R: sp.csr_matrix, rows: IntArray, sign: FloatArray
+        self,
+        key: bytes,
+        K_up: sp.csc_matrix,
+        R: sp.csr_matrix,
+        rows: IntArray,
+        sign: FloatArray,
+        extra: IntArray,
     ) -> tuple[sp.csc_matrix, NDArray[np.bool_], bool]:
         """(the augmented upper triangle with the rows ``rows`` of A (sorted, distinct) held as
         equalities, each times its ``sign``; which rows of U they are; whether the pattern is the one
-        factorised before)."""
+        factorised before). A new pattern also takes the rows ``extra`` of A (rows a later try may
+        hold), room permitting."""
+        room = ROOM_FACTOR * len(rows) + ROOM_ROWS
         known = key == self.key and self.solver is not None and len(self._member) == R.shape[0]
-        same = known and bool(self._member[rows].all()) and len(self.rows) <= 2 * len(rows) + 64
+        same = known and bool(self._member[rows].all()) and len(self.rows) <= room
         if not same:
-            union = np.union1d(self.rows, rows) if known else rows.copy()
-            if len(union) > 2 * len(rows) + 64:
-                union = rows.copy()
+            union = np.union1d(np.union1d(self.rows, rows) if known else rows, extra)
+            if len(union) > room:
+                union = np.union1d(rows, extra)
+                if len(union) > room:
+                    union = rows.copy()
             self.key, self.rows, self.solver = key, union, None
             self._member = np.zeros(R.shape[0], bool)
             self._member[union] = True
@@ -978,6 +993,7 @@ def _equality_optimum(
     h: FloatArray,
     q: FloatArray,
     b_eq: FloatArray,
+    extra: IntArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
     """(x, ν, λ) of min ½xᵀPx + qᵀx s.t. Ex = b, g_jᵀx = h_j for the one-sided rows j of J held as
     equalities (g_j = sign_j·a_(rows_j), a_i the rows of A), in one factorisation of
@@ -997,7 +1013,9 @@ def _equality_optimum(
         return None
     nk = K_up.shape[0]
     n = R.shape[1]
-    up, enabled, same = shortcut.matrix(key, K_up, R, rows_sorted, sign[order])
+    up, enabled, same = shortcut.matrix(
+        key, K_up, R, rows_sorted, sign[order], np.zeros(0, np.intp) if extra is None else extra
+    )
     ldl = shortcut.factor(up, same)
     if ldl is None:
         return None
