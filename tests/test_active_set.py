@@ -357,3 +357,49 @@ def test_a_single_correction_drops_the_most_negative_multiplier_else_adds_the_mo
     t = _Try(held, np.array([0.5, 2.0, 0.1]), np.zeros(3, bool), np.array([4, 7]), np.array([1e-3, 5e-3]))
     np.testing.assert_array_equal(_corrected(t, True), [2, 5, 7, 9])
     assert t.changes == 2
+
+
+def slack_qp(
+    seed: int, n: int = 30, k: int = 20, m: int = 60
+) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix, np.ndarray, np.ndarray]:
+    """:func:`random_qp` with k soft rows, each with its own slack σ ≥ 0 (cost σ², in no equality row,
+    the last k variables): a·x − σ ≤ h, as the planner's soft corner rows."""
+    P, q, A, lo, up = random_qp(seed, n, m)
+    rng = np.random.default_rng(100 + seed)
+    G = sp.random(k, n, density=0.1, random_state=rng, data_rvs=rng.standard_normal)
+    G = (G + sp.csr_matrix((rng.normal(size=k), (np.arange(k), rng.integers(0, n, k))), shape=(k, n))).tocsr()
+    soft = sp.hstack([G, -sp.eye(k)])
+    bounds = sp.hstack([sp.csr_matrix((k, n)), sp.eye(k)])
+    A2 = sp.vstack([sp.hstack([A, sp.csr_matrix((m, k))]), soft, bounds]).tocsc()
+    A2.sum_duplicates()
+    A2.sort_indices()
+    x0 = rng.normal(size=n)
+    h = G @ x0 - rng.uniform(0.1, 1.0, k)  # violated at x0: the slacks take up some
+    P2 = sp.block_diag([P, 2.0 * sp.eye(k)], format="csc")
+    lo2 = np.r_[lo, np.full(k, -np.inf), np.zeros(k)]
+    up2 = np.r_[up, h, np.full(k, np.inf)]
+    return P2, np.r_[q, np.zeros(k)], A2, lo2, up2
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_decoupled_variables_give_the_dense_primal_direction(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Variables with no entry off K₀'s diagonal (slacks) are found as the trailing run, and the dual
+    steps' primal direction that sums them over the active rows' own entries takes exactly the steps
+    and the answer of the dense product over every variable (coupled = n)."""
+    P, q, A, lo, up = slack_qp(seed)
+    n = P.shape[0]
+    D = DualActiveSet(P, A)
+    fast = D.solve(A.data.copy(), lo, up, q)
+    kkt = next(iter(D._kkt.values()))
+    assert kkt.coupled == n - 20  # the 20 slacks, and nothing before them
+    assert fast.status == "solved" and fast.iterations > 5
+    assert np.any(fast.x[n - 20 :] > 1e-6)  # some slack works, so its rows are active
+    check_kkt(P, q, A, lo, up, fast.x, fast.y)
+    dense = DualActiveSet(P, A)
+    original = dense._kkt_pattern
+    monkeypatch.setattr(dense, "_kkt_pattern", lambda eq: original(eq)._replace(coupled=n))
+    plain = dense.solve(A.data.copy(), lo, up, q)
+    assert plain.iterations == fast.iterations
+    np.testing.assert_array_equal(plain.x, fast.x)

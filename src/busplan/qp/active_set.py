@@ -261,6 +261,9 @@ class DualActiveSet:
                 ),
                 shape=(nk, nk),
             ).tocsc()
+            # the variables with no entry off K₀'s diagonal, and the first of the trailing run of them
+            alone = np.bincount(cols[rows != cols], minlength=nk)[: self.n] == 0
+            tied = np.flatnonzero(~alone)
             self._kkt[key] = _KKTPattern(
                 eq_rows,
                 sel,
@@ -269,6 +272,7 @@ class DualActiveSet:
                 K_up,
                 np.rint(K_up.data).astype(np.intp) - 1,
                 [],
+                int(tied[-1]) + 1 if len(tied) else 0,
             )
         return self._kkt[key]
 
@@ -674,7 +678,9 @@ class _KKTPattern(NamedTuple):
     data (sel), K₀'s full pattern and the upper triangle with −δ on the multipliers' diagonal (the
     matrix QDLDL factorises), each with the gather from the values [P data, A data of the equality
     rows, the costless variables' regularisation, −δ], and K₀ in its banded order once a solve has
-    needed its LU (:class:`_Banded`; most solves of a warm SQP never do). Each solve puts its values
+    needed its LU (:class:`_Banded`; most solves of a warm SQP never do), and ``coupled``: the
+    variables from this index on have no entry off K₀'s diagonal (the dual steps' primal direction
+    treats them apart, :func:`~busplan.qp.dual_steps._primal_direction`). Each solve puts its values
     into ``full`` and ``upper`` (their data is replaced, the patterns stay)."""
 
     eq_rows: IntArray
@@ -684,6 +690,7 @@ class _KKTPattern(NamedTuple):
     upper: sp.csc_matrix
     gather_upper: IntArray
     banded: list[_Banded]  # K₀ in its banded order, made by the first factorisation (:func:`_banded`)
+    coupled: int
 
 
 class _Rows(NamedTuple):
@@ -835,7 +842,7 @@ class _Steps:
                 f.Lp, f.Li, f.Lx, f.Ld, f.Up, f.Ui, f.Ux, f.Ud, f.perm_r, f.perm_c,
                 Gs.indptr, Gs.indices, Gs.data, qp.gnorm, sn, active,
                 W.Hw, W.S, W.L, W.lam, W.ids, info, qp.n, qp.tol, max_iter, STEPS_PER_CALL, self.hp,
-                self.vv, self.l1,
+                self.vv, self.l1, qp.rows.kkt.coupled,
             )  # fmt: skip
             W.w = int(info[0])
             if code == DONE:

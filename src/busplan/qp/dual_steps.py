@@ -464,7 +464,7 @@ def _remove(
 
 @kernel(
     "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2F, F2, F2, F1, I1, I1, i8, f8, i8, "
-    "i8, F1, F1, F1",
+    "i8, F1, F1, F1, i8",
 )
 def dual_steps(
     Lp: IntArray,
@@ -496,6 +496,7 @@ def dual_steps(
     hp: FloatArray,
     vv: FloatArray,
     l1: FloatArray,
+    coupled: int,
 ) -> int:
     """Goldfarb–Idnani steps until no one-sided row is violated by more than tol (violation/‖g‖).
 
@@ -512,7 +513,8 @@ def dual_steps(
     others are updated and searched at each step; the far ones are brought up to date when x has
     moved that far, and on return. The steps are those of the unscreened method (the most violated
     row is always among the near ones), with the same iterates. l1: the rows' ‖g_j‖₁
-    (:func:`row_l1`, once per solve).
+    (:func:`row_l1`, once per solve). coupled: the variables from this index on are decoupled in K₀
+    (:func:`_primal_direction`).
     """
     rows = sn.shape[0]
     dx = np.zeros(n)
@@ -520,7 +522,7 @@ def dual_steps(
     is_near = np.zeros(rows, dtype=np.bool_)
     code = _steps(
         Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, Gp, Gi, Gx, gnorm, sn, active,
-        Hw, S, Lw, lam, ids, info, n, tol, max_iter, budget, hp, vv, l1, dx, near, is_near, SCREEN,
+        Hw, S, Lw, lam, ids, info, n, tol, max_iter, budget, hp, vv, l1, dx, near, is_near, SCREEN, coupled,
     )  # fmt: skip
     _refresh(Gp, Gi, Gx, sn, dx, is_near)
     return code
@@ -571,7 +573,7 @@ JOINED = -1
 
 @kernel(
     "I1, I1, F1, F1, I1, I1, F1, F1, J1, J1, J1, J1, F1, F1, F1, B1, F2F, F2, F2, F1, I1, I1, i8, f8, i8, "
-    "i8, F1, F1, F1, F1, I1, B1, f8",
+    "i8, F1, F1, F1, F1, I1, B1, f8, i8",
 )
 def _steps(
     Lp: IntArray,
@@ -607,6 +609,7 @@ def _steps(
     near: IntArray,
     is_near: NDArray[np.bool_],
     screen: float,
+    coupled: int,
 ) -> int:
     """:func:`dual_steps` on the screened rows: sn is current for near[:m] (is_near) and stale by at
     most ‖g_j‖₁·max|dx| (l1 = ‖g_j‖₁, dx: x's move since the last refresh) for the others, which were
@@ -630,7 +633,7 @@ def _steps(
         gph = _row_column(Lp, Li, Lx, Ld, Up, Ui, Ux, Ud, perm_r, perm_c, Gp, Gi, Gx, gnorm, p, rhs, work, hp)
         code, m = _join(
             Gp, Gi, Gx, gnorm, sn, active, Hw, S, Lw, lam, ids, info, n, max_iter, hp, vv, l1, dx,
-            near, is_near, screen, p, gph, m, c, z, work,
+            near, is_near, screen, p, gph, m, c, z, work, coupled,
         )  # fmt: skip
         if code != JOINED:
             return code
@@ -714,6 +717,7 @@ def _join(
     c: FloatArray,
     z: FloatArray,
     work: FloatArray,
+    coupled: int,
 ) -> tuple[int, int]:
     """Steps on λ_p (from 0) until row p joins W, dropping each row whose multiplier reaches 0 first
     (hp = K₀⁻¹[g_p; 0], gph = g_pᵀH g_p). A step (counted in info[1]): the dual direction
@@ -733,7 +737,7 @@ def _join(
             return INFEASIBLE, m
         t = min(t_full, t_drop)
         if t_full < math.inf:
-            _primal_direction(hp, Hw, vv, w, n, z)
+            _primal_direction(hp, Hw, vv, w, n, z, coupled, Gp, Gi, ids)
             m = _primal_move(Gp, Gi, Gx, sn, z, t, n, dx, near, m, is_near, l1, screen)
         for j in range(w):
             lam[j] -= t * vv[j]
@@ -799,16 +803,38 @@ def _step_lengths(
 
 
 @kernel()
-def _primal_direction(hp: FloatArray, Hw: FloatArray, vv: FloatArray, w: int, n: int, z: FloatArray) -> None:
+def _primal_direction(
+    hp: FloatArray,
+    Hw: FloatArray,
+    vv: FloatArray,
+    w: int,
+    n: int,
+    z: FloatArray,
+    coupled: int,
+    Gp: IntArray,
+    Gi: IntArray,
+    ids: IntArray,
+) -> None:
     """z = −H g_p + Σ_j vv_j H g_j (= −hp[:n] + Hw[:n, :w] vv): the change of x per unit of λ_p, which
-    keeps the active rows' values (G_W z = 0)."""
+    keeps the active rows' values (G_W z = 0).
+
+    The variables from ``coupled`` on are decoupled in K₀ (no entry off its diagonal: in the planner's
+    QP the overhang slacks σ), so H g_j is zero on them but where row j has an entry, exactly so (their
+    rows and columns of K₀'s factors hold only the diagonal): there the sum runs over the active rows'
+    own entries (the rows ids[:w] of (Gp, Gi), canonical) instead of every column of Hw, with the
+    same terms in the same order. The dense part, O(coupled·w), is most of a step's work."""
     for r in range(n):
         z[r] = -hp[r]
     for j in range(w):
         vj = vv[j]
         if vj != 0.0:
-            for r in range(n):
+            for r in range(coupled):
                 z[r] += Hw[r, j] * vj
+            row = ids[j]
+            for k in range(Gp[row], Gp[row + 1]):
+                r = Gi[k]
+                if r >= coupled:
+                    z[r] += Hw[r, j] * vj
 
 
 @kernel()
