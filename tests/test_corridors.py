@@ -157,6 +157,46 @@ def test_wheel_corridor_is_clipped_to_the_body_where_their_edges_meet(poke: floa
     assert (lower < upper).all()
 
 
+def test_without_sweepable_space_one_region_serves_both_kinds(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without sweepable polygons allowed space is drivable space (one geometry), the normals are cut
+    with it once, and both kinds' bounds equal, to the bit, those of the same region cut twice, as
+    the two kinds' regions were before; with a sweepable band the two regions stay two."""
+    curved = ReferencePath.from_points(np.c_[np.linspace(0, 100, 41), 4.0 * np.sin(np.linspace(0, 3, 41))])
+    regions = [
+        Region(Label.DRIVABLE, shapely.box(-50, -4, 150, 9)),
+        obstacle(shapely.box(30, -4, 38, -1.0)),
+        obstacle(shapely.Point(70, 6).buffer(1.2)),
+    ]
+    space = label_space(regions)
+    assert space.allowed is space.drivable
+    swept = label_space(band_regions())
+    assert swept.allowed is not swept.drivable and not shapely.equals_exact(
+        swept.allowed, swept.drivable, 0.0
+    )
+
+    cut: list[int] = []
+    intervals = corridor_cuts.station_intervals
+
+    def counting(geoms, *a):  # type: ignore[no-untyped-def]
+        cut.append(len(geoms))
+        return intervals(geoms, *a)
+
+    monkeypatch.setattr("busplan.planning.corridors.station_intervals", counting)
+    once = Corridors.build(space, curved, regions, s_min=0.0, s_max=100.0)
+    monkeypatch.setattr("busplan.planning.corridors._regions", lambda sp: (sp.allowed, sp.drivable))
+    twice = Corridors.build(space, curved, regions, s_min=0.0, s_max=100.0)
+    assert cut == [1, 2]
+    for kind in (CorridorKind.BODY, CorridorKind.WHEELS):
+        for x, y in zip(
+            (once.lower(kind), once.upper(kind), *once.cell_bounds(kind)),
+            (twice.lower(kind), twice.upper(kind), *twice.cell_bounds(kind)),
+            strict=True,
+        ):
+            np.testing.assert_array_equal(x, y)
+    assert np.isfinite(once.lower(CorridorKind.BODY)).sum() > 900  # open along the road
+    assert np.isinf(once.cell_bounds(CorridorKind.WHEELS)[0]).sum() < 100
+
+
 def test_bounds_keep_the_query_shape() -> None:
     c = build(band_regions())
     lower, upper = c.bounds(BODY, np.full((3, 4, 5), 50.0))

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 from shapely.geometry.base import BaseGeometry
 
@@ -172,13 +173,19 @@ class Corridors:
         frame = Frame.of(path, stations, settings.lateral_range, settings.singular_margin)
         lo_cap, hi_cap = _side_caps(sides, frame, len(stations))
         clock.check("side regions", float(s_min))
-        geoms = (space.allowed, space.drivable)  # BODY, WHEELS
+        # BODY, WHEELS; one region for both where no space is sweepable (allowed space is then
+        # drivable space, to the coordinate): the WHEELS bounds are then the BODY bounds (the wheel
+        # interval is the drivable one inside the chosen body interval: the same one)
+        geoms = _regions(space)
         ring, edges = _boundary_edges(geoms, path, frame, settings, clock)
         clock.check("edge feet", float(s_max))
-        body, wheels = station_intervals(geoms, ring, edges, frame)
-        st_lo, st_hi = _choose_intervals(body, wheels, lo_cap, hi_cap)
+        intervals = station_intervals(geoms, ring, edges, frame)
+        st_lo, st_hi = _choose_intervals(intervals[0], intervals[-1], lo_cap, hi_cap)
         clock.check("station intervals", float(s_max))
-        cl, cu = _cell_bounds(ring, edges, frame, st_lo, st_hi, settings.singular_margin)
+        k = len(geoms)
+        cl, cu = _cell_bounds(ring, edges, frame, st_lo[:k], st_hi[:k], settings.singular_margin)
+        if k == 1:
+            cl, cu = np.repeat(cl, 2, axis=0), np.repeat(cu, 2, axis=0)
         m, pad = _window_cells(settings.window, frame.h)
         bounds = {
             kind: _kind_bounds(st_lo[i], st_hi[i], cl[i], cu[i], m, pad)
@@ -245,6 +252,16 @@ def _station_grid(s_min: float, s_max: float, spacing: float) -> FloatArray:
         raise SettingsError(f"corridor stations need finite s_min < s_max, got [{s_min!r}, {s_max!r}] m")
     n = max(1, int(np.ceil((s_max - s_min) / spacing - 1e-9)))
     return np.linspace(float(s_min), float(s_max), n + 1)
+
+
+def _regions(space: LabelledSpace) -> tuple[BaseGeometry, ...]:
+    """The regions the normals are cut with: (allowed, drivable) for BODY and WHEELS, or (allowed,)
+    alone when the two are the same geometry to the coordinate (no sweepable space), which serves both
+    kinds."""
+    allowed, drivable = space.allowed, space.drivable
+    if allowed is drivable or shapely.equals_exact(allowed, drivable, tolerance=0.0):
+        return (allowed,)
+    return (allowed, drivable)
 
 
 def _side_caps(sides: Sequence[Region], frame: Frame, n_stations: int) -> tuple[FloatArray, FloatArray]:

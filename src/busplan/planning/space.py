@@ -56,8 +56,13 @@ def label_space(
 
     obstacles = shapely.union_all(polygons(Label.OBSTACLE))
     drivable = _closed_union(polygons(Label.DRIVABLE)).difference(obstacles)
-    free = (Label.DRIVABLE,) if sweepable_is_obstacle else (Label.DRIVABLE, Label.SWEEPABLE)
-    allowed = _closed_union(polygons(*free)).difference(obstacles)
+    sweepable = [] if sweepable_is_obstacle else polygons(Label.SWEEPABLE)
+    # without sweepable polygons allowed space is drivable space: the same union, made once
+    allowed = (
+        _closed_union(polygons(Label.DRIVABLE, Label.SWEEPABLE)).difference(obstacles)
+        if sweepable
+        else drivable
+    )
     for g in (allowed, drivable):
         shapely.prepare(g)
     swept = shapely.union_all(polygons(Label.SWEEPABLE)) if sweepable_is_obstacle else None
