@@ -81,7 +81,8 @@ class _Regions:
     def __init__(self, scenario: Scenario, sweepable_is_obstacle: bool) -> None:
         space = scenario_space(scenario, sweepable_is_obstacle=sweepable_is_obstacle)
         self.allowed = Region(space.allowed)
-        self.drivable = Region(space.drivable)
+        # one prepared region where allowed space is drivable space (nothing sweepable)
+        self.drivable = self.allowed if space.drivable is space.allowed else Region(space.drivable)
 
 
 def _regions(scenario: Scenario, sweepable_is_obstacle: bool) -> _Regions:
