@@ -151,12 +151,13 @@ def test_screening_does_not_change_the_steps(seed: int, monkeypatch: pytest.Monk
     np.testing.assert_allclose(screened.x, plain.x, atol=1e-10)
 
 
-def test_the_kept_kkt_pattern_gives_the_exact_equality_optimum() -> None:
-    """A sequence of row sets J (growing, shrinking, growing again, with either sign) through one
-    _Shortcut: each answer equals the dense KKT solve of exactly those rows held as equalities (rows
-    of the kept pattern outside J must have no effect; λ comes in J's order), and a set inside the
-    pattern is refactorised, not re-analysed, whatever the signs. A row named twice is refused."""
-    rng = np.random.default_rng(7)
+def kkt_system(
+    seed: int,
+) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray, np.ndarray, np.ndarray, np.ndarray, sp.csc_matrix]:
+    """A strictly convex equality-constrained QP (30 variables, 4 equality rows) and 40 sparse rows
+    that may be held as equalities: (A dense, A as CSR, q, b_eq, h, K₀ dense, K₀'s upper triangle
+    with −10⁻¹² on the multipliers' diagonal, as the shortcut factorises it)."""
+    rng = np.random.default_rng(seed)
     n, n_eq, rows = 30, 4, 40
     M = rng.normal(size=(n, n))
     P = M @ M.T + n * np.eye(n)
@@ -167,6 +168,16 @@ def test_the_kept_kkt_pattern_gives_the_exact_equality_optimum() -> None:
     q, b_eq, h = rng.normal(size=n), rng.normal(size=n_eq), rng.normal(size=rows)
     K = np.block([[P, E.T], [E, np.zeros((n_eq, n_eq))]])
     K_up = sp.triu(sp.csc_matrix(K + np.diag(np.r_[np.zeros(n), np.full(n_eq, -1e-12)])), format="csc")
+    return A, R, q, b_eq, h, K, K_up
+
+
+def test_the_kept_kkt_pattern_gives_the_exact_equality_optimum() -> None:
+    """A sequence of row sets J (growing, shrinking, growing again, with either sign) through one
+    _Shortcut: each answer equals the dense KKT solve of exactly those rows held as equalities (rows
+    of the kept pattern outside J must have no effect; λ comes in J's order), and a set inside the
+    pattern is refactorised, not re-analysed, whatever the signs. A row named twice is refused."""
+    A, R, q, b_eq, h, K, K_up = kkt_system(7)
+    n_eq = K.shape[0] - A.shape[1]
     shortcut, key = _Shortcut(), b"qp"
     steps = [
         ([9, 1, 5], [1, 1, -1], False),
@@ -193,17 +204,8 @@ def test_a_new_kept_pattern_takes_the_rows_a_later_try_may_hold() -> None:
     """When a try needs a new pattern, the rows passed as ``extra`` (the last try's violated rows)
     join it unheld: a later try that holds some of them is refactorised in the same pattern, not
     analysed anew, and its answer is still that of exactly its own rows (dense KKT solve)."""
-    rng = np.random.default_rng(11)
-    n, n_eq, rows = 30, 4, 40
-    M = rng.normal(size=(n, n))
-    P = M @ M.T + n * np.eye(n)
-    E = rng.normal(size=(n_eq, n))
-    A = rng.normal(size=(rows, n)) * (rng.random((rows, n)) < 0.15)
-    A[np.arange(rows), rng.integers(0, n, rows)] = 1.0
-    R = sp.csr_matrix(A)
-    q, b_eq, h = rng.normal(size=n), rng.normal(size=n_eq), rng.normal(size=rows)
-    K = np.block([[P, E.T], [E, np.zeros((n_eq, n_eq))]])
-    K_up = sp.triu(sp.csc_matrix(K + np.diag(np.r_[np.zeros(n), np.full(n_eq, -1e-12)])), format="csc")
+    A, R, q, b_eq, h, K, K_up = kkt_system(11)
+    n_eq = K.shape[0] - A.shape[1]
     shortcut, key = _Shortcut(), b"qp"
     first = np.array([4, 8])
     assert (
