@@ -822,7 +822,7 @@ def _primal_direction(
     QP the overhang slacks σ), so H g_j is zero on them but where row j has an entry, exactly so (their
     rows and columns of K₀'s factors hold only the diagonal): there the sum runs over the active rows'
     own entries (the rows ids[:w] of (Gp, Gi), canonical) instead of every column of Hw, with the
-    same terms in the same order. The dense part, O(coupled·w), is most of a step's work."""
+    same terms in the same order: the dense part is O(coupled·w), not O(n·w)."""
     for r in range(n):
         z[r] = -hp[r]
     for j in range(w):
