@@ -204,22 +204,40 @@ def test_bounds_keep_the_query_shape() -> None:
 
 
 @pytest.mark.parametrize("window", [0.0, 0.3])
-def test_bounds_around_are_the_tightest_of_three_queries(window: float) -> None:
-    """bounds_around(s, δ) = the tightest of bounds(s − δ), bounds(s), bounds(s + δ), beside obstacles
-    and outside the grid, in the query's shape."""
+def test_bounds_between_are_the_tightest_over_every_cell_the_range_meets(window: float) -> None:
+    """bounds_between(a, b) = the tightest cell bounds over the cells meeting [a − w, b + w] (counted
+    here cell by cell from the per-cell bounds), beside obstacles and outside the grid, in the query's
+    shape; bounds(s) where a = b, and bounds_around(s, δ) = bounds_between(s − δ, s + δ)."""
     c = build(
         band_regions(obstacle(shapely.box(30, -3, 34, -1)), obstacle(shapely.box(60, 1.2, 61, 3))),
         window=window,
     )
-    s = np.random.default_rng(1).uniform(-10.0, 110.0, (40, 25))
+    rng = np.random.default_rng(1)
+    a = rng.uniform(-10.0, 110.0, (40, 25))
+    b = a + rng.uniform(0.0, 1.5, a.shape) * (rng.random(a.shape) < 0.8)
+    h, n = c.spacing, len(c.stations) - 1
+    top = np.nextafter(float(n), 0.0)
+    first = np.floor(np.clip((a - c.s_min) / h, 0.0, top) - window / h).astype(int)
+    last = np.floor(np.clip((b - c.s_min) / h, 0.0, top) + window / h).astype(int)
     for kind in (BODY, WHEELS):
-        got_lo, got_hi = c.bounds_around(kind, s, 0.25)
-        los, his = zip(*(c.bounds(kind, s + d) for d in (-0.25, 0.0, 0.25)), strict=True)
-        assert got_lo.shape == s.shape
-        np.testing.assert_array_equal(got_lo, np.maximum.reduce(los))
-        np.testing.assert_array_equal(got_hi, np.minimum.reduce(his))
+        cell_lo, cell_hi = c.cell_bounds(kind)
+        want_lo, want_hi = np.empty(a.shape), np.empty(a.shape)
+        for idx in np.ndindex(a.shape):
+            cells = slice(max(first[idx], 0), min(last[idx], n - 1) + 1)
+            want_lo[idx], want_hi[idx] = cell_lo[cells].max(), cell_hi[cells].min()
+        got_lo, got_hi = c.bounds_between(kind, a, b)
+        assert got_lo.shape == a.shape
+        np.testing.assert_array_equal(got_lo, want_lo)
+        np.testing.assert_array_equal(got_hi, want_hi)
+        for got, want in zip(c.bounds_between(kind, a, a), c.bounds(kind, a), strict=True):
+            np.testing.assert_array_equal(got, want)
+        around = c.bounds_around(kind, a, 0.25)
+        for got, want in zip(around, c.bounds_between(kind, a - 0.25, a + 0.25), strict=True):
+            np.testing.assert_array_equal(got, want)
     with pytest.raises(GeometryError, match="NaN"):
         c.bounds_around(BODY, np.array([1.0, np.nan]), 0.25)
+    with pytest.raises(GeometryError, match="a ≤ b"):
+        c.bounds_between(BODY, np.array([2.0]), np.array([1.0]))
 
 
 def test_region_reaching_past_the_lateral_range_ends_at_the_segment_end() -> None:

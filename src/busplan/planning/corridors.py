@@ -225,21 +225,32 @@ class Corridors:
         return lower, upper
 
     def bounds_around(self, kind: CorridorKind, s: ArrayLike, delta: float) -> tuple[FloatArray, FloatArray]:
-        """The tightest of :meth:`bounds` at s − δ, s and s + δ [m] (any shape of s), in one compiled
-        pass (:func:`_window_bounds`): the bounds valid for every station within δ of s when the
-        window's half-width w ≥ δ/2 (the three windows then cover [s − δ − w, s + δ + w]).
+        """:meth:`bounds_between` s − δ and s + δ [m] (any shape of s): the bounds valid for every
+        station within δ of s.
 
         Raises :class:`GeometryError` if any s is NaN."""
         s = _query_stations(s)
-        b = self._b[kind]
-        flat = np.ascontiguousarray(s).ravel()
-        lower, upper = np.empty_like(flat), np.empty_like(flat)
+        return self.bounds_between(kind, s - delta, s + delta)
+
+    def bounds_between(self, kind: CorridorKind, a: ArrayLike, b: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """The tightest cell bounds over the cells meeting [a − w, b + w] [m], a ≤ b elementwise (any
+        one shape), stations clipped to [s_min, s_max] as in :meth:`bounds`: the bounds valid for every
+        station in [a, b], in one compiled pass (:func:`_range_bounds`); equal to :meth:`bounds` where
+        a = b.
+
+        Raises :class:`GeometryError` if any a or b is NaN, or a > b somewhere."""
+        a, b = np.broadcast_arrays(_query_stations(a), _query_stations(b))
+        if np.any(a > b):
+            raise GeometryError("corridor query ranges need a ≤ b")
+        kb = self._b[kind]
+        flat_a, flat_b = np.ascontiguousarray(a).ravel(), np.ascontiguousarray(b).ravel()
+        lower, upper = np.empty_like(flat_a), np.empty_like(flat_a)
         h = self.spacing
-        _window_bounds(
-            b.win_lower, b.win_upper, self.s_min, h, np.nextafter(float(self.n_cells), 0.0),
-            self.settings.window / h, self._pad, self._m, flat, float(delta), lower, upper,
+        _range_bounds(
+            kb.win_lower, kb.win_upper, self.s_min, h, np.nextafter(float(self.n_cells), 0.0),
+            self.settings.window / h, self._pad, self._m, flat_a, flat_b, lower, upper,
         )  # fmt: skip
-        return lower.reshape(s.shape), upper.reshape(s.shape)
+        return lower.reshape(a.shape), upper.reshape(a.shape)
 
 
 # ---------------------------------------------------------------------- construction steps
@@ -399,8 +410,8 @@ def _kind_bounds(
     )
 
 
-@kernel("R1, R1, f8, f8, f8, f8, i8, i8, F1, f8, F1, F1")
-def _window_bounds(
+@kernel("R1, R1, f8, f8, f8, f8, i8, i8, F1, F1, F1, F1")
+def _range_bounds(
     win_lower: FloatArray,
     win_upper: FloatArray,
     s_min: float,
@@ -409,22 +420,27 @@ def _window_bounds(
     q: float,
     pad: int,
     m: int,
-    s: FloatArray,
-    delta: float,
+    a: FloatArray,
+    b: FloatArray,
     lower: FloatArray,
     upper: FloatArray,
 ) -> None:
-    """:meth:`Corridors.bounds` at s − δ, s, s + δ, tightest of the three, point by point: cell
-    coordinate x = clip((s − s_min)/h, 0, top), windows starting at ⌊x − q⌋ + pad and
-    ⌊x + q⌋ + pad − m + 1 of the padded sliding max/min."""
-    for k in range(s.shape[0]):
+    """:meth:`Corridors.bounds_between`, point by point: the windowed queries of :meth:`Corridors.bounds`
+    at the cell coordinates x_a, x_a + 1, … up to x_b (x = clip((s − s_min)/h, 0, top)), whose cells
+    ⌊x − q⌋ … ⌊x + q⌋ (windows starting at ⌊x − q⌋ + pad and ⌊x + q⌋ + pad − m + 1 of the padded
+    sliding max/min) join into every cell from ⌊x_a − q⌋ to ⌊x_b + q⌋."""
+    for k in range(a.shape[0]):
+        x = min(max((a[k] - s_min) / h, 0.0), top)
+        xb = min(max((b[k] - s_min) / h, 0.0), top)
         lo, hi = -math.inf, math.inf
-        for d in (-delta, 0.0, delta):
-            x = min(max((s[k] + d - s_min) / h, 0.0), top)
-            a = math.floor(x - q) + pad
-            c = math.floor(x + q) + pad - m + 1
-            lo = max(lo, win_lower[a], win_lower[c])
-            hi = min(hi, win_upper[a], win_upper[c])
+        while True:
+            i = math.floor(x - q) + pad
+            j = math.floor(x + q) + pad - m + 1
+            lo = max(lo, win_lower[i], win_lower[j])
+            hi = min(hi, win_upper[i], win_upper[j])
+            if x >= xb:
+                break
+            x = min(x + 1.0, xb)
         lower[k], upper[k] = lo, hi
 
 

@@ -112,7 +112,8 @@ class Plan:
     active_set: ActiveRows | None = field(default=None, repr=False)
     #: the SQP's trust radius at the end [m] (∞ unless it had to damp an oscillation), for a replan
     trust_radius: float = field(default=math.inf, repr=False)
-    #: where each body point read its corridor bounds at the last iteration, (N, P) [m], for a replan
+    #: where each body point read its corridor bounds at the last iteration: its last ŝ and the span
+    #: of stations its bounds held for, (N, P, 3) [m] (``busplan.planning.anchors``), for a replan
     anchors: NDArray[np.float64] | None = field(default=None, repr=False)
 
     @property

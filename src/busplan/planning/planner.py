@@ -61,8 +61,9 @@ def plan(
         e.g. the ``trust_radius`` an earlier plan ended with: an SQP that needed its trust region to
         settle (a mode that oscillates from iterate to iterate) then does not replay the oscillation
         when it starts from that plan's path.
-    warm_anchors: (stations (M,) [m], anchors (M, P) [m]) of an earlier plan (its ``path.s[1:]`` and
-        ``anchors``): the stations where its points read their corridor bounds, taken over where
+    warm_anchors: (stations (M,) [m], anchors (M, P, 3) or (M, P) [m]) of an earlier plan (its
+        ``path.s[1:]`` and ``anchors``): where its points read their corridor bounds (each point's
+        last ŝ and the span of stations its bounds held for, or the last ŝ alone), taken over where
         they are within half a corridor cell of this plan's projections, so that a plan started from
         a converged one reads the same bounds and is at its fixed point. Like ``initial_trust`` this
         may make the SQP settle at a neighbouring fixed point of the one a cold start would reach

@@ -28,9 +28,6 @@ _Put = Callable[[BlockName, "FloatArray | float", "FloatArray | float"], None]
 
 #: Bounds are clipped to ±BIG [m] before they reach the QP solver (a closed corridor is detected before).
 BIG = 1e3
-#: A point reads its corridor bounds at an anchor station that follows its ŝ only when ŝ moves more
-#: than this many corridor cells away (hysteresis against chattering between cell bounds; row_bounds).
-ANCHOR_SLACK = 0.5
 
 
 # ---------------------------------------------------------------------- entries
@@ -168,7 +165,7 @@ def row_bounds(
     prob: Problem,
     z_bar: FloatArray,
     off: PointOffsets,
-    anchor: FloatArray,
+    reach: tuple[FloatArray, FloatArray],
     G: FloatArray,
     sigma: FloatArray,
     trust: float,
@@ -177,10 +174,8 @@ def row_bounds(
     """l and u of every row at the linearisation z̄ (N+1, 2) with affine terms G (N, 2), the bus's
     travel σ (N+1,) [m] and trust radius ``trust`` [m]; closed corridors are reported, not solved.
 
-    The corridor bounds of a point are read at its anchor station, not at its ŝ: the bounds are
-    piecewise constant in s, and read at ŝ they would jump as ŝ crosses a cell end between two SQP
-    iterations, so that the QP solutions chatter by millimetres around a fixed point they never
-    reach. The anchor stays while ŝ is within δ of it (the caller moves it)."""
+    The corridor bounds of a point are the tightest over the stations ``reach`` = (from, to) (N, P)
+    [m] (its anchors' span, :mod:`busplan.planning.anchors`), not those at its ŝ."""
     st = prob.structure
     lower, upper = np.empty(st.n_rows), np.empty(st.n_rows)
 
@@ -192,7 +187,7 @@ def row_bounds(
     put(BlockName.DYNAMICS, g, g)
     start = np.append(prob.z0, prob.u0)
     put(BlockName.START, start, start)
-    closed = _point_bounds(prob, z_bar, off, anchor, put)
+    closed = _point_bounds(prob, z_bar, off, reach, put)
     if st.has(BlockName.SLACK):
         put(BlockName.SLACK, 0.0, INF)
     lo_u, hi_u = _curvature_bounds(prob)
@@ -209,10 +204,11 @@ def row_bounds(
 
 
 def _point_bounds(
-    prob: Problem, z_bar: FloatArray, off: PointOffsets, anchor: FloatArray, put: _Put
+    prob: Problem, z_bar: FloatArray, off: PointOffsets, reach: tuple[FloatArray, FloatArray], put: _Put
 ) -> list[Diagnosis]:
-    """The body, wheelbase and corner rows' bounds (:func:`_shrink`; the corners soft, unshrunk);
-    the stretches where a corridor is too narrow for its points."""
+    """The body, wheelbase and corner rows' bounds, each point's the tightest over its stations
+    ``reach`` (:func:`_shrink`; the corners soft, unshrunk); the stretches where a corridor is too
+    narrow for its points."""
     cfg = prob.settings
     nb = len(prob.body)
     nw = len(prob.wheels) if prob.wheels is not None else 0
@@ -220,11 +216,11 @@ def _point_bounds(
     if off.c is not None:
         shift += off.c * z_bar[1:, 2:3]  # + c φ̄ (articulated bus)
     kap = prob.scenario.reference.curvature(off.s_hat)
-    delta = ANCHOR_SLACK * prob.corridors.spacing
+    first, last = reach
     closed: list[Diagnosis] = []
 
     def shrunk(kind: CorridorKind, sl: slice, pts: PointSet, margin: float | FloatArray, label: str) -> None:
-        lo, hi = prob.corridors.bounds_around(kind, anchor[:, sl], delta)
+        lo, hi = prob.corridors.bounds_between(kind, first[:, sl], last[:, sl])
         bad = np.empty(lo.shape, dtype=bool)
         margins = np.broadcast_to(np.asarray(margin, dtype=float), lo.shape)
         _shrink(lo, hi, pts.spacing, kap[:, sl], off.e_hat[:, sl], margins, shift[:, sl], BIG, bad)
@@ -238,7 +234,7 @@ def _point_bounds(
         shrunk(CorridorKind.WHEELS, slice(nb, nb + nw), prob.wheels, cfg.wheel_margin, "wheelbase")
     if prob.corners is not None:
         sl = slice(nb + nw, nb + nw + 4)
-        lo, hi = prob.corridors.bounds_around(CorridorKind.WHEELS, anchor[:, sl], delta)
+        lo, hi = prob.corridors.bounds_between(CorridorKind.WHEELS, first[:, sl], last[:, sl])
         lo = np.clip(np.where(np.isfinite(lo), lo, -BIG), -BIG, BIG) + shift[:, sl]
         hi = np.clip(np.where(np.isfinite(hi), hi, BIG), -BIG, BIG) + shift[:, sl]
         put(

@@ -4,9 +4,11 @@
 
 - **linearise**: the exact step maps (A_i, B_i, G_i) at the rollout of ū and the body points'
   offsets (exact ê_y at ŝ, partials from the body model);
-- **bound**: the rows' entries and bounds, the anchors moved where ŝ left them, and for a QP
-  without a previous active set the point bounds the other rows imply dropped;
-- **solve**: the QP, once more without the trust region if that is what makes it infeasible;
+- **bound**: the rows' entries and bounds, the anchors' spans moved where ŝ left them (widened where
+  a point swings back), and for a QP without a previous active set the point bounds the other rows
+  imply dropped;
+- **solve**: the QP, once more without the trust region if that is what makes it infeasible, and
+  with every span narrowed if a widened span may be;
 - **accept or back off**: the next linearisation is the rollout of the new curvature (damped if it
   leaves the frame); an infeasible QP at a later iterate sends the linearisation halfway back;
 - **converged?**: the estimated distance still to go (:func:`remaining`) ≤ ε_y and ε_ψ, with an
@@ -27,12 +29,12 @@ from busplan.core.errors import TimeLimitError
 from busplan.core.kernels import kernel
 from busplan.core.model import ModelError, Rollout, rollout_from_states
 from busplan.judge.verify import Verdict, verify
+from busplan.planning.anchors import Anchors
 from busplan.planning.diagnosis import diagnose
 from busplan.planning.distortion import PointOffsets
 from busplan.planning.plan import Diagnosis, IterationRecord, Plan, PlanStatus, Timing
 from busplan.planning.prepare import Problem
 from busplan.planning.rows import (
-    ANCHOR_SLACK,
     drop_implied_bounds,
     row_bounds,
     row_values,
@@ -68,8 +70,8 @@ class SQPState:
     """What the loop carries from one iteration to the next.
 
     u_bar, z_bar, sigma_bar: the linearisation (curvature (N,) [1/m], states (N+1, 2), travel (N+1,)
-    [m]); u_prev: the previous linearisation's curvature (for back-offs); anchor: where each point
-    reads its corridor bounds (N, P) [m]; trust: the trust radius [m]; line: the body points are
+    [m]); u_prev: the previous linearisation's curvature (for back-offs); anchors: where each point
+    reads its corridor bounds; trust: the trust radius [m]; line: the body points are
     linearised by the fixed-station line's partials from now on (:func:`iterate`); history and
     iterates: every iteration's record and rolled-out path."""
 
@@ -79,7 +81,7 @@ class SQPState:
     trust: float
     timing: dict[str, float]
     u_prev: FloatArray | None = None
-    anchor: FloatArray | None = None
+    anchors: Anchors | None = None
     backoffs: int = 0
     line: bool = False
     history: list[IterationRecord] = field(default_factory=list)
@@ -172,6 +174,8 @@ def iterate(
     t_it = t3 = time.perf_counter()
     while True:
         lin = linearise(prob, state, t3, warm_anchors)
+        if lin.closed and state.anchors is not None and state.anchors.narrow():
+            continue  # a span can close a corridor that the points' last ŝ alone does not (below)
         if lin.closed:
             return Outcome(PlanStatus.INFEASIBLE, lin.closed[0].text, tuple(lin.closed))
         late = hand_time(prob, state, deadline)
@@ -180,6 +184,11 @@ def iterate(
         t2 = time.perf_counter()
         res = solve(prob, state, lin)
         t3 = state.spend("solve", t2)
+        if res.status.infeasible and state.anchors is not None and state.anchors.narrow():
+            # a span widened against a swing (anchors.py) takes the tightest bounds of two places
+            # and can be what makes the QP infeasible: once more with every point's bounds read at
+            # its last ŝ alone, so that no refusal is owed to the spans
+            continue
         if not (res.status.infeasible and prob.line_fallback and not state.line):
             break
         # the projection's rows linearise the exact offsets, but far from the solution (a first
@@ -214,22 +223,21 @@ def linearise(
     prob: Problem, state: SQPState, t_it: float, warm_anchors: tuple[FloatArray, FloatArray] | None
 ) -> Linearisation:
     """The step maps and body offsets at the linearisation (geometry), then the rows' entries and
-    bounds with the anchors moved where ŝ left them by more than ANCHOR_SLACK cells, less the point
+    bounds with the anchors' spans moved where ŝ left them (:meth:`Anchors.follow`), less the point
     bounds the other rows imply when the QP has no previous active set (assembly)."""
-    s = prob.grid.stations
     A, B, G, _ = prob.discretize(state.z_bar, state.u_bar)
     off = prob.offsets(state.z_bar, state.line)
     t1 = state.spend("geometry", t_it)
-    if state.anchor is None:
-        state.anchor = first_anchors(off.s_hat, s[1:], warm_anchors, prob.settings.step)
-    moved = np.abs(off.s_hat - state.anchor) > ANCHOR_SLACK * prob.corridors.spacing
-    state.anchor[moved] = off.s_hat[moved]
+    cell = prob.corridors.spacing
+    if state.anchors is None:
+        state.anchors = Anchors.first(off.s_hat, prob.grid.stations[1:], warm_anchors, prob.settings.step)
+    state.anchors.follow(off.s_hat, cell)
     stop = stop_rows(prob, state.z_bar, state.line)
     lower, upper, closed = row_bounds(
         prob,
         state.z_bar,
         off,
-        state.anchor,
+        state.anchors.reach(cell),
         G,
         state.sigma_bar,
         state.trust,
@@ -379,7 +387,7 @@ def finish(prob: Problem, state: SQPState, outcome: Outcome | None, t_start: flo
         iterates=tuple(state.iterates),
         verified=verified,
         trust_radius=state.trust,
-        anchors=state.anchor,
+        anchors=state.anchors.stacked() if state.anchors is not None else None,
         active_set=(
             prob.structure.describe(*prob.workspace.active, prob.grid.stations)
             if prob.workspace.active is not None
@@ -536,26 +544,6 @@ def _track(
         prev = ui
         ey += h * g * math.tan(ep)
         ep += h * (g * ui / math.cos(ep) - k)
-
-
-def first_anchors(
-    s_hat: FloatArray, stations: FloatArray, warm: tuple[FloatArray, FloatArray] | None, step: float
-) -> FloatArray:
-    """The anchors of the first iteration: the points' projections, or an earlier plan's anchors at
-    the same stations (same points; the caller's hysteresis resets those more than δ away)."""
-    anchor = s_hat.copy()
-    if warm is None:
-        return anchor
-    old_s, old_anchor = np.asarray(warm[0], float), np.asarray(warm[1], float)
-    if old_anchor.ndim != 2 or old_anchor.shape[1] != s_hat.shape[1] or len(old_s) != len(old_anchor):
-        return anchor
-    if len(old_s) == 0:
-        return anchor
-    j = np.rint((stations - old_s[0]) / step).astype(np.intp)
-    ok = (j >= 0) & (j < len(old_s))
-    ok[ok] &= np.abs(old_s[j[ok]] - stations[ok]) < 0.01 * step
-    anchor[ok] = old_anchor[j[ok]]
-    return anchor
 
 
 def next_trust(history: list[IterationRecord], trust: float) -> float:
