@@ -67,6 +67,20 @@ def test_narrow_makes_every_span_one_anchor_wide_at_its_last_s_hat() -> None:
     assert not a.narrow()
 
 
+def test_a_narrowed_span_moves_to_s_hat_instead_of_widening_again() -> None:
+    """After narrowing, a point whose ŝ is at the far end of its old span moves there one anchor wide
+    (the SQP's retry with narrowed spans ends: no span is wide again at the same linearisation)."""
+    a = one_point(10.0)
+    a.follow(np.array([[10.2]]), CELL)
+    a.follow(np.array([[10.0]]), CELL)
+    a.follow(np.array([[10.2]]), CELL)  # within the span: it stays, at 10.0 after a move back
+    assert span(a) == (10.0, 10.0, 10.2)
+    assert a.narrow()
+    a.follow(np.array([[10.2]]), CELL)
+    assert span(a) == (10.2, 10.2, 10.2)
+    assert not a.narrow()
+
+
 def test_an_earlier_plans_anchors_are_taken_over_at_the_same_stations() -> None:
     s_hat = np.array([[1.0, 2.0], [1.5, 2.5], [2.0, 3.0]])
     stations = np.array([0.5, 1.0, 1.5])

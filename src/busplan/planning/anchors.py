@@ -84,11 +84,13 @@ class Anchors:
         self.sign[out] = sign[out]
 
     def narrow(self) -> bool:
-        """Make every span one anchor wide again (at its last ŝ), in place; whether any was wider."""
+        """Make every span one anchor wide again (at its last ŝ), in place, with no last move, so that
+        the next :meth:`follow` moves it rather than widening it again; whether any was wider."""
         wide = self.hi > self.lo
         if not wide.any():
             return False
         self.lo[wide] = self.hi[wide] = self.at[wide]
+        self.sign[wide] = 0
         return True
 
     def reach(self, cell: float) -> tuple[FloatArray, FloatArray]:
