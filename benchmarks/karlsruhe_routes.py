@@ -5,8 +5,8 @@ citybus-12m, and search every refusal with the witness search.
 
 Prints the markdown table of docs/maps.md ("Every listed route") and writes the rows as JSON. A
 route the import refuses (the bus does not fit aligned at its start) is listed with the import's
-reason; for a route the planner refuses, the witness search runs for --budget seconds: a witness
-found is a false refusal.
+reason; for a route the planner refuses, the witness search runs for --budget seconds (0: none): a
+witness found is a false refusal.
 """
 
 from __future__ import annotations
@@ -29,10 +29,12 @@ MAP = Path(__file__).resolve().parents[1] / "tests" / "data" / "maps" / "lanelet
 def main() -> None:
     """Plan, search and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget", type=float, default=30.0, help="witness search per refusal [s]")
+    parser.add_argument("--budget", type=float, default=30.0, help="witness search per refusal [s] (0: none)")
     parser.add_argument("--out", type=Path, default=Path("results/karlsruhe-routes.json"))
     parser.add_argument("--table", action="store_true", help="only print the table of an earlier --out")
     args = parser.parse_args()
+    if not args.budget >= 0:
+        parser.error(f"--budget must be a number of seconds ≥ 0, got {args.budget}")
     if args.table:
         print(table(json.loads(args.out.read_text(encoding="utf-8"))))
         return
@@ -58,7 +60,7 @@ def main() -> None:
             if "guide line" in plan.message
             else "SQP"
         )
-        if not plan.solved:
+        if not plan.solved and args.budget > 0:
             report = find_witness(scenario, args.budget)
             row.update(witness="found" if report.found else "none", witness_s=round(report.result.elapsed, 1))
         rows.append(row)
