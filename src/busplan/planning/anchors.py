@@ -43,6 +43,13 @@ class Anchors:
     hi: FloatArray
     sign: NDArray[np.int8]
 
+    def __post_init__(self) -> None:
+        # C-contiguous, so that :meth:`follow` updates them through flat views
+        self.at, self.lo, self.hi = (
+            np.ascontiguousarray(a, dtype=np.float64) for a in (self.at, self.lo, self.hi)
+        )
+        self.sign = np.ascontiguousarray(self.sign, dtype=np.int8)
+
     @classmethod
     def first(
         cls, s_hat: FloatArray, stations: FloatArray, warm: tuple[FloatArray, FloatArray] | None, step: float
@@ -71,17 +78,16 @@ class Anchors:
         [m]: to ŝ, one anchor wide; or, for a point that moved back (against its last move) and whose
         old span and ŝ lie within SPAN_CELLS cells, to the span covering both."""
         delta = ANCHOR_SLACK * cell
-        out = (s_hat < self.lo - delta) | (s_hat > self.hi + delta)
-        if not out.any():
+        out = np.flatnonzero((s_hat < self.lo - delta) | (s_hat > self.hi + delta))
+        if len(out) == 0:
             return
-        sign = np.where(s_hat > self.at, 1, -1).astype(np.int8)
-        lo, hi = np.minimum(self.lo, s_hat), np.maximum(self.hi, s_hat)
-        back = out & (sign == -self.sign) & (hi - lo <= SPAN_CELLS * cell)
-        moved = out & ~back
-        self.lo[moved] = self.hi[moved] = s_hat[moved]
-        self.lo[back], self.hi[back] = lo[back], hi[back]
-        self.at[out] = s_hat[out]
-        self.sign[out] = sign[out]
+        at, lo, hi, last = (a.reshape(-1) for a in (self.at, self.lo, self.hi, self.sign))
+        s = s_hat.reshape(-1)[out]
+        sign = np.where(s > at[out], 1, -1).astype(np.int8)
+        span_lo, span_hi = np.minimum(lo[out], s), np.maximum(hi[out], s)
+        moved = (sign != -last[out]) | (span_hi - span_lo > SPAN_CELLS * cell)
+        span_lo[moved] = span_hi[moved] = s[moved]
+        lo[out], hi[out], at[out], last[out] = span_lo, span_hi, s, sign
 
     def narrow(self) -> bool:
         """Make every span one anchor wide again (at its last ŝ), in place, with no last move, so that

@@ -2,8 +2,9 @@
 
 The structure (:class:`busplan.qp.problem.QPStructure`) owns where each block's entries and rows
 are; this module computes what goes there: the dynamics' −A_i, −B_i, the body, wheelbase and corner
-points' partials (a, b), and every row's bounds (the corridors read at each point's anchor station,
-shrunk by margins and the chord's sagitta, and shifted by the linearisation's constant).
+points' partials (a, b), and every row's bounds (the corridors read over each point's span of
+stations, :mod:`busplan.planning.anchors`, shrunk by margins and the chord's sagitta, and shifted
+by the linearisation's constant).
 """
 
 from __future__ import annotations
