@@ -381,3 +381,22 @@ def test_equality_residual_is_the_largest_normalised_miss() -> None:
     assert got == pytest.approx(want, rel=1e-12)
     x[int(A.indices[A.indptr[0]])] = np.nan
     assert np.isnan(ds.equality_residual(A.indptr, A.indices, A.data, rows, x, b))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_csc_order_is_the_lexicographic_order_and_finds_repeated_entries(seed: int) -> None:
+    """csc_order sorts by column, then row (numpy's lexsort is the truth), gives the CSC column
+    pointers, and tells whether an entry is given twice."""
+    rng = np.random.default_rng(seed)
+    n_rows, n_cols = 300, 40
+    key = rng.choice(n_rows * n_cols, size=2000, replace=False)
+    rows, cols = (key % n_rows).astype(np.intp), (key // n_rows).astype(np.intp)
+    order, indptr, distinct = ds.csc_order(rows, cols, n_cols)
+    assert distinct
+    np.testing.assert_array_equal(order, np.lexsort((rows, cols)))
+    np.testing.assert_array_equal(indptr, np.r_[0, np.cumsum(np.bincount(cols, minlength=n_cols))])
+    ref = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n_rows, n_cols)).tocsc()
+    np.testing.assert_array_equal(rows[order], ref.indices)
+    twice = np.r_[rows, rows[7]], np.r_[cols, cols[7]]
+    assert not ds.csc_order(twice[0], twice[1], n_cols)[2]
+    assert ds.csc_order(np.zeros(0, np.intp), np.zeros(0, np.intp), 3)[2]

@@ -37,6 +37,7 @@ from busplan.qp.dual_steps import (
     MAX_ITER,
     LUParts,
     bound_kinds,
+    csc_order,
     dual_steps,
     equality_residual,
     gather_columns,
@@ -210,14 +211,11 @@ class DualActiveSet:
         self._indices = np.asarray(pattern.indices, dtype=np.intp)
         self._indptr = np.asarray(pattern.indptr, dtype=np.intp)
         self._cols = np.repeat(np.arange(self.n), np.diff(self._indptr))
-        # A's CSR structure and the permutation from CSC data to CSR data (fixed with the pattern)
-        by_row = sp.csc_matrix(
-            (np.arange(1.0, len(self._indices) + 1.0), self._indices, self._indptr), shape=pattern.shape
-        ).tocsr()
-        self._csr_perm = np.rint(by_row.data).astype(np.intp) - 1
+        # the permutation from CSC data to CSR data (fixed with the pattern): by row, then column
+        self._csr_perm, csr_indptr, _ = csc_order(self._cols, self._indices, self.m)
         # A by rows, its data replaced by each solve (one matrix, not one per solve)
         self._R = sp.csr_matrix(
-            (np.zeros(len(self._indices)), by_row.indices, by_row.indptr), shape=pattern.shape
+            (np.zeros(len(self._indices)), self._cols[self._csr_perm], csr_indptr), shape=pattern.shape
         )
         self._rows: dict[bytes, _Rows] = {}
         self._kkt: dict[bytes, _KKTPattern] = {}
@@ -248,19 +246,14 @@ class DualActiveSet:
             )
             rows = np.concatenate([Pc.row, er, ec, reg])
             cols = np.concatenate([Pc.col, ec, er, reg])
-            K = sp.coo_matrix((src + 1.0, (rows, cols)), shape=(nk, nk)).tocsc()
-            if K.nnz != len(src):  # duplicate entries would have been summed
-                raise ValueError("the QP pattern has duplicate entries")
+            K, at = _csc_pattern(rows, cols, nk)
             # the upper triangle, with −δ on the multipliers' diagonal (source nnz_p + ne + 1)
             upper = rows <= cols
             mult = np.arange(self.n, nk)
-            K_up = sp.coo_matrix(
-                (
-                    np.concatenate([src[upper], np.full(len(mult), nnz_p + ne + 1)]) + 1.0,
-                    (np.concatenate([rows[upper], mult]), np.concatenate([cols[upper], mult])),
-                ),
-                shape=(nk, nk),
-            ).tocsc()
+            K_up, at_up = _csc_pattern(
+                np.concatenate([rows[upper], mult]), np.concatenate([cols[upper], mult]), nk
+            )
+            src_up = np.concatenate([src[upper], np.full(len(mult), nnz_p + ne + 1)])
             # the variables with no entry off K₀'s diagonal, and the first of the trailing run of them
             alone = np.bincount(cols[rows != cols], minlength=nk)[: self.n] == 0
             tied = np.flatnonzero(~alone)
@@ -268,9 +261,9 @@ class DualActiveSet:
                 eq_rows,
                 sel,
                 K,
-                np.rint(K.data).astype(np.intp) - 1,
+                src[at],
                 K_up,
-                np.rint(K_up.data).astype(np.intp) - 1,
+                src_up[at_up],
                 [],
                 int(tied[-1]) + 1 if len(tied) else 0,
             )
@@ -663,14 +656,27 @@ def _banded(kkt: _KKTPattern) -> _Banded:
     """K₀'s banded order for this pattern (made once, kept in ``kkt.banded``)."""
     if not kkt.banded:
         K = kkt.full
-        order = np.asarray(reverse_cuthill_mckee(K.tocsr(), symmetric_mode=True), dtype=np.intp)
+        # K₀'s pattern is symmetric: its CSC arrays are also its CSR arrays
+        by_row = sp.csr_matrix((K.data, K.indices, K.indptr), shape=K.shape)
+        order = np.asarray(reverse_cuthill_mckee(by_row, symmetric_mode=True), dtype=np.intp)
         inverse = np.empty_like(order)
         inverse[order] = np.arange(len(order))
-        K_perm = sp.csc_matrix((kkt.gather + 1.0, K.indices, K.indptr), shape=K.shape)
-        K_perm = K_perm[order][:, order].tocsc()
-        K_perm.sort_indices()  # canonical before the gather is read (SuperLU would sort it in place)
-        kkt.banded.append(_Banded(order, inverse, K_perm, np.rint(K_perm.data).astype(np.intp) - 1))
+        col = np.repeat(np.arange(K.shape[1]), np.diff(K.indptr))
+        K_perm, at = _csc_pattern(inverse[K.indices], inverse[col], K.shape[0])
+        kkt.banded.append(_Banded(order, inverse, K_perm, kkt.gather[at]))
     return kkt.banded[0]
+
+
+def _csc_pattern(rows: IntArray, cols: IntArray, size: int) -> tuple[sp.csc_matrix, IntArray]:
+    """The canonical CSC matrix (size × size, zero data) of the distinct entries (rows, cols), and
+    for each of its entries the position of that entry in the given lists. Raises ValueError if an
+    entry is given twice."""
+    rows = np.ascontiguousarray(rows, np.intp)
+    at, indptr, distinct = csc_order(rows, np.ascontiguousarray(cols, np.intp), size)
+    if not distinct:
+        raise ValueError("the QP pattern has duplicate entries")
+    indices = rows[at]
+    return sp.csc_matrix((np.zeros(len(at)), indices, indptr), shape=(size, size)), at
 
 
 class _KKTPattern(NamedTuple):

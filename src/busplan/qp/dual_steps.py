@@ -212,6 +212,37 @@ def one_sided_rows(
         g_data[k] = r_data[src[k]] * (csgn[j] / gnorm[j])
 
 
+@kernel("I1, I1, i8")
+def csc_order(rows: IntArray, cols: IntArray, n_cols: int) -> tuple[IntArray, IntArray, bool]:
+    """The order of the entries (rows, cols) of a sparse matrix with ``n_cols`` columns in CSC: by
+    column, then by row (a counting sort on the columns, then an insertion sort of each column's
+    few rows, O(nnz·k) for k entries per column). Returns (order, indptr, distinct): the entries'
+    positions in that order, the CSC column pointers, and whether no entry is given twice."""
+    nnz = rows.shape[0]
+    indptr = np.zeros(n_cols + 1, dtype=np.intp)
+    for k in range(nnz):
+        indptr[cols[k] + 1] += 1
+    for c in range(n_cols):
+        indptr[c + 1] += indptr[c]
+    fill = indptr[:-1].copy()
+    order = np.empty(nnz, dtype=np.intp)
+    for k in range(nnz):
+        order[fill[cols[k]]] = k
+        fill[cols[k]] += 1
+    distinct = True
+    for c in range(n_cols):
+        for a in range(indptr[c] + 1, indptr[c + 1]):
+            k = order[a]
+            b = a - 1
+            while b >= indptr[c] and rows[order[b]] > rows[k]:
+                order[b + 1] = order[b]
+                b -= 1
+            order[b + 1] = k
+            if b >= indptr[c] and rows[order[b]] == rows[k]:
+                distinct = False
+    return order, indptr, distinct
+
+
 @kernel("U1, J1")
 def one_sided_pattern(
     code: NDArray[np.uint8], indptr: IntArray

@@ -41,6 +41,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from busplan.qp.active_set import DualActiveSet
+from busplan.qp.dual_steps import csc_order
 from busplan.qp.status import QPStatus
 
 FloatArray = NDArray[np.float64]
@@ -319,11 +320,10 @@ class QPStructure:
         self.n_var = n_var
         r = np.concatenate(rows)
         c = np.concatenate(cols)
-        order = np.lexsort((r, c))  # CSC: by column, then row
+        order, indptr, _ = csc_order(r.astype(np.intp), c.astype(np.intp), n_var)  # by column, then row
         self.perm = order
         self.indices = r[order].astype(np.int64)
-        counts = np.bincount(c, minlength=n_var)
-        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self.indptr = indptr.astype(np.int64)
         self.nnz = len(r)
         self.block_slices: dict[BlockName, slice] = {}
         start = 0
@@ -339,15 +339,19 @@ class QPStructure:
 
         # (block, station, occurrence) of every row: the k-th row of block b at station i has
         # occurrence k, a name for the row that does not depend on the number of stations
-        order = np.lexsort((np.arange(self.n_rows), self.row_station, self.row_block))
-        b_s, st_s = self.row_block[order], self.row_station[order]
-        new_group = np.r_[True, (b_s[1:] != b_s[:-1]) | (st_s[1:] != st_s[:-1])]
+        n_st = int(self.row_station.max(initial=0)) + 1
+        group = np.ascontiguousarray(self.row_block * n_st + self.row_station, np.intp)
+        n_groups = len(blocks) * n_st
+        order, _, _ = csc_order(np.arange(self.n_rows), group, n_groups)  # by block, station, row
+        g_s = group[order]
+        new_group = np.r_[True, g_s[1:] != g_s[:-1]]
         first = np.maximum.accumulate(np.where(new_group, np.arange(self.n_rows), 0))
         self.row_occurrence = np.empty(self.n_rows, np.intp)
         self.row_occurrence[order] = np.arange(self.n_rows) - first
         keys = self._keys(self.row_block, self.row_station, self.row_occurrence)
-        self._key_order = np.argsort(keys)
-        self._keys_sorted = keys[self._key_order]
+        # the keys' order is the rows' by block, station and row: occurrence counts the rows of a group
+        self._key_order = order
+        self._keys_sorted = keys[order]
 
     def _keys(self, block: IntArray, station: IntArray, occurrence: IntArray) -> IntArray:
         n_st = int(self.row_station.max(initial=0)) + 2
