@@ -159,3 +159,19 @@ def test_kernels_imported_by_other_modules_are_called_directly_once_bound() -> N
     assert isinstance(active_set.row_l1, CPUDispatcher)
     assert active_set.row_l1 is dual_steps.row_l1
     assert active_set.dual_steps is dual_steps.dual_steps
+
+
+def test_the_first_plan_after_warm_up_does_not_look_at_the_cache_again() -> None:
+    """warm_up() loads every kernel, so the first plan of the process does not check numba's on-disk
+    cache again (that check took ~50 ms of the first plan, and of its time limit)."""
+    code = (
+        "import busplan, busplan.core.kernels as k\n"
+        "busplan.warm_up()\n"
+        "def checked_again(): raise AssertionError('the kernel cache was checked again')\n"
+        "k.kernels_cached = checked_again\n"
+        "sc = busplan.load_scenario('examples/straight_stopped_vehicle.toml')\n"
+        "print(busplan.plan(sc).status.value)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "solved"

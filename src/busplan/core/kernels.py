@@ -201,11 +201,12 @@ class CompileReport:
 
 def compile_all(notify: Callable[[str], None] | None = None) -> CompileReport:
     """Compile (the first time after an install or a change of the sources) or load from the on-disk
-    cache every kernel for its recorded signatures.
+    cache every kernel for its recorded signatures. :func:`ensure_compiled` has nothing left to check
+    afterwards (the first plan of the process does not look at the cache again).
 
     notify: called with :data:`COMPILE_NOTICE` before anything is compiled.
     """
-    global _active
+    global _active, _checked
     with _LOCK:
         t0 = time.perf_counter()
         compiled = not kernels_cached()
@@ -218,7 +219,7 @@ def compile_all(notify: Callable[[str], None] | None = None) -> CompileReport:
                 # a tuple of types, as numba's own dispatch passes it, so both find one cache entry
                 k.dispatcher.compile(argument_types(sig))
                 count += 1
-        _active = True
+        _active = _checked = True
         try:
             cache_dir = str(kernels[0].dispatcher._cache._cache_path)
         except (AttributeError, IndexError):
