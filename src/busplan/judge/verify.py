@@ -448,7 +448,7 @@ def verify(
     xa, ya, ha = _as_poses(x, y, heading)
     spacing = _positive("spacing", spacing)
     _check_tolerance(tolerance)
-    allowed, drivable = _judged_regions(scenario, sweepable_is_obstacle)
+    allowed, drivable = _judged_regions(scenario, sweepable_is_obstacle, deadline)
     arcs = _arcs(xa, ya, ha)
     bus = scenario.bus
     if isinstance(bus, ArticulatedBus) or articulation is not None:
@@ -518,11 +518,14 @@ def _check_tolerance(tolerance: float) -> None:
         raise VerificationError(f"tolerance must be a finite number ≥ 0, got {tolerance!r}")
 
 
-def _judged_regions(scenario: Scenario, sweepable_is_obstacle: bool) -> tuple[Region, Region]:
+def _judged_regions(
+    scenario: Scenario, sweepable_is_obstacle: bool, deadline: float = math.inf
+) -> tuple[Region, Region]:
     """The judge's own prepared (allowed, drivable) regions of ``scenario`` (:mod:`busplan.judge.space`;
     allowed = drivable with ``sweepable_is_obstacle``). Raises :class:`VerificationError` if either is
-    empty."""
-    judged = judged_space(scenario)
+    empty, :class:`TimeLimitError` if the space being made in the background is not ready by
+    ``deadline``."""
+    judged = judged_space(scenario, deadline)
     allowed_geom = judged.space.drivable if sweepable_is_obstacle else judged.space.allowed
     for name, g in (("allowed (drivable or sweepable)", allowed_geom), ("drivable", judged.space.drivable)):
         if g.is_empty:

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from busplan.core.errors import TimeLimitError
 from busplan.core.kernels import CompileReport, compile_all, ensure_compiled, notify_stderr
+from busplan.judge.space import start_judged_space
 from busplan.planning import sqp
 from busplan.planning.corridors import Corridors
 from busplan.planning.global_step import LEAST_TIME, global_step, needs_global_step, without_time
@@ -80,6 +81,7 @@ def plan(
     """
     cfg = resolve_settings(scenario, settings)
     ensure_compiled(notify_stderr)  # once per process: compiles (saying so) only what is not cached
+    start_judged_space(scenario)  # a fresh scenario's judged space, made beside the plan (judge/space.py)
     t_start = time.perf_counter()
     deadline = t_start + cfg.time_limit if cfg.time_limit is not None else math.inf
     station = scenario.start.station
