@@ -400,3 +400,14 @@ def test_csc_order_is_the_lexicographic_order_and_finds_repeated_entries(seed: i
     twice = np.r_[rows, rows[7]], np.r_[cols, cols[7]]
     assert not ds.csc_order(twice[0], twice[1], n_cols)[2]
     assert ds.csc_order(np.zeros(0, np.intp), np.zeros(0, np.intp), 3)[2]
+
+
+def test_bucket_order_is_a_stable_sort_by_key() -> None:
+    """core.buckets.bucket_order: the items of each bucket in their given order (numpy's stable
+    argsort is the truth), and the buckets' starts."""
+    from busplan.core.buckets import bucket_order
+
+    key = np.random.default_rng(3).integers(0, 17, size=500).astype(np.intp)
+    start, order = bucket_order(key, 20)
+    np.testing.assert_array_equal(order, np.argsort(key, kind="stable"))
+    np.testing.assert_array_equal(start, np.r_[0, np.cumsum(np.bincount(key, minlength=20))])

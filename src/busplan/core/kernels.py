@@ -32,6 +32,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 #: The modules that define kernels, imported by :func:`compile_all`.
 KERNEL_MODULES = (
+    "busplan.core.buckets",
     "busplan.core.geometry",
     "busplan.core.model",
     "busplan.core.articulation",

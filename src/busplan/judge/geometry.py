@@ -38,6 +38,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 from shapely.geometry.base import BaseGeometry
 
+from busplan.core.buckets import bucket_order
 from busplan.core.kernels import kernel
 
 if TYPE_CHECKING:
@@ -188,20 +189,11 @@ def _grid_buckets(
     """Counting sort of the points by cell (ix + nx·iy): cell c holds order[start[c]:start[c + 1]]."""
     m = x.shape[0]
     key = np.empty(m, dtype=np.intp)
-    start = np.zeros(nx * ny + 1, dtype=np.intp)
     for k in range(m):
         ix = min(max(int((x[k] - x0) // cell), 0), nx - 1)
         iy = min(max(int((y[k] - y0) // cell), 0), ny - 1)
         key[k] = ix + nx * iy
-        start[key[k] + 1] += 1
-    for c in range(nx * ny):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(m, dtype=np.intp)
-    for k in range(m):
-        order[fill[key[k]]] = k
-        fill[key[k]] += 1
-    return start, order
+    return bucket_order(key, nx * ny)
 
 
 @kernel("I1, I1, F1, F1, f8, f8, f8, i8, i8, F1, F1, F1, F1")

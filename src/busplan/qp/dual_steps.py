@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from busplan.core.buckets import bucket_order
 from busplan.core.kernels import kernel
 
 FloatArray = NDArray[np.float64]
@@ -215,20 +216,11 @@ def one_sided_rows(
 @kernel("I1, I1, i8")
 def csc_order(rows: IntArray, cols: IntArray, n_cols: int) -> tuple[IntArray, IntArray, bool]:
     """The order of the entries (rows, cols) of a sparse matrix with ``n_cols`` columns in CSC: by
-    column, then by row (a counting sort on the columns, then an insertion sort of each column's
-    few rows, O(nnz·k) for k entries per column). Returns (order, indptr, distinct): the entries'
-    positions in that order, the CSC column pointers, and whether no entry is given twice."""
-    nnz = rows.shape[0]
-    indptr = np.zeros(n_cols + 1, dtype=np.intp)
-    for k in range(nnz):
-        indptr[cols[k] + 1] += 1
-    for c in range(n_cols):
-        indptr[c + 1] += indptr[c]
-    fill = indptr[:-1].copy()
-    order = np.empty(nnz, dtype=np.intp)
-    for k in range(nnz):
-        order[fill[cols[k]]] = k
-        fill[cols[k]] += 1
+    column, then by row (a counting sort on the columns, :func:`~busplan.core.buckets.bucket_order`,
+    then an insertion sort of each column's few rows, O(nnz·k) for k entries per column). Returns
+    (order, indptr, distinct): the entries' positions in that order, the CSC column pointers, and
+    whether no entry is given twice."""
+    indptr, order = bucket_order(cols, n_cols)
     distinct = True
     for c in range(n_cols):
         for a in range(indptr[c] + 1, indptr[c + 1]):
