@@ -754,7 +754,7 @@ def _join(
         if info[1] > max_iter:
             return MAX_ITER, m
         w = info[0]
-        cv = _dual_direction(Gp, Gi, Gx, gnorm, hp, ids, Lw, w, c, work, vv)
+        cv = _dual_direction(Gp, Gi, Gx, gnorm, p, Hw, Lw, w, c, work, vv)
         t_full, t_drop, jd = _step_lengths(sn, gnorm, p, gph, cv, lam, vv, w)
         if t_full == math.inf and t_drop == math.inf:
             return INFEASIBLE, m
@@ -780,25 +780,24 @@ def _dual_direction(
     Gi: IntArray,
     Gx: FloatArray,
     gnorm: FloatArray,
-    hp: FloatArray,
-    ids: IntArray,
+    p: int,
+    Hw: FloatArray,
     Lw: FloatArray,
     w: int,
     c: FloatArray,
     work: FloatArray,
     vv: FloatArray,
 ) -> float:
-    """The couplings c_j = g_jᵀH g_p of row p with the w active rows (c = G_W hp[:n], from each
-    active row's own entries and this step's hp = K₀⁻¹[g_p; 0]: O(nnz(G_W)) reads of one vector
-    instead of a strided row of every column) and the dual direction vv = S⁻¹c (two triangular
-    solves with the factor L Lᵀ = S: the rate at which λ_W falls as λ_p grows); returns
-    cᵀvv = cᵀS⁻¹c, and leaves L⁻¹c in work[:w] (the factor's new row if p joins: :func:`_append`)."""
+    """The couplings c_j = g_pᵀH g_j of row p with the w active rows (c = G_W H g_p, read from the
+    columns Hw[:n, j] = H g_j) and the dual direction vv = S⁻¹c (two triangular solves with the
+    factor L Lᵀ = S: the rate at which λ_W falls as λ_p grows); returns cᵀvv = cᵀS⁻¹c, and leaves
+    L⁻¹c in work[:w] (the factor's new row if p joins: :func:`_append`)."""
+    a, b = Gp[p], Gp[p + 1]
     for j in range(w):
-        row = ids[j]
         acc = 0.0
-        for k in range(Gp[row], Gp[row + 1]):
-            acc += Gx[k] * hp[Gi[k]]
-        c[j] = acc * gnorm[row]
+        for k in range(a, b):
+            acc += Gx[k] * gnorm[p] * Hw[Gi[k], j]
+        c[j] = acc
     _forward(Lw, w, c, work)
     _backward(Lw, w, work, vv)
     cv = 0.0
