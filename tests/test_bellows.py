@@ -56,6 +56,29 @@ def test_quads_inside_agrees_with_geos(seed: int) -> None:
     assert 0 < inside.sum() < len(quads)  # both outcomes occur
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_consecutive_quads_agree_with_geos(seed: int) -> None:
+    """Bellows-like quadrilaterals 0.1 m apart along a winding drive through the region (so that G's
+    point test runs once per run of overlapping ones that ∂G does not meet), and the same in a random
+    order (no two neighbours overlap): exactly GEOS's "contains" both ways."""
+    rng = np.random.default_rng(seed)
+    geom = _region(rng)
+    s = np.arange(0.0, 120.0, 0.1)
+    cx = 20.0 + 19.0 * np.sin(s / 19.0 + rng.uniform(0, 6))
+    cy = 8.0 + 7.0 * np.sin(s / 11.0 + rng.uniform(0, 6))
+    th = np.arctan2(np.gradient(cy), np.gradient(cx))
+    length = rng.uniform(0.4, 0.8)
+    local = np.array([[-length / 2, -1.27], [length / 2, -1.27], [length / 2, 1.27], [-length / 2, 1.27]])
+    rot = np.stack([np.stack([np.cos(th), -np.sin(th)], -1), np.stack([np.sin(th), np.cos(th)], -1)], -2)
+    quads = np.einsum("nij,kj->nki", rot, local) + np.stack([cx, cy], -1)[:, None, :]
+    region = Region(geom)
+    for order in (np.arange(len(s)), rng.permutation(len(s))):
+        q = np.ascontiguousarray(quads[order])
+        inside = quads_inside(q, region)
+        np.testing.assert_array_equal(inside, shapely.contains(geom, shapely.polygons(q)))
+        assert 0 < inside.sum() < len(q)
+
+
 def test_quads_touching_the_boundary() -> None:
     """A quadrilateral with an edge on ∂G is inside (GEOS contains); one crossing it by 1e-6 m is not;
     a clockwise one is left to GEOS (never claimed inside)."""

@@ -618,6 +618,45 @@ def test_the_depth_bound_of_a_corner_over_a_boundary_is_never_below_the_brute_fo
     assert bounded >= 10
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_inside_of_consecutive_poses_agrees_with_geos(seed: int) -> None:
+    """Rects.inside along a drive (poses 0.1 m apart, as the judge samples them) that winds in and out
+    of a region with holes and obstacles touching its boundary: exactly GEOS's "contains" for every
+    rectangle, although G's point test runs only once per run of overlapping rectangles that no
+    boundary segment meets (far fewer runs than rectangles, and some runs lie outside G)."""
+    rng = np.random.default_rng(seed)
+    outer = box(-60.0, -30.0, 60.0, 30.0)
+    holes = [Point(*rng.uniform([-50, -20], [50, 20])).buffer(rng.uniform(0.5, 4.0)) for _ in range(8)]
+    bites = [Point(rng.uniform(-50, 50), side).buffer(rng.uniform(3, 10)) for side in (-30.0, 30.0)]
+    region = shapely.difference(outer, shapely.union_all(holes + bites))
+    s = np.arange(0.0, 400.0, 0.1)
+    y = 34.0 * np.sin(s / 41.0 + rng.uniform(0, 6)) + 3.0 * np.sin(s / 7.0)
+    x = -70.0 + 140.0 * (0.5 - 0.5 * np.cos(s / 90.0))
+    heading = np.arctan2(np.gradient(y), np.gradient(x))
+    rects = judge_geometry.Rects(BUS.outline(), x, y, heading)
+    reg = judge_geometry.Region(region)
+    pairs = rects.pairs(reg, 0.0)
+    inside = rects.inside(reg, pairs)
+    np.testing.assert_array_equal(inside, shapely.contains(region, rects.polygons(np.arange(len(rects)))))
+    met = np.zeros(len(rects), dtype=bool)
+    segs = reg.segments
+    judge_geometry._mark_met(
+        rects.cx, rects.cy, rects.cos, rects.sin, segs.a, segs.ab, pairs.rect, pairs.seg, rects.half_a,
+        rects.half_b, met,
+    )  # fmt: skip
+    side = np.empty(len(rects), dtype=np.intp)
+    judge_geometry._shared_sides(
+        rects.cx, rects.cy, rects.cos, rects.sin, rects.half_a, rects.half_b, met, side
+    )
+    firsts = np.flatnonzero(~met & (side == np.arange(len(rects))))
+    assert len(firsts) < len(rects) // 20  # runs are long
+    assert inside.any() and (~inside & ~met).any()  # runs inside G and runs outside it both occur
+    # the same poses in a random order: neighbours no longer overlap, and no run may join them
+    order = rng.permutation(len(x))
+    shuffled = judge_geometry.Rects(BUS.outline(), x[order], y[order], heading[order])
+    np.testing.assert_array_equal(shuffled.inside(reg, shuffled.pairs(reg, 0.0)), inside[order])
+
+
 # ------------------------------------------------------------------------------------ input and output
 @pytest.mark.parametrize(
     ("x", "y", "heading", "kwargs", "message"),

@@ -256,7 +256,9 @@ def quads_inside(quads: FloatArray, region: Region) -> NDArray[np.bool_]:
     """Per convex quadrilateral of ``quads`` (n, 4, 2), counter-clockwise: Q ⊆ G, shown without GEOS
     (no segment of ∂G meets the open quadrilateral, :func:`_meets_open_quad`, and its centroid lies in
     G: the open quadrilateral is connected, so it is then in G's interior). False where that is not
-    shown (G's own test decides those)."""
+    shown (G's own test decides those). G's point test runs once per run of overlapping
+    quadrilaterals that ∂G does not meet (:func:`_shared_quad_sides`), as for rectangles
+    (:meth:`~busplan.judge.geometry.Rects.inside`)."""
     n = len(quads)
     met = np.zeros(n, dtype=bool)
     if n == 0:
@@ -267,7 +269,45 @@ def quads_inside(quads: FloatArray, region: Region) -> NDArray[np.bool_]:
     _mark_quads_met(c, segs.a, segs.ab, quad, seg, met)
     x = 0.25 * (c[:, 0, 0] + c[:, 1, 0] + c[:, 2, 0] + c[:, 3, 0])
     y = 0.25 * (c[:, 0, 1] + c[:, 1, 1] + c[:, 2, 1] + c[:, 3, 1])
-    return ~met & shapely.contains_xy(region.geom, x, y)
+    side = np.empty(n, dtype=np.intp)
+    _shared_quad_sides(c, x, y, met, side)
+    first = np.flatnonzero(~met & (side == np.arange(n)))
+    centre_in = np.zeros(n, dtype=bool)
+    centre_in[first] = shapely.contains_xy(region.geom, x[first], y[first])
+    return ~met & centre_in[side]
+
+
+#: How far inside the quadrilateral before it a centroid must lie [m] (from each edge's line) for
+#: the two to count as overlapping: far above the rounding of the edge tests.
+_SHARE_DEPTH = 1e-6
+
+
+@kernel("F3, F1, F1, B1, I1")
+def _shared_quad_sides(
+    c: FloatArray, x: FloatArray, y: FloatArray, met: NDArray[np.bool_], side: IntArray
+) -> None:
+    """side[i] = the first quadrilateral of i's run: a run continues from i − 1 to i when neither is
+    ``met`` (∂G does not meet the open quadrilateral; a degenerate or clockwise one is always met) and
+    i's centroid (x, y) lies at least :data:`_SHARE_DEPTH` inside every edge of quadrilateral i − 1
+    (counter-clockwise corners ``c`` (n, 4, 2)), so the two open quadrilaterals overlap and are on
+    the same side of ∂G."""
+    for i in range(c.shape[0]):
+        side[i] = i
+        if i == 0 or met[i] or met[i - 1]:
+            continue
+        deep = True
+        for e in range(4):
+            f = (e + 1) % 4
+            ex, ey = c[i - 1, f, 0] - c[i - 1, e, 0], c[i - 1, f, 1] - c[i - 1, e, 1]
+            length = math.sqrt(ex * ex + ey * ey)
+            if length == 0.0:
+                continue
+            cross = ex * (y[i] - c[i - 1, e, 1]) - ey * (x[i] - c[i - 1, e, 0])
+            if not cross >= _SHARE_DEPTH * length:
+                deep = False
+                break
+        if deep:
+            side[i] = side[i - 1]
 
 
 def bellows_clearance(quads: FloatArray, region: Region, cap: float) -> float:

@@ -394,14 +394,23 @@ class Rects:
 
     def inside(self, region: Region, pairs: Pairs) -> Mask:
         """Per rectangle: P ⊆ G (no boundary segment meets the open rectangle, and its centre is in G).
-        ``pairs`` must hold every segment of ∂G that meets a rectangle (any margin ≥ 0)."""
+        ``pairs`` must hold every segment of ∂G that meets a rectangle (any margin ≥ 0).
+
+        G's point test runs once per run of rectangles that share their side of ∂G
+        (:func:`_shared_sides`): two open rectangles that overlap and that no segment of ∂G meets
+        have a connected union disjoint from ∂G, so both lie in G or both outside it."""
         out = np.zeros(len(self), dtype=bool)
         segs = region.segments
         _mark_met(
             self.cx, self.cy, self.cos, self.sin, segs.a, segs.ab, pairs.rect, pairs.seg, self.half_a,
             self.half_b, out,
         )  # fmt: skip
-        return ~out & shapely.contains_xy(region.geom, self.cx, self.cy)
+        side = np.empty(len(self), dtype=np.intp)
+        _shared_sides(self.cx, self.cy, self.cos, self.sin, self.half_a, self.half_b, out, side)
+        first = np.flatnonzero(~out & (side == np.arange(len(self))))
+        centre_in = np.zeros(len(self), dtype=bool)
+        centre_in[first] = shapely.contains_xy(region.geom, self.cx[first], self.cy[first])
+        return ~out & centre_in[side]
 
     def distance(self, pairs: Pairs, segs: Segments, cap: float = math.inf) -> FloatArray:
         """dist(rectangle, segment) [m] of each pair (see :func:`_rect_distance`), or inf where the
@@ -711,6 +720,33 @@ def _boxes_meet(
         r, j = box[k], seg[k]
         px, py, dx, dy = _frame_of(cx, cy, cos, sin, seg_a, seg_ab, r, j)
         keep[k] = _meets_one(px, py, dx, dy, ha[r], hb[r], False)
+
+
+#: A rectangle's centre shows that it overlaps the rectangle before it when it lies within this
+#: fraction of that rectangle's half sides from its centre (far from the edges, so that rounding in the
+#: transform cannot decide it).
+_SHARE_FRACTION = 0.5
+
+
+@kernel("F1, F1, F1, F1, f8, f8, B1, I1")
+def _shared_sides(
+    cx: FloatArray, cy: FloatArray, cos: FloatArray, sin: FloatArray, a: float, b: float, met: Mask,
+    side: IntArray,
+) -> None:  # fmt: skip
+    """side[i] = the first rectangle of i's run: a run continues from i − 1 to i when neither is
+    ``met`` (no segment of ∂G meets the open rectangle) and i's centre lies within
+    :data:`_SHARE_FRACTION` of i − 1's half sides a, b from its centre (in i − 1's frame), so the
+    two open rectangles overlap; every rectangle of a run is then on the same side of ∂G as the
+    first. Rectangles that are met start their own run."""
+    for i in range(cx.shape[0]):
+        side[i] = i
+        if i == 0 or met[i] or met[i - 1]:
+            continue
+        dx, dy = cx[i] - cx[i - 1], cy[i] - cy[i - 1]
+        u = dx * cos[i - 1] + dy * sin[i - 1]
+        v = -dx * sin[i - 1] + dy * cos[i - 1]
+        if abs(u) <= _SHARE_FRACTION * a and abs(v) <= _SHARE_FRACTION * b:
+            side[i] = side[i - 1]
 
 
 @kernel("F1, F1, F1, F1, F2, F2, I1, I1, f8, f8, B1")
