@@ -79,6 +79,24 @@ def test_consecutive_quads_agree_with_geos(seed: int) -> None:
         assert 0 < inside.sum() < len(q)
 
 
+def test_convex_order_sorts_by_angle_about_the_centroid() -> None:
+    """_convex_order gives each sample's four points sorted by their angle about the centroid, equal
+    angles (a folded bellows: two equal corners) in their given order: NumPy's stable sort of the
+    angles, on shuffled trapezoids and triangles."""
+    rng = np.random.default_rng(11)
+    pts = _quads(rng, 500)
+    pts = np.take_along_axis(pts, np.argsort(rng.uniform(size=(500, 4)), axis=1)[..., None], axis=1)
+    c = pts.mean(axis=1, keepdims=True)
+    ang = np.arctan2(pts[..., 1] - c[..., 1], pts[..., 0] - c[..., 0])
+    expect = np.take_along_axis(pts, np.argsort(ang, axis=1, kind="stable")[..., None], axis=1)
+    np.testing.assert_array_equal(_convex_order(pts), expect)
+    area = 0.5 * np.sum(
+        expect[:, :, 0] * np.roll(expect[:, :, 1], -1, 1) - np.roll(expect[:, :, 0], -1, 1) * expect[:, :, 1],
+        1,
+    )
+    assert np.all(area > 0.0)  # counter-clockwise
+
+
 def test_quads_touching_the_boundary() -> None:
     """A quadrilateral with an edge on ∂G is inside (GEOS contains); one crossing it by 1e-6 m is not;
     a clockwise one is left to GEOS (never claimed inside)."""

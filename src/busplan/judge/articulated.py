@@ -134,13 +134,35 @@ class Sections:
 
 
 def _convex_order(points: FloatArray) -> FloatArray:
-    """Four points per sample (n, 4, 2) ordered counter-clockwise by their angle about their centroid.
-    They are in convex position (an isosceles trapezoid, symmetric about the normal of the two
-    sections' mean heading at the joint; a rectangle when the bus is straight), so the order is
-    their convex hull's."""
-    c = points.mean(axis=1, keepdims=True)
-    ang = np.arctan2(points[..., 1] - c[..., 1], points[..., 0] - c[..., 0])
-    return np.take_along_axis(points, np.argsort(ang, axis=1)[..., None], axis=1)
+    """Four points per sample (n, 4, 2) ordered counter-clockwise by their angle about their centroid
+    (equal angles keep their given order). They are in convex position (an isosceles trapezoid,
+    symmetric about the normal of the two sections' mean heading at the joint; a rectangle when the
+    bus is straight), so the order is their convex hull's. Compiled: :func:`_angle_order`."""
+    out = np.empty_like(points, dtype=np.float64)
+    _angle_order(np.ascontiguousarray(points, dtype=np.float64), out)
+    return out
+
+
+@kernel("F3, F3")
+def _angle_order(points: FloatArray, out: FloatArray) -> None:
+    """out[i] = points[i]'s four corners sorted by atan2 about their centroid (the mean of the four),
+    by a stable insertion sort."""
+    ang = np.empty(4)
+    idx = np.empty(4, dtype=np.intp)
+    for i in range(points.shape[0]):
+        mx = (points[i, 0, 0] + points[i, 1, 0] + points[i, 2, 0] + points[i, 3, 0]) / 4.0
+        my = (points[i, 0, 1] + points[i, 1, 1] + points[i, 2, 1] + points[i, 3, 1]) / 4.0
+        for k in range(4):
+            ang[k] = math.atan2(points[i, k, 1] - my, points[i, k, 0] - mx)
+            idx[k] = k
+        for k in range(1, 4):
+            j = k
+            while j > 0 and ang[idx[j - 1]] > ang[idx[j]]:
+                idx[j - 1], idx[j] = idx[j], idx[j - 1]
+                j -= 1
+        for k in range(4):
+            out[i, k, 0] = points[i, idx[k], 0]
+            out[i, k, 1] = points[i, idx[k], 1]
 
 
 @kernel()
