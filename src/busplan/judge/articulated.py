@@ -138,8 +138,9 @@ def _convex_order(points: FloatArray) -> FloatArray:
     (equal angles keep their given order). They are in convex position (an isosceles trapezoid,
     symmetric about the normal of the two sections' mean heading at the joint; a rectangle when the
     bus is straight), so the order is their convex hull's. Compiled: :func:`_angle_order`."""
-    out = np.empty_like(points, dtype=np.float64)
-    _angle_order(np.ascontiguousarray(points, dtype=np.float64), out)
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    out = np.empty(pts.shape)
+    _angle_order(pts, out)
     return out
 
 
