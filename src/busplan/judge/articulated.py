@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from busplan.core.kernels import kernel
 from busplan.core.vehicle import ArticulatedBus
-from busplan.judge.geometry import CHUNK, Depth, Rects, Region, not_within
+from busplan.judge.geometry import CHUNK, Depth, Rects, Region, centres_in, not_within
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -294,10 +294,7 @@ def quads_inside(quads: FloatArray, region: Region) -> NDArray[np.bool_]:
     y = 0.25 * (c[:, 0, 1] + c[:, 1, 1] + c[:, 2, 1] + c[:, 3, 1])
     side = np.empty(n, dtype=np.intp)
     _shared_quad_sides(c, x, y, met, side)
-    first = np.flatnonzero(~met & (side == np.arange(n)))
-    centre_in = np.zeros(n, dtype=bool)
-    centre_in[first] = shapely.contains_xy(region.geom, x[first], y[first])
-    return ~met & centre_in[side]
+    return centres_in(region, x, y, met, side)
 
 
 #: How far inside the quadrilateral before it a centroid must lie [m] (from each edge's line) for

@@ -407,10 +407,7 @@ class Rects:
         )  # fmt: skip
         side = np.empty(len(self), dtype=np.intp)
         _shared_sides(self.cx, self.cy, self.cos, self.sin, self.half_a, self.half_b, out, side)
-        first = np.flatnonzero(~out & (side == np.arange(len(self))))
-        centre_in = np.zeros(len(self), dtype=bool)
-        centre_in[first] = shapely.contains_xy(region.geom, self.cx[first], self.cy[first])
-        return ~out & centre_in[side]
+        return centres_in(region, self.cx, self.cy, out, side)
 
     def distance(self, pairs: Pairs, segs: Segments, cap: float = math.inf) -> FloatArray:
         """dist(rectangle, segment) [m] of each pair (see :func:`_rect_distance`), or inf where the
@@ -720,6 +717,16 @@ def _boxes_meet(
         r, j = box[k], seg[k]
         px, py, dx, dy = _frame_of(cx, cy, cos, sin, seg_a, seg_ab, r, j)
         keep[k] = _meets_one(px, py, dx, dy, ha[r], hb[r], False)
+
+
+def centres_in(region: Region, x: FloatArray, y: FloatArray, met: Mask, side: IntArray) -> Mask:
+    """Per item (a rectangle or quadrilateral with centre x, y [m]): not ``met`` and its centre in G,
+    with G's point test run only on the first item of each run (side[i]: the first of i's run, whose
+    items share their side of ∂G: :func:`_shared_sides`)."""
+    first = np.flatnonzero(~met & (side == np.arange(len(side))))
+    centre_in = np.zeros(len(side), dtype=bool)
+    centre_in[first] = shapely.contains_xy(region.geom, x[first], y[first])
+    return ~met & centre_in[side]
 
 
 #: A rectangle's centre shows that it overlaps the rectangle before it when it lies within this
