@@ -746,6 +746,36 @@ def test_the_deadline_is_checked_within_the_foot_point_search(monkeypatch: pytes
         Corridors.build(label_space(regions), path, regions, s_min=0.0, s_max=300.0, deadline=2.5)
 
 
+@pytest.mark.parametrize(
+    ("looks", "done"),
+    [
+        (0, "nothing"),
+        (1, "the obstacles' union"),
+        (2, "a dilation"),
+        (3, "an erosion"),
+        (4, "drivable space"),
+        (5, "a dilation"),
+        (6, "an erosion"),
+        (7, "allowed space"),
+    ],
+)
+def test_the_labelling_looks_at_the_clock_after_every_shapely_call(
+    monkeypatch: pytest.MonkeyPatch, looks: int, done: str
+) -> None:
+    """A clock that ticks once per look, and a deadline after ``looks`` looks: the labelling stops at
+    the next look, one shapely call past the deadline at most, and says what it had done; with one
+    look more than it takes it ends, with the labelled space of no deadline."""
+    ticks = iter(range(1, 100))
+    monkeypatch.setattr(planner_space, "time", SimpleNamespace(perf_counter=lambda: float(next(ticks))))
+    regions = band_regions(obstacle(shapely.box(40.0, -0.5, 45.0, 1.0)))
+    with pytest.raises(TimeLimitError, match=rf"labelling the space \({done} done\)"):
+        label_space(regions, deadline=looks + 0.5)
+    timed = label_space(regions, deadline=next(ticks) + 8.5)
+    untimed = label_space(regions)
+    for a, b in ((timed.allowed, untimed.allowed), (timed.drivable, untimed.drivable)):
+        assert a.equals_exact(b, 0.0)
+
+
 def test_a_finite_deadline_is_checked_every_few_metres_of_the_foot_search(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 import shapely
 from shapely.geometry.base import BaseGeometry
@@ -21,7 +21,13 @@ from busplan.world.scenario import Scenario
 from busplan.world.space import SEAM, LabelledSpace
 
 
-def _closed_union(polygons: Sequence[BaseGeometry]) -> BaseGeometry:
+def _unchecked(done: str) -> None:
+    """A deadline check that never stops (:func:`_closed_union` without a deadline)."""
+
+
+def _closed_union(
+    polygons: Sequence[BaseGeometry], check: Callable[[str], None] = _unchecked
+) -> BaseGeometry:
     """The union U of ``polygons`` with its seams closed: (⋃P ⊕ D) ⊖ B, D the disc of radius SEAM
     and the erosion ⊖ B by SEAM with mitred joins (corners stay sharp).
 
@@ -30,11 +36,15 @@ def _closed_union(polygons: Sequence[BaseGeometry]) -> BaseGeometry:
     distribute: a part's corner near another part's edge grows a mitre spike that fills a notch of
     U by up to 0.1 mm.) GEOS inscribes the disc's arcs by chords, 8 per quarter, so convex corners
     come back cut by ≤ SEAM·(1 − cos(π/32)) ≈ 5 µm. The result is the same as that of a union formed
-    first and closed afterwards (tests/test_corridors.py compares the two routes)."""
+    first and closed afterwards (tests/test_corridors.py compares the two routes). ``check`` is
+    called after each of the two buffers (:func:`label_space`'s deadline)."""
     if not polygons:
         return shapely.Polygon()
     grown = shapely.GeometryCollection(list(polygons)).buffer(SEAM)
-    return grown.buffer(-SEAM, join_style="mitre")
+    check("a dilation")
+    closed = grown.buffer(-SEAM, join_style="mitre")
+    check("an erosion")
+    return closed
 
 
 def label_space(
@@ -45,24 +55,30 @@ def label_space(
 
     Gaps narrower than 2 mm between drivable/sweepable polygons are closed first (:data:`SEAM`).
 
-    deadline: a ``time.perf_counter()`` value, checked before each union (one shapely call cannot be
-    interrupted); past it :class:`busplan.core.errors.TimeLimitError` is raised."""
+    deadline: a ``time.perf_counter()`` value, checked before the first shapely call and after each
+    one (a call cannot be interrupted, so the labelling ends at most one call past the deadline);
+    past it :class:`busplan.core.errors.TimeLimitError` is raised."""
     regions = list(regions)
 
-    def polygons(*labels: Label) -> list[BaseGeometry]:
+    def check(done: str) -> None:
         if time.perf_counter() > deadline:
-            raise TimeLimitError("time limit reached while labelling the space")
+            raise TimeLimitError(f"time limit reached while labelling the space ({done} done)")
+
+    def polygons(*labels: Label) -> list[BaseGeometry]:
         return [r.polygon for r in regions if r.label in labels]
 
+    check("nothing")
     obstacles = shapely.union_all(polygons(Label.OBSTACLE))
-    drivable = _closed_union(polygons(Label.DRIVABLE)).difference(obstacles)
+    check("the obstacles' union")
+    drivable = _closed_union(polygons(Label.DRIVABLE), check)
+    drivable = drivable.difference(obstacles)
+    check("drivable space")
     sweepable = [] if sweepable_is_obstacle else polygons(Label.SWEEPABLE)
     # without sweepable polygons allowed space is drivable space: the same union, made once
-    allowed = (
-        _closed_union(polygons(Label.DRIVABLE, Label.SWEEPABLE)).difference(obstacles)
-        if sweepable
-        else drivable
-    )
+    allowed = drivable
+    if sweepable:
+        allowed = _closed_union(polygons(Label.DRIVABLE, Label.SWEEPABLE), check).difference(obstacles)
+        check("allowed space")
     for g in (allowed, drivable):
         shapely.prepare(g)
     swept = shapely.union_all(polygons(Label.SWEEPABLE)) if sweepable_is_obstacle else None
