@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from busplan.core.errors import InputFileError
+from busplan.core.input_files import parse_json, regular_file
 
 
 def check_writable(path: str | os.PathLike[str]) -> Path:
@@ -71,12 +72,9 @@ def write_json(path: str | os.PathLike[str], data: Any) -> Path:
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
-    """Read a JSON file, with :class:`InputFileError` for missing, unreadable or invalid files."""
-    p = Path(path)
-    if not p.exists():
-        raise InputFileError(f"{p}: no such file")
-    if p.is_dir():
-        raise InputFileError(f"{p}: is a directory, not a file")
+    """Read a JSON file, with :class:`InputFileError` for missing, unreadable, not regular (a FIFO, a
+    device) or invalid files (bad syntax, NaN, an integer too large for a float, nesting too deep)."""
+    p = regular_file(path)
     try:
         text = p.read_text(encoding="utf-8")
     except UnicodeDecodeError:
@@ -84,14 +82,10 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     except OSError as exc:
         raise InputFileError(f"{p}: cannot read: {exc.strerror or exc}") from None
     try:
-        return json.loads(text, parse_constant=_reject_constant)
+        return parse_json(text)
     except json.JSONDecodeError as exc:
         raise InputFileError(
             f"{p}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
         ) from None
     except ValueError as exc:
         raise InputFileError(f"{p}: {exc}") from None
-
-
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"non-finite number {name} is not allowed")

@@ -33,6 +33,7 @@ from shapely.geometry.polygon import orient
 
 from busplan.core.errors import InputFileError, ScenarioError, VehicleError
 from busplan.core.geometry import ReferencePath
+from busplan.core.input_files import MAX_INTEGER_DIGITS, parse_json, regular_file
 from busplan.core.vehicle import ARTICULATED_PRESETS, PRESETS, ArticulatedBus, Bus, Vehicle
 from busplan.world.labels import Label, Region
 from busplan.world.reference_source import ReferenceFieldError, ReferenceInfo, ReferenceSpec, build_reference
@@ -336,12 +337,9 @@ def _schema_error(exc: ValidationError, file: str | None) -> ScenarioError:
 
 # ---------------------------------------------------------------------- reading text
 def _read_text(path: Path, file: str) -> str:
+    regular_file(path, "a scenario file", file)
     try:
         raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputFileError(f"{file}: no such file") from None
-    except IsADirectoryError:
-        raise InputFileError(f"{file}: is a directory, not a scenario file") from None
     except PermissionError:
         raise InputFileError(f"{file}: permission denied (cannot read the file)") from None
     except OSError as exc:
@@ -369,19 +367,45 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
+#: The largest integer magnitude a scenario field may hold (a float's range).
+MAX_FLOAT_INTEGER = 10**MAX_INTEGER_DIGITS
+
+
+def _check_integers(value: Any, where: tuple[str | int, ...], file: str) -> None:
+    """Refuse an integer of the parsed document that no float can hold (TOML reads any size), with
+    its field path; JSON's are refused while parsing (:func:`busplan.core.input_files.parse_json`)."""
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _check_integers(item, (*where, key), file)
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _check_integers(item, (*where, i), file)
+    elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_FLOAT_INTEGER:
+        digits = len(str(abs(value)))
+        raise ScenarioError(
+            f"an integer of {digits} digits is out of range (at most {MAX_INTEGER_DIGITS})",
+            file=file,
+            field=_field_path(where) or None,
+        )
+
+
 def _parse_text(text: str, suffix: str, file: str) -> dict[str, Any]:
     if suffix == ".toml":
         try:
-            return tomllib.loads(text)
+            doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"TOML syntax error: {exc}", file=file) from None
+        except RecursionError:
+            raise ScenarioError("TOML error: arrays or tables nested too deeply to read", file=file) from None
+        _check_integers(doc, (), file)
+        return doc
     try:
-        data = json.loads(text, object_pairs_hook=_no_duplicates)
+        data = parse_json(text, object_pairs_hook=_no_duplicates, constants=True)  # NaN: the schema names it
     except json.JSONDecodeError as exc:
         raise ScenarioError(
             f"JSON syntax error at line {exc.lineno}, column {exc.colno}: {exc.msg}", file=file
         ) from None
-    except ValueError as exc:  # a duplicate key
+    except ValueError as exc:  # a duplicate key, NaN, a huge integer, too deep a nesting
         raise ScenarioError(f"JSON error: {exc}", file=file) from None
     if not isinstance(data, dict):
         raise ScenarioError(f"the top level must be a JSON object, got {_describe(data)}", file=file)

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from busplan.core.errors import BusplanError, InputFileError
+from busplan.core.input_files import regular_file
 
 FloatArray = NDArray[np.float64]
 
@@ -128,6 +129,8 @@ def read_trace(
         raise InputFileError(f"{name}: no such file or directory")
     if p.name == "metadata.yaml" and p.is_file():  # a rosbag2 folder named by its metadata file
         p = p.parent
+    if not p.is_dir():  # a rosbag2 folder is the one directory a trace may be
+        regular_file(p, "a trace file", name)
     suffix = p.suffix.lower()
     if p.is_dir() or suffix in BAG_SUFFIXES:
         trace = _read_bag(p, name, topic)

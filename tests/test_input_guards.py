@@ -1,0 +1,204 @@
+"""Input that a reader would take but no plan can hold: files that are not regular files, JSON and
+TOML numbers and nesting beyond what a float or the parser can hold, coordinates and lengths beyond
+a local frame, spacings and point counts that would need arrays of terabytes, and outputs that
+would replace a user's file. Each is refused with a message naming the file, the field or option
+and the problem; on the command line with exit status 2 and no traceback."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from busplan.cli.app import app
+from busplan.core.errors import GeometryError, InputFileError, ScenarioError, SettingsError
+from busplan.core.geometry import MAX_COORDINATE, MAX_LENGTH, ReferencePath
+from busplan.core.input_files import MAX_INTEGER_DIGITS, parse_json, regular_file
+from busplan.planning.online import OnlineSettings
+from busplan.planning.settings import MAX_POINTS, PlannerSettings, check_sizes
+from busplan.world.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "straight_stopped_vehicle.toml"
+runner = CliRunner()
+
+SCENARIO = """[reference]
+points = [[0.0, 0.0], [{far}, 0.0]]
+
+[[regions]]
+label = "drivable"
+band = {{ right = -2.0, left = 2.0 }}
+"""
+
+
+def _cli(*args: object) -> tuple[int, str]:
+    r = runner.invoke(app, [str(a) for a in args])
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    assert "Traceback" not in r.stderr
+    return r.exit_code, r.stderr
+
+
+# ---------------------------------------------------------------------- regular files
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")
+def test_a_fifo_or_a_device_is_refused_before_it_is_read(tmp_path: Path) -> None:
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    device = tmp_path / "zero.toml"
+    device.symlink_to("/dev/zero")
+    for path, kind in ((fifo, "a FIFO"), (device, "a device")):
+        with pytest.raises(InputFileError, match=f"{path.name}: is {kind}, not a regular file"):
+            load_scenario(path)
+        code, err = _cli("check", path)
+        assert code == 2 and f"is {kind}" in err
+    trace = tmp_path / "pipe.csv"
+    os.mkfifo(trace)
+    code, err = _cli("import-trace", trace, "-o", tmp_path / "t.toml")
+    assert code == 2 and "pipe.csv: is a FIFO" in err and not (tmp_path / "t.toml").exists()
+
+
+def test_regular_file_names_a_missing_path_and_a_directory(tmp_path: Path) -> None:
+    with pytest.raises(InputFileError, match=r"nothing\.toml: no such file"):
+        regular_file(tmp_path / "nothing.toml")
+    with pytest.raises(InputFileError, match="is a directory, not a scenario file"):
+        regular_file(tmp_path, "a scenario file")
+    assert regular_file(EXAMPLE) == EXAMPLE
+
+
+# ---------------------------------------------------------------------- JSON and TOML numbers
+def test_json_refuses_huge_integers_deep_nesting_and_nan_but_reads_the_rest() -> None:
+    assert parse_json('{"a": [1, 2.5, -3]}') == {"a": [1, 2.5, -3]}
+    assert parse_json("[" + "9" * MAX_INTEGER_DIGITS + "]") == [int("9" * MAX_INTEGER_DIGITS)]
+    with pytest.raises(ValueError, match=f"an integer of {MAX_INTEGER_DIGITS + 1} digits is out of range"):
+        parse_json("[-" + "9" * (MAX_INTEGER_DIGITS + 1) + "]")
+    with pytest.raises(ValueError, match="nested too deeply"):
+        parse_json("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ValueError, match="NaN is not allowed"):
+        parse_json("[NaN]")
+    assert math.isnan(parse_json("[NaN]", constants=True)[0])
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_a_scenario_integer_beyond_a_float_is_refused_with_its_field(tmp_path: Path, suffix: str) -> None:
+    big = "1" + "0" * 400
+    f = tmp_path / f"big{suffix}"
+    if suffix == ".toml":
+        f.write_text(SCENARIO.format(far=100.0) + f"\n[planner]\nstep = {big}\n", encoding="utf-8")
+    else:
+        f.write_text(
+            '{"reference": {"points": [[0, 0], [100, 0]]}, "regions": [], "planner": {"step": ' + big + "}}",
+            encoding="utf-8",
+        )
+    with pytest.raises(ScenarioError, match="an integer of 401 digits is out of range") as exc:
+        load_scenario(f)
+    assert f.name in str(exc.value)
+    if suffix == ".toml":
+        assert exc.value.field == "planner.step"
+    code, err = _cli("plan", f, "-o", tmp_path / "p.json")
+    assert code == 2 and "401 digits" in err
+
+
+def test_deeply_nested_json_is_refused_in_scenarios_and_plan_files(tmp_path: Path) -> None:
+    deep = "[" * 100_000 + "]" * 100_000
+    scenario = tmp_path / "deep.json"
+    scenario.write_text('{"reference": {"points": ' + deep + "}}", encoding="utf-8")
+    code, err = _cli("check", scenario)
+    assert code == 2 and "deep.json" in err and "nested too deeply" in err
+    plan = tmp_path / "plan.json"
+    plan.write_text(deep, encoding="utf-8")
+    code, err = _cli("verify", EXAMPLE, plan)
+    assert code == 2 and "plan.json" in err and "nested too deeply" in err
+
+
+# ---------------------------------------------------------------------- sizes
+def test_coordinates_beyond_a_local_frame_and_overlong_references_are_refused() -> None:
+    with pytest.raises(GeometryError, match=r"reference point 1 .* more than 1e\+07 m from the origin"):
+        ReferencePath.from_points([[0.0, 0.0], [2 * MAX_COORDINATE, 0.0]])
+    with pytest.raises(GeometryError, match="longer than the 200000 m a reference path may be"):
+        ReferencePath.from_points([[0.0, 0.0], [MAX_LENGTH * 0.6, 1.0], [0.0, 2.0]])
+    assert ReferencePath.from_points([[0.0, 0.0], [100.0, 0.0]]).length == pytest.approx(100.0)
+
+
+def test_a_scenario_with_far_coordinates_is_refused_naming_the_points(tmp_path: Path) -> None:
+    f = tmp_path / "far.toml"
+    f.write_text(SCENARIO.format(far=1e200), encoding="utf-8")
+    code, err = _cli("check", f)
+    assert code == 2 and "far.toml: reference.points: reference point 1" in err
+
+
+def test_a_smoothing_spacing_that_needs_too_many_knots_names_the_spacing(tmp_path: Path) -> None:
+    f = tmp_path / "knots.toml"
+    text = SCENARIO.format(far=60.0).replace(
+        "[[0.0, 0.0], [60.0, 0.0]]", "[[0, 0], [20, 1], [40, 0], [60, 1]]"
+    )
+    f.write_text(
+        text.replace("[reference]\n", "[reference]\nsmoothing = 0.05\nspacing = 1e-9\n"), encoding="utf-8"
+    )
+    with pytest.raises(ScenarioError, match="knot intervals") as exc:
+        load_scenario(f)
+    assert exc.value.field == "reference.spacing"
+
+
+def test_spacings_that_cut_the_road_into_too_many_pieces_are_refused_naming_the_setting() -> None:
+    cfg = PlannerSettings()
+    check_sizes(cfg, 2000.0)  # a 2 km road at the defaults holds
+    with pytest.raises(SettingsError, match=r"step = 1e-06 m cuts the 100.0 m reference into 1e\+08 pieces"):
+        check_sizes(PlannerSettings(step=1e-6), 100.0)
+    with pytest.raises(SettingsError, match="judge_spacing"):
+        check_sizes(PlannerSettings(judge_spacing=1e-9), 100.0)
+
+
+def test_point_counts_have_an_upper_bound() -> None:
+    assert PlannerSettings(edge_points=MAX_POINTS).edge_points == MAX_POINTS
+    with pytest.raises(SettingsError, match=f"edge_points must be an integer from 2 to {MAX_POINTS}"):
+        PlannerSettings(edge_points=10**9)
+
+
+def test_the_command_line_refuses_a_tiny_step_before_planning(tmp_path: Path) -> None:
+    out = tmp_path / "p.json"
+    code, err = _cli("plan", EXAMPLE, "--set", "step=1e-12", "-o", out)
+    assert code == 2 and "planner setting step = 1e-12 m" in err and not out.exists()
+
+
+def test_an_online_window_shorter_than_the_least_window_is_refused() -> None:
+    with pytest.raises(SettingsError, match=r"horizon .* must be at least min_window"):
+        OnlineSettings(horizon=1e-9)
+    assert OnlineSettings(horizon=2.0).horizon == 2.0
+    code, err = _cli("drive", EXAMPLE, "-q", "--horizon", "1e-9")
+    assert code == 2 and "horizon" in err
+    code, err = _cli("drive", EXAMPLE, "-q", "--seed", "-1")
+    assert code == 2 and "--seed" in err
+
+
+# ---------------------------------------------------------------------- outputs
+def test_a_default_import_name_replaces_an_earlier_import_but_not_a_users_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    trace = tmp_path / "drive.csv"
+    trace.write_text("x,y\n" + "".join(f"{x},{0.002 * x * x}\n" for x in range(0, 61, 2)), encoding="utf-8")
+    mine = tmp_path / "drive.toml"
+    mine.write_text("# my notes\n", encoding="utf-8")
+    code, err = _cli("import-trace", trace)
+    assert code == 2 and "drive.toml: exists and was not written by a busplan import" in err
+    assert mine.read_text(encoding="utf-8") == "# my notes\n"
+    mine.unlink()
+    assert _cli("import-trace", trace)[0] == 0
+    first = mine.read_text(encoding="utf-8")
+    assert _cli("import-trace", trace)[0] == 0  # its own earlier result: replaced
+    assert mine.read_text(encoding="utf-8") == first
+
+
+def test_one_file_named_for_two_outputs_is_refused_before_planning(tmp_path: Path) -> None:
+    same = tmp_path / "same.png"
+    code, err = _cli("plan", EXAMPLE, "-o", same, "--plot", same)
+    assert code == 2 and "named for two outputs" in err and not same.exists()
+
+
+def test_a_refused_stop_length_leaves_no_folder(tmp_path: Path) -> None:
+    out = tmp_path / "a" / "b"
+    code, err = _cli("stop-length", EXAMPLE, "--out", out)
+    assert code == 2 and "needs a scenario with a [stop]" in err
+    assert not (tmp_path / "a").exists()
