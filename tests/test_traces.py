@@ -458,7 +458,8 @@ def test_import_trace_writes_a_skeleton_that_loads_and_pins_the_origin(tmp_path:
     out = tmp_path / "scenarios" / "drive.toml"
     out.parent.mkdir()
     raw = runner.invoke(app, ["import-trace", str(gpx), "-o", str(out)])
-    assert raw.exit_code == 2 and "reference.smoothing =" in raw.stderr and not out.exists()
+    assert raw.exit_code == 2 and "--smoothing 0.05" in raw.stderr and not out.exists()
+    assert str(gpx) in raw.stderr  # the trace is named, not the scenario that was not written
     r = runner.invoke(
         app, ["import-trace", str(gpx), "--smoothing", "0.05", "--half-width", "3", "-o", str(out)]
     )

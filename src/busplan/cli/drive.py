@@ -54,7 +54,7 @@ def drive_command(
     heading_noise: Annotated[float, typer.Option(help="std of the measured heading (rad)")] = 0.0,
     noise_correlation: _NOISE_CORRELATION = 0.0,
     tracking_margin: _TRACKING_MARGIN = 0.03,
-    seed: Annotated[int, typer.Option(help="seed of the pose noise")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="seed of the pose noise")] = 0,
     steering_lag: Annotated[float, typer.Option(help="steering time constant (s)")] = 0.2,
     pose_delay: Annotated[float, typer.Option(help="age of the measured pose (s)")] = 0.0,
     settings: _SETTINGS = None,

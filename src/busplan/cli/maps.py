@@ -55,6 +55,15 @@ ScenarioOutOpt = Annotated[
         help="scenario file to write [default: lanelet2-FIRST-LAST.toml]",
     ),
 ]
+XodrOutOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "-o",
+        "--output",
+        metavar="SCENARIO.toml",
+        help="scenario file to write [default: xodr-ROAD_LANE-ROAD_LANE-ROAD_LANE.toml]",
+    ),
+]
 LowCurbStripOpt = Annotated[
     float,
     typer.Option(
@@ -143,14 +152,16 @@ def _check_route_options(route: str | None, from_id: int | None, to_id: int | No
 def _check_import_outputs(map_file: Path, output: Path | None, plot: Path | None) -> None:
     """Validate the given output paths before the map is read.
 
-    Guarantees: neither the scenario file nor the figure is the map and both are writable, and the
-    scenario file ends in ``.toml``; raises a busplan error, or exits 2, otherwise.
+    Guarantees: neither the scenario file nor the figure is the map and both are writable, the
+    scenario file ends in ``.toml`` and the figure in a format it can be drawn in; raises a busplan
+    error, or exits 2, otherwise.
     """
-    from busplan.cli.common import check_output_path, fail
+    from busplan.cli.common import check_figure_path, check_output_path, fail
 
-    for target in (output, plot):
-        if target is not None:
-            check_output_path(target, map_file)
+    if output is not None:
+        check_output_path(output, map_file)
+    if plot is not None:
+        check_figure_path(plot, map_file)
     if output is not None and output.suffix.lower() != ".toml":
         fail(f"{output}: the scenario is written as TOML; give a file name ending in .toml")
 
@@ -166,11 +177,13 @@ def _select_route(lmap: Lanelet2Map, ids: list[int] | None, from_id: int | None,
 
 def _scenario_path(map_file: Path, output: Path | None, route: Route) -> Path:
     """The scenario file to write: ``output``, or ``lanelet2-FIRST-LAST.toml`` in the working directory
-    (checked: not the map, writable)."""
-    from busplan.cli.common import check_output_path
+    (checked: not the map, writable, and a default name replaces no file but an import's)."""
+    from busplan.cli.common import check_default_scenario_path, check_output_path
 
     out = output or Path(f"lanelet2-{route.ids[0]}-{route.ids[-1]}.toml")
     check_output_path(out, map_file)
+    if output is None:
+        check_default_scenario_path(out)
     return out
 
 
@@ -305,7 +318,7 @@ def import_opendrive(
             help="a movement, as `busplan routes` lists it",
         ),
     ],
-    output: ScenarioOutOpt = None,
+    output: XodrOutOpt = None,
     kerb_strip: Annotated[
         float,
         typer.Option("--kerb-strip", metavar="M", help="sweepable strip of a sidewalk beyond its kerb [m]"),
@@ -339,9 +352,11 @@ def import_opendrive(
             fail(f"{map_file}: --route {route}: no such movement of driving lanes; {hint}")
         mv = found[0]
         out = output or Path(f"xodr-{mv.label().replace('>', '-').replace(':', '_')}.toml")
-        from busplan.cli.common import check_output_path
+        from busplan.cli.common import check_default_scenario_path, check_output_path
 
         check_output_path(out, map_file)
+        if output is None:
+            check_default_scenario_path(out)
         cfg = XodrSettings(kerb_strip=kerb_strip).with_overrides(parse_overrides(settings))
         doc = movement_document(odr, mv, cfg, preset=vehicle)
         options = f"--route '{mv.label()}'" + (f" --kerb-strip {kerb_strip:g}" if kerb_strip != 1.0 else "")

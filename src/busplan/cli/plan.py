@@ -100,7 +100,13 @@ class _Outputs:
         return [p for p in (self.output, self.plot, self.report, self.bag) if p is not None]
 
     def check(self, *inputs: Path) -> None:
-        """Refuse outputs that are inputs or of the wrong type, before any work."""
+        """Refuse outputs that are inputs, of the wrong type or one file twice, before any work."""
+        from busplan.core.errors import InputFileError
+
+        seen: dict[Path, Path] = {}
+        for given in self.paths():
+            if seen.setdefault(given.resolve(), given) is not given:
+                raise InputFileError(f"{given}: named for two outputs; give each output its own file")
         for path, check in (
             (self.output, check_output_path),
             (self.plot, check_figure_path),

@@ -37,8 +37,8 @@ def stop_length_command(
         if out.exists() and not out.is_dir():
             raise InputFileError(f"{out}: exists and is not a directory; --out needs a directory")
         sc = load_for(scenario, vehicle)
-        out.mkdir(parents=True, exist_ok=True)
         result = stop_length(sc)
+        out.mkdir(parents=True, exist_ok=True)  # after the search: a refused scenario leaves no folder
         write_json(out / "stop-length.json", result.to_dict())
         save_figure(figure_plan(result.scenario, result.plan, every=2.0), out / "stop-length.png")
     stop = result.plan.verdict.stop if result.plan.verdict is not None else None

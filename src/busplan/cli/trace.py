@@ -61,12 +61,21 @@ def import_trace(
     import shlex
     import sys
 
-    from busplan.cli.common import check_output_path, describe_reference, fail, user_errors, write_scenario
+    from busplan.cli.common import (
+        check_default_scenario_path,
+        check_output_path,
+        describe_reference,
+        fail,
+        user_errors,
+        write_scenario,
+    )
     from busplan.maps.trace_import import ORIGIN_DIGITS, TraceImport, trace_document
 
     with user_errors():
         out = output or Path(f"{trace.stem}.toml")
         check_output_path(out, trace)
+        if output is None:
+            check_default_scenario_path(out)
         if out.suffix.lower() != ".toml":
             fail(f"{out}: the scenario is written as TOML; the name must end in .toml")
         point = None

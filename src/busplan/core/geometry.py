@@ -37,6 +37,10 @@ from busplan.core.kernels import kernel
 FloatArray = NDArray[np.float64]
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(5)
+#: Largest |x| or |y| of a reference point [m]: a local frame, not geographic or projected coordinates.
+MAX_COORDINATE = 1e7
+#: Longest polyline through the reference points [m] (its table holds a cubic every ≤ 0.1 m).
+MAX_LENGTH = 200_000.0
 _MAX_ITERATIONS = 60  # Newton iterations of to_road, in all (points that converge stop earlier)
 
 
@@ -396,8 +400,9 @@ def _checked_waypoints(xy: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Step 1 of :meth:`ReferencePath.from_points`: the waypoints as an (N, 2) float array [m] and the
     chord lengths |p_{i+1} − p_i| (N − 1,) [m] between consecutive ones.
 
-    Guarantees N ≥ 2, every coordinate finite and every chord > 1e-9·max(extent, 1 m) (no repeated
-    consecutive point); otherwise raises :class:`GeometryError` naming the first offending point.
+    Guarantees N ≥ 2, every coordinate finite and within :data:`MAX_COORDINATE`, a polyline no longer
+    than :data:`MAX_LENGTH` and every chord > 1e-9·max(extent, 1 m) (no repeated consecutive point);
+    otherwise raises :class:`GeometryError` naming the first offending point.
     """
     try:
         pts = np.asarray(xy, dtype=float)
@@ -413,7 +418,19 @@ def _checked_waypoints(xy: ArrayLike) -> tuple[FloatArray, FloatArray]:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise GeometryError(f"reference point {i} is not finite: {pts[i].tolist()}")
+    far = (np.abs(pts) > MAX_COORDINATE).any(axis=1)
+    if far.any():
+        i = int(np.flatnonzero(far)[0])
+        raise GeometryError(
+            f"reference point {i} {pts[i].tolist()} lies more than {MAX_COORDINATE:g} m from the origin in x "
+            "or y: coordinates are metres in a local frame (convert geographic input first)"
+        )
     chord = np.hypot(*np.diff(pts, axis=0).T)
+    if float(chord.sum()) > MAX_LENGTH:
+        raise GeometryError(
+            f"the reference points span {float(chord.sum()):.6g} m, longer than the {MAX_LENGTH:g} m a "
+            "reference path may be (it is sampled every 0.1 m); split the route"
+        )
     scale = max(float(np.ptp(pts, axis=0).max()), 1.0)
     rep = chord <= 1e-9 * scale
     if rep.all():

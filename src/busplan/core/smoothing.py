@@ -43,9 +43,12 @@ from scipy.interpolate import BSpline
 from scipy.linalg import LinAlgError, solveh_banded
 
 from busplan.core.errors import GeometryError
-from busplan.core.geometry import ReferencePath
+from busplan.core.geometry import MAX_COORDINATE, ReferencePath
 
 FloatArray = NDArray[np.float64]
+
+#: Most knot intervals a smoothed trace may have (the fit's banded system is that size).
+MAX_KNOTS = 1_000_000
 
 #: Default knot and resampling spacing [m].
 DEFAULT_SPACING = 0.5
@@ -147,6 +150,18 @@ def suggest_smoothing(xy: ArrayLike, *, max_curvature: float = 1.0, above: float
     return None
 
 
+def spacing_problem(xy: FloatArray, spacing: float) -> str | None:
+    """Why knots every ``spacing`` [m] are too many for the polyline ``xy`` (N×2, finite), or None:
+    more than :data:`MAX_KNOTS` knot intervals along it."""
+    extent = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
+    if extent / spacing <= MAX_KNOTS:
+        return None
+    return (
+        f"spacing {spacing:g} m gives {extent / spacing:.3g} knot intervals along the trace's "
+        f"{extent:.6g} m, more than {MAX_KNOTS:,}; choose a larger spacing"
+    )
+
+
 # ---------------------------------------------------------------------- steps
 def _checked(xy: ArrayLike, tolerance: float, spacing: float) -> FloatArray:
     if not (math.isfinite(tolerance) and tolerance > 0):
@@ -162,6 +177,16 @@ def _checked(xy: ArrayLike, tolerance: float, spacing: float) -> FloatArray:
     bad = ~np.isfinite(p).all(axis=1)
     if bad.any():
         raise GeometryError(f"trace point {int(np.argmax(bad))} is not finite: {p[np.argmax(bad)].tolist()}")
+    far = (np.abs(p) > MAX_COORDINATE).any(axis=1) if p.size else np.zeros(0, dtype=bool)
+    if far.any():
+        i = int(np.argmax(far))
+        raise GeometryError(
+            f"trace point {i} {p[i].tolist()} lies more than {MAX_COORDINATE:g} m from the origin in x or y: "
+            "coordinates are metres in a local frame"
+        )
+    problem = spacing_problem(p, spacing)
+    if problem:
+        raise GeometryError(problem)
     distinct = 1 + int(np.count_nonzero(np.hypot(*np.diff(p, axis=0).T) > 0.0)) if len(p) else 0
     if distinct < 4:
         raise GeometryError(f"smoothing needs at least 4 distinct points, got {distinct}")

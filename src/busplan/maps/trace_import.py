@@ -43,8 +43,8 @@ class TraceImport:
 
 def trace_document(job: TraceImport) -> tuple[dict[str, Any], Scenario]:
     """The scenario document of ``job`` and the scenario it loads as (checked as ``busplan check``
-    would, relative to ``job.out``'s folder). Raises :class:`ScenarioError` (naming ``job.out``)
-    when it does not load, e.g. a corridor too narrow for the bus."""
+    would, relative to ``job.out``'s folder). Raises :class:`ScenarioError` (naming the trace and
+    the option at fault) when it does not load, e.g. a corridor too narrow for the bus."""
     if not job.half_width > 0:
         raise ScenarioError(f"--half-width must be a positive width in metres, got {job.half_width!r}")
     origin = job.origin
@@ -76,4 +76,33 @@ def trace_document(job: TraceImport) -> tuple[dict[str, Any], Scenario]:
             }
         ],
     }
-    return doc, scenario_from_dict(doc, file=str(job.out), default_name=job.out.stem)
+    try:
+        return doc, scenario_from_dict(doc, file=str(job.out), default_name=job.out.stem)
+    except ScenarioError as exc:
+        raise _in_options(exc, job) from None
+
+
+#: The scenario fields import-trace fills from its options (None: from the trace itself).
+_FIELD_OPTIONS: dict[str, str | None] = {
+    "reference.file": None,
+    "reference.points": None,
+    "reference.smoothing": "--smoothing",
+    "reference.spacing": "--spacing",
+    "reference.topic": "--topic",
+    "reference.shape_id": "--shape-id",
+    "reference.origin": "--origin",
+    "vehicle.preset": "--vehicle",
+    "vehicle": "--vehicle",
+}
+
+
+def _in_options(exc: ScenarioError, job: TraceImport) -> ScenarioError:
+    """``exc`` (about the document written to job.out, not yet on disk) told in the command's terms:
+    the trace's name, and the option a field came from (a corridor too narrow: --half-width)."""
+    reason = exc.reason
+    for name, option in _FIELD_OPTIONS.items():
+        if option is not None:
+            reason = reason.replace(f"{name} = ", f"{option} ").replace(name, option)
+    field = exc.field or ""
+    option = _FIELD_OPTIONS.get(field, "--half-width" if field.startswith("regions") else field or None)
+    return ScenarioError(reason, file=str(job.trace), field=option)

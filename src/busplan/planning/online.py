@@ -95,6 +95,11 @@ class OnlineSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
                 raise SettingsError(f"online setting {name} must be a positive number, got {v!r}")
+        if self.horizon < self.min_window:
+            raise SettingsError(
+                f"online setting horizon ({self.horizon:g} m) must be at least min_window "
+                f"({self.min_window:g} m): a shorter window leaves nothing to plan"
+            )
         v = self.tracking_margin
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
             raise SettingsError(f"online setting tracking_margin must be a number ≥ 0, got {v!r}")

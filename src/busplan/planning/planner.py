@@ -19,7 +19,7 @@ from busplan.planning.corridors import Corridors
 from busplan.planning.global_step import LEAST_TIME, global_step, needs_global_step, without_time
 from busplan.planning.plan import Diagnosis, Plan, PlanStatus
 from busplan.planning.prepare import ClosedError, build_corridors, prepare, release, resolve_settings
-from busplan.planning.settings import PlannerSettings
+from busplan.planning.settings import PlannerSettings, check_sizes
 from busplan.qp.problem import ActiveRows
 from busplan.world.scenario import Scenario, StartState
 
@@ -42,7 +42,10 @@ def plan(
     initial_trust: float = math.inf,
     warm_anchors: tuple[FloatArray, FloatArray] | None = None,
 ) -> Plan:
-    """Plan a path for ``scenario``; never raises for a scenario that loaded (outcomes are statuses).
+    """Plan a path for ``scenario``; never raises for a scenario that loaded (outcomes are statuses),
+    but :class:`busplan.core.errors.SettingsError` for settings that do not fit it (a spacing that
+    cuts the reference into more pieces than a plan may hold: :func:`busplan.planning.settings.
+    check_sizes`; a rigid-bus body model for an articulated bus).
 
     initial_curvature: an initial guess ū (N,) [1/m] for the first linearisation; by default a simple
         path-following controller's curvature along the reference.
@@ -80,6 +83,7 @@ def plan(
     depends on its inputs alone, whatever thread or process it runs in.
     """
     cfg = resolve_settings(scenario, settings)
+    check_sizes(cfg, scenario.reference.length)
     ensure_compiled(notify_stderr)  # once per process: compiles (saying so) only what is not cached
     start_judged_space(scenario)  # a fresh scenario's judged space, made beside the plan (judge/space.py)
     t_start = time.perf_counter()

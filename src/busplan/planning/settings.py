@@ -141,6 +141,30 @@ class PlannerSettings:
 
 
 # ---------------------------------------------------------------------- checks of the fields
+#: Most body points of one kind per side or face (the rows grow with them; 11 is the default).
+MAX_POINTS = 200
+#: Most planning stations, corridor stations and judged poses along one plan: with them, arrays of
+#: a few GB (a 2 km plan at the defaults holds 4,000 stations, 20,000 corridor stations and poses).
+MAX_STATIONS, MAX_CORRIDOR_STATIONS, MAX_POSES = 100_000, 2_000_000, 2_000_000
+
+
+def check_sizes(settings: PlannerSettings, length: float) -> None:
+    """Raise :class:`SettingsError` when a spacing of ``settings`` cuts a road of ``length`` [m] into
+    more pieces than a plan may hold: step into :data:`MAX_STATIONS` stations, corridor_spacing into
+    :data:`MAX_CORRIDOR_STATIONS`, judge_spacing into :data:`MAX_POSES` poses."""
+    for name, most in (
+        ("step", MAX_STATIONS),
+        ("corridor_spacing", MAX_CORRIDOR_STATIONS),
+        ("judge_spacing", MAX_POSES),
+    ):
+        v = getattr(settings, name)
+        if length / v > most:
+            raise SettingsError(
+                f"planner setting {name} = {v:g} m cuts the {length:.1f} m reference into "
+                f"{length / v:.3g} pieces, more than the {most:,} a plan may hold; choose a larger {name}"
+            )
+
+
 def _positive(settings: PlannerSettings, name: str) -> None:
     """Field ``name`` is a finite number > 0 (not a bool)."""
     v = getattr(settings, name)
@@ -167,12 +191,15 @@ def _check_numbers(settings: PlannerSettings) -> None:
 
 
 def _check_counts_and_limits(settings: PlannerSettings) -> None:
-    """Point counts are integers ≥ 2 (edge and wheelbase points) or ≥ 0 (face points); iteration
+    """Point counts are integers ≥ 2 (edge and wheelbase points) or ≥ 0 (face points), at most
+    :data:`MAX_POINTS`; iteration
     limits are integers ≥ 1; time_limit, if set, is positive [s]."""
     for name, least in (("edge_points", 2), ("wheelbase_points", 2), ("face_points", 0)):
         v = getattr(settings, name)
-        if isinstance(v, bool) or not isinstance(v, int) or v < least:
-            raise SettingsError(f"planner setting {name} must be an integer ≥ {least}, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, int) or not least <= v <= MAX_POINTS:
+            raise SettingsError(
+                f"planner setting {name} must be an integer from {least} to {MAX_POINTS}, got {v!r}"
+            )
     for name in ("max_iterations", "osqp_max_iter"):
         v = getattr(settings, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:

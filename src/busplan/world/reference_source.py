@@ -129,9 +129,12 @@ def build_reference(spec: ReferenceSpec, base: Path | None) -> tuple[ReferencePa
             raise ReferenceFieldError(_with_suggestion(str(exc), points, None), where) from None
         return path_, ReferenceInfo(len(points), trace, points=points)
     # scipy is imported here, not when a scenario without smoothing is read (docs/design.md §9)
-    from busplan.core.smoothing import DEFAULT_SPACING, smooth_trace
+    from busplan.core.smoothing import DEFAULT_SPACING, smooth_trace, spacing_problem
 
     spacing = spec.spacing if spec.spacing is not None else DEFAULT_SPACING
+    problem = spacing_problem(points, spacing) if np.isfinite(points).all() else None
+    if problem:
+        raise ReferenceFieldError(problem, "reference.spacing")
     try:
         smoothed = smooth_trace(points, spec.smoothing, spacing=spacing)
     except GeometryError as exc:
