@@ -202,3 +202,17 @@ def test_a_refused_stop_length_leaves_no_folder(tmp_path: Path) -> None:
     code, err = _cli("stop-length", EXAMPLE, "--out", out)
     assert code == 2 and "needs a scenario with a [stop]" in err
     assert not (tmp_path / "a").exists()
+
+
+def test_json_null_is_refused_with_its_field_not_read_as_the_default(tmp_path: Path) -> None:
+    f = tmp_path / "null.json"
+    f.write_text(
+        '{"vehicle": {"width": null}, "reference": {"points": [[0, 0], [100, 0]]}, '
+        '"regions": [{"label": "drivable", "band": {"right": -2, "left": 2}}]}',
+        encoding="utf-8",
+    )
+    with pytest.raises(ScenarioError, match="null is not a value") as exc:
+        load_scenario(f)
+    assert exc.value.field == "vehicle.width"
+    f.write_text(f.read_text(encoding="utf-8").replace('"width": null', '"width": 2.55'), encoding="utf-8")
+    assert load_scenario(f).bus.width == 2.55

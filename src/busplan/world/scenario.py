@@ -371,15 +371,23 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 MAX_FLOAT_INTEGER = 10**MAX_INTEGER_DIGITS
 
 
-def _check_integers(value: Any, where: tuple[str | int, ...], file: str) -> None:
-    """Refuse an integer of the parsed document that no float can hold (TOML reads any size), with
-    its field path; JSON's are refused while parsing (:func:`busplan.core.input_files.parse_json`)."""
+def _check_values(value: Any, where: tuple[str | int, ...], file: str) -> None:
+    """Refuse, with its field path, a value of the parsed document that no field may hold: an
+    integer no float can hold (TOML reads any size; JSON's are refused while parsing,
+    :func:`busplan.core.input_files.parse_json`) and JSON's null (a key left out takes its default;
+    null would be read as that same default, hiding a mistake)."""
     if isinstance(value, dict):
         for key, item in value.items():
-            _check_integers(item, (*where, key), file)
+            _check_values(item, (*where, key), file)
     elif isinstance(value, list):
         for i, item in enumerate(value):
-            _check_integers(item, (*where, i), file)
+            _check_values(item, (*where, i), file)
+    elif value is None:
+        raise ScenarioError(
+            "null is not a value; leave the key out for its default",
+            file=file,
+            field=_field_path(where) or None,
+        )
     elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_FLOAT_INTEGER:
         digits = len(str(abs(value)))
         raise ScenarioError(
@@ -397,7 +405,7 @@ def _parse_text(text: str, suffix: str, file: str) -> dict[str, Any]:
             raise ScenarioError(f"TOML syntax error: {exc}", file=file) from None
         except RecursionError:
             raise ScenarioError("TOML error: arrays or tables nested too deeply to read", file=file) from None
-        _check_integers(doc, (), file)
+        _check_values(doc, (), file)
         return doc
     try:
         data = parse_json(text, object_pairs_hook=_no_duplicates, constants=True)  # NaN: the schema names it
@@ -409,6 +417,7 @@ def _parse_text(text: str, suffix: str, file: str) -> dict[str, Any]:
         raise ScenarioError(f"JSON error: {exc}", file=file) from None
     if not isinstance(data, dict):
         raise ScenarioError(f"the top level must be a JSON object, got {_describe(data)}", file=file)
+    _check_values(data, (), file)
     return data
 
 
