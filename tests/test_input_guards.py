@@ -216,3 +216,24 @@ def test_json_null_is_refused_with_its_field_not_read_as_the_default(tmp_path: P
     assert exc.value.field == "vehicle.width"
     f.write_text(f.read_text(encoding="utf-8").replace('"width": null', '"width": 2.55'), encoding="utf-8")
     assert load_scenario(f).bus.width == 2.55
+
+
+def test_vehicle_dimensions_beyond_any_road_vehicle_are_refused() -> None:
+    from busplan.core.errors import VehicleError
+    from busplan.core.vehicle import Bus
+
+    with pytest.raises(VehicleError, match="wheelbase must be at most 50 m, got 1e"):
+        Bus(wheelbase=1e300)
+    with pytest.raises(VehicleError, match="max_curvature must be at most 10 1/m"):
+        Bus(max_curvature=11.0)
+    assert Bus(wheelbase=50.0).wheelbase == 50.0
+
+
+def test_routes_of_an_opendrive_map_check_their_options(tmp_path: Path) -> None:
+    maps = sorted((ROOT / "tests" / "data").rglob("*.xodr"))
+    assert maps
+    code, err = _cli("routes", maps[0], "--min-turn", "nan")
+    assert code == 2 and "--min-turn" in err
+    code, err = _cli("routes", maps[0], "--origin", "abc")
+    assert code == 2 and "--origin" in err
+    assert _cli("routes", maps[0])[0] == 0

@@ -269,6 +269,12 @@ def routes(
     from busplan.maps.settings import DEFAULT_ORIGIN
 
     if map_file.suffix.lower() == ".xodr":
+        from busplan.cli.common import fail
+
+        if not (math.isfinite(min_turn) and 0.0 <= min_turn <= 360.0):
+            fail(f"--min-turn: expected a heading change in degrees from 0 to 360, got {min_turn:g}")
+        if origin is not None:
+            fail("--origin: an OpenDRIVE map carries its own frame; the option is for Lanelet2 maps")
         _xodr_routes(map_file, min_turn, limit)
         return
     with user_errors():

@@ -57,6 +57,26 @@ def _is_real(v: object) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_)
 
 
+#: Largest value of a dimension [m] or limit [1/m, 1/m²] of a road vehicle: far beyond any bus
+#: (the presets' are below 20 m, 0.2 1/m and 0.2 1/m²), near enough that the geometry stays finite.
+UPPER_BOUNDS: dict[str, tuple[float, str]] = {
+    **{
+        name: (50.0, "m")
+        for name in (
+            "wheelbase",
+            "rear_wheelbase",
+            "width",
+            "front_overhang",
+            "rear_overhang",
+            "joint_offset",
+            "bellows",
+        )
+    },
+    "max_curvature": (10.0, "1/m"),
+    "max_curvature_rate": (1000.0, "1/m²"),
+}
+
+
 def _check_dimensions(
     vehicle: object,
     positive: tuple[str, ...],
@@ -64,7 +84,8 @@ def _check_dimensions(
     hints: dict[str, str] | None = None,
 ) -> None:
     """Raises :class:`VehicleError` naming the first field of ``positive`` that is not a positive
-    finite number, or of ``non_negative`` that is not a finite number ≥ 0 (with its hint, if any)."""
+    finite number, or of ``non_negative`` that is not a finite number ≥ 0 (with its hint, if any), or
+    that exceeds its bound in :data:`UPPER_BOUNDS`."""
     hints = hints or {}
     for f in positive:
         v = getattr(vehicle, f)
@@ -74,6 +95,10 @@ def _check_dimensions(
         v = getattr(vehicle, f)
         if not _is_real(v) or not math.isfinite(v) or v < 0:
             raise VehicleError(f"vehicle {f} must be a finite number ≥ 0, got {v!r}{hints.get(f, '')}")
+    for f in (*positive, *non_negative):
+        most, unit = UPPER_BOUNDS.get(f, (math.inf, ""))
+        if getattr(vehicle, f) > most:
+            raise VehicleError(f"vehicle {f} must be at most {most:g} {unit}, got {getattr(vehicle, f)!r}")
 
 
 def _preset_values(
