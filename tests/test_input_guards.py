@@ -237,3 +237,20 @@ def test_routes_of_an_opendrive_map_check_their_options(tmp_path: Path) -> None:
     code, err = _cli("routes", maps[0], "--origin", "abc")
     assert code == 2 and "--origin" in err
     assert _cli("routes", maps[0])[0] == 0
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--min-turn", "nan"], "--min-turn: expected a heading change"),
+        (["--scheduler", "not-an-address"], "--scheduler not-an-address: cannot connect"),
+        (["--min-turn", "359"], "no movement turns"),
+    ],
+)
+def test_a_refused_survey_leaves_no_directory(tmp_path: Path, options: list[str], message: str) -> None:
+    pytest.importorskip("distributed")
+    town = ROOT / "tests" / "data" / "maps" / "carla_Town01.xodr"
+    out = tmp_path / "survey"
+    code, err = _cli("survey", town, "--out", out, *options)
+    assert code == 2 and message in err
+    assert not out.exists()

@@ -9,11 +9,15 @@ import shlex
 import sys
 from collections import Counter
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from busplan.cli.common import fail, parse_overrides, user_errors
+
+if TYPE_CHECKING:
+    from busplan.survey.store import SurveyStore
+    from busplan.survey.tasks import SurveySpec
 
 
 def register(app: typer.Typer) -> None:
@@ -69,16 +73,10 @@ def survey_command(
     from busplan.maps.settings import DEFAULT_ORIGIN
     from busplan.survey.report import figure, index_html, summary
     from busplan.survey.runner import run_survey
-    from busplan.survey.store import SurveyStore
     from busplan.survey.tasks import SurveySpec, survey_tasks
 
     with user_errors():
-        if workers is not None and scheduler is not None:
-            fail("--workers and --scheduler: give one (local worker processes, or an existing cluster)")
-        if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
-            fail(f"--time-limit: expected a positive number of seconds, got {time_limit}")
-        if not map_file.is_file():
-            fail(f"{map_file}: no such file")
+        _check_options(map_file, out, workers, scheduler, time_limit, min_turn)
         _require_dask()
         spec = SurveySpec(
             map_file=str(map_file.resolve()),
@@ -91,10 +89,8 @@ def survey_command(
             origin=_origin(origin) if origin else DEFAULT_ORIGIN,
             reports=reports,
         )
-        store = SurveyStore(out, spec)
         if reports:
             _require_bokeh()
-            (out / "reports").mkdir(parents=True, exist_ok=True)
         tasks = survey_tasks(spec, str((out / "reports").resolve()))
         if not tasks:
             fail(f"{map_file}: no movement turns ≥ {min_turn:g}°")
@@ -103,6 +99,7 @@ def survey_command(
         except KeyboardInterrupt:
             typer.echo("interrupted while the cluster started: nothing was planned", err=True)
             raise typer.Exit(130) from None
+        store = _open_store(out, spec, client, cluster)
     command = "busplan survey " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     try:
         where = scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} worker processes"
@@ -133,6 +130,44 @@ def survey_command(
         raise typer.Exit(130)
     if counts["error"]:
         raise typer.Exit(1)
+
+
+def _check_options(
+    map_file: Path,
+    out: Path,
+    workers: int | None,
+    scheduler: str | None,
+    time_limit: float | None,
+    min_turn: float,
+) -> None:
+    """Exit 2 for options that contradict each other or are out of range, before anything is made."""
+    if workers is not None and scheduler is not None:
+        fail("--workers and --scheduler: give one (local worker processes, or an existing cluster)")
+    if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
+        fail(f"--time-limit: expected a positive number of seconds, got {time_limit}")
+    if not (math.isfinite(min_turn) and 0.0 <= min_turn <= 360.0):
+        fail(f"--min-turn: expected a heading change in degrees from 0 to 360, got {min_turn:g}")
+    if not map_file.is_file():
+        fail(f"{map_file}: no such file")
+    if out.exists() and not out.is_dir():
+        fail(f"--out {out}: is a file, not a directory")
+
+
+def _open_store(out: Path, spec: SurveySpec, client: Any, cluster: Any) -> SurveyStore:
+    """The survey's store in ``out``, made only now that the map, the options and the cluster are
+    known good (a refused survey leaves no directory); the cluster is closed if it cannot be."""
+    from busplan.survey.store import SurveyStore
+
+    try:
+        store = SurveyStore(out, spec)
+        if spec.reports:
+            (out / "reports").mkdir(parents=True, exist_ok=True)
+    except BaseException:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+        raise
+    return store
 
 
 def _require_dask() -> None:
@@ -171,7 +206,7 @@ def _client(workers: int | None, scheduler: str | None) -> tuple[Any, Any]:
     if scheduler is not None:
         try:
             return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:  # ValueError: not an address
             fail(f"--scheduler {scheduler}: cannot connect ({exc})")
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(
