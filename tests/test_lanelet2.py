@@ -4,6 +4,7 @@ writer, the reference smoothing, the CLI, and Karlsruhe routes imported and plan
 from __future__ import annotations
 
 import math
+import subprocess
 import sys
 import tomllib
 from pathlib import Path
@@ -26,6 +27,7 @@ from busplan.world.scenario import Label, Scenario, load_scenario, scenario_from
 lanelet2_module = pytest.importorskip("lanelet2")
 
 from busplan.maps.lanelet2 import Lanelet2Map, parse_ids, parse_origin  # noqa: E402
+from busplan.maps.osm_check import MAX_SHOWN, check_osm_map  # noqa: E402
 from busplan.maps.routes import RouteSearch, candidate_routes  # noqa: E402
 
 MAPS = Path(__file__).resolve().parent / "data" / "maps"
@@ -420,6 +422,199 @@ def test_cli_routes_lists_turning_routes(cli: typer.Typer, karlsruhe: Lanelet2Ma
         length, kappa, turn, ids = row.split(maxsplit=3)
         assert float(length) >= 30.0 and abs(float(turn)) >= 80.0 and float(kappa) > 0
         assert karlsruhe.route_along(parse_ids(ids)).label() == ids  # a valid --route
+
+
+# ---------------------------------------------------------------------- malformed OSM maps
+NODE_1000_LATLON = " lat='49.00001574146' lon='8.39999981091' />"
+LEFT_OF_100, RIGHT_OF_100 = (
+    "<member type='way' ref='10' role='left' />",
+    "<member type='way' ref='11' role='right' />",
+)
+OUTER_OF_120 = "<member type='way' ref='20' role='outer' />"
+
+#: Malformed variants of curbs.osm, each made by text substitution (old → new, first occurrence):
+#: name → (substitutions, text the error message must contain: the element and the problem).
+MALFORMED_OSM: dict[str, tuple[tuple[tuple[str, str], ...], str]] = {
+    "nd to a missing node": (
+        (("<nd ref='1000' />", "<nd ref='999999' />"),),
+        "way 10: nd #1 refers to node 999999, which is not in the map",
+    ),
+    "member to a missing way": (
+        ((LEFT_OF_100, "<member type='way' ref='777' role='left' />"),),
+        "relation 100 (lanelet): member #1 (role 'left') refers to way 777, which is not in the map",
+    ),
+    "member to a missing relation": (
+        ((OUTER_OF_120, "<member type='relation' ref='4242' role='outer' />"),),
+        "relation 120 (multipolygon): member #1 (role 'outer') refers to relation 4242, which is not in the "
+        "map",
+    ),
+    "nd to a deleted node": (
+        (("<node id='1000' visible", "<node id='1000' action='delete' visible"),),
+        "way 10: nd #1 refers to node 1000, which is deleted (action='delete')",
+    ),
+    "nd without ref": ((("<nd ref='1000' />", "<nd />"),), "way 10: nd #1: no 'ref' attribute"),
+    "member without type": (
+        ((OUTER_OF_120, "<member ref='20' role='outer' />"),),
+        "relation 120 (multipolygon): member #1 (role 'outer'): no 'type' attribute",
+    ),
+    "lanelet without right bound": (((RIGHT_OF_100, ""),), "relation 100 (lanelet): has no 'right' member"),
+    "lanelet without left bound": (((LEFT_OF_100, ""),), "relation 100 (lanelet): has no 'left' member"),
+    "lanelet with two left bounds": (
+        ((LEFT_OF_100, LEFT_OF_100 + "<member type='way' ref='22' role='left' />"),),
+        "relation 100 (lanelet): has 2 'left' members",
+    ),
+    "lanelet bound a relation": (
+        ((RIGHT_OF_100, "<member type='relation' ref='121' role='right' />"),),
+        "relation 100 (lanelet): its 'right' member is a relation, not a way",
+    ),
+    "lanelet bound an area": (
+        (
+            (
+                "<way id='10' visible='true' version='1'>",
+                "<way id='10' visible='true' version='1'><tag k='area' v='yes' />",
+            ),
+        ),
+        "relation 100 (lanelet): member #1 (role 'left') refers to way 10, which is tagged as an area",
+    ),
+    "way without nd": (
+        (("    <nd ref='1000' />\n    <nd ref='1001' />\n    <nd ref='1002' />\n", ""),),
+        "way 10: has no node reference (<nd>); a way needs at least 2",
+    ),
+    "way with one nd": (
+        (("    <nd ref='1018' />\n    <nd ref='1019' />\n", "    <nd ref='1018' />\n"),),
+        "way 22: has 1 node reference (<nd>); a way needs at least 2",
+    ),
+    "duplicate node id": ((("<node id='1001'", "<node id='1000'"),), "node 1000: duplicate id"),
+    "duplicate way id": ((("<way id='11' ", "<way id='10' "),), "way 10: duplicate id"),
+    "duplicate relation id": (
+        (("<relation id='121' ", "<relation id='120' "),),
+        "relation 120 (multipolygon): duplicate id",
+    ),
+    "node without id": ((("<node id='1019' ", "<node "),), "node #20 in the file: no 'id' attribute"),
+    "way id not an integer": (
+        (("<way id='22' ", "<way id='x22' "),),
+        "way #9 in the file: id 'x22' is not an integer",
+    ),
+    "lat not a number": (((" lat='49.00001574146'", " lat='abc'"),), "node 1000: lat 'abc' is not a number"),
+    "lat with trailing text": (
+        ((" lat='49.00001574146'", " lat='49.00001574146xyz'"),),
+        "node 1000: lat '49.00001574146xyz' is not a number",
+    ),
+    "no lat": (((" lat='49.00001574146'", ""),), "node 1000: no 'lat' attribute"),
+    "lat nan": (((" lat='49.00001574146'", " lat='nan'"),), "node 1000: lat 'nan' is not finite"),
+    "lat overflowing": (((" lat='49.00001574146'", " lat='1e999'"),), "node 1000: lat '1e999' is not finite"),
+    "lat out of range": (
+        ((" lat='49.00001574146'", " lat='95.0'"),),
+        "node 1000: lat '95.0' is out of range (|lat| ≤ 90°)",
+    ),
+    "lon inf": (((" lon='8.39999981091'", " lon='inf'"),), "node 1000: lon 'inf' is not finite"),
+    "lon out of range": (
+        ((" lon='8.39999981091'", " lon='200'"),),
+        "node 1000: lon '200' is out of range (|lon| ≤ 180°)",
+    ),
+    "lon outside the origin's UTM zone": (
+        ((" lon='8.39999981091'", " lon='179.9'"),),
+        "node 1000 cannot be projected from the origin 49, 8.4 (Longitude 179.9d more than 60d from center",
+    ),
+    "lat outside the origin's UTM zone": (
+        ((" lat='49.00001574146'", " lat='-89.9'"),),
+        "node 1000 cannot be projected from the origin 49, 8.4 (Latitude -89.9, longitude 8.4 out of legal",
+    ),
+    "local x/y instead of lat/lon": (
+        ((NODE_1000_LATLON, "><tag k='local_x' v='0.0' /><tag k='local_y' v='1.75' /></node>"),),
+        "node 1000: no 'lat' attribute (lanelet2 projects lat/lon; it does not read the local_x/local_y "
+        "tags)",
+    ),
+    "ele not a number": (
+        ((NODE_1000_LATLON, NODE_1000_LATLON[:-3] + "><tag k='ele' v='abc' /></node>"),),
+        "node 1000: tag ele='abc' is not a number",
+    ),
+    "XML not well-formed": (
+        (('<tag k="type" v="fence" />', '<tag k="type" v="fence" >'),),
+        "not well-formed XML at line 81, column 5: mismatched tag",
+    ),
+    "XML truncated": ((("</osm>", ""),), "not well-formed XML at line 122, column 1: no element found"),
+    "root not osm": (
+        (("<osm ", "<kml "), ("</osm>", "</kml>")),
+        "not an OSM map: the root element is <kml>, not <osm>",
+    ),
+}
+
+
+def malformed_curbs(tmp_path: Path, substitutions: tuple[tuple[str, str], ...]) -> Path:
+    """curbs.osm with each substitution applied once (each ``old`` text must occur), as bad.osm."""
+    text = CURBS.read_text(encoding="utf-8")
+    for old, new in substitutions:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    bad = tmp_path / "bad.osm"
+    bad.write_text(text, encoding="utf-8")
+    return bad
+
+
+@pytest.mark.parametrize("command", ["import-lanelet2", "routes"])
+@pytest.mark.parametrize("case", list(MALFORMED_OSM))
+def test_cli_malformed_osm_exits_2_naming_the_element(
+    cli: typer.Typer, tmp_path: Path, case: str, command: str
+) -> None:
+    """Each bad map is refused: exit 2, the file and the element named, no traceback, nothing
+    written. The malformed ones are refused before lanelet2 reads them (it would crash the test
+    process or run without end); a node outside the origin's UTM zone after (lanelet2 drops it)."""
+    substitutions, needle = MALFORMED_OSM[case]
+    bad = malformed_curbs(tmp_path, substitutions)
+    out = tmp_path / "x.toml"
+    args = [command, str(bad)] + (["--route", "100,101,102", "-o", str(out)] if command != "routes" else [])
+    result = runner.invoke(cli, args)
+    assert result.exit_code == 2, result.output
+    assert f"error: {bad}: " in result.stderr and needle in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("command", ["import-lanelet2", "routes"])
+def test_busplan_process_refuses_a_dangling_reference_instead_of_crashing(
+    tmp_path: Path, command: str
+) -> None:
+    """The real command in its own process (lanelet2 used to end it with SIGSEGV, exit 139)."""
+    substitutions, needle = MALFORMED_OSM["nd to a missing node"]
+    bad = malformed_curbs(tmp_path, substitutions)
+    extra = ["--route", "100,101,102", "-o", str(tmp_path / "x.toml")] if command != "routes" else []
+    done = subprocess.run(
+        [sys.executable, "-m", "busplan.cli", command, str(bad), *extra],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 2, done.stderr
+    assert needle in done.stderr and "Traceback" not in done.stderr
+
+
+def test_osm_check_counts_every_problem_and_quotes_the_first_few(tmp_path: Path) -> None:
+    text = CURBS.read_text(encoding="utf-8").replace(" lat='", " lat='x")
+    bad = tmp_path / "bad.osm"
+    bad.write_text(text, encoding="utf-8")
+    with pytest.raises(MapError) as info:
+        check_osm_map(bad)
+    message = str(info.value)
+    assert message.startswith(
+        f"{bad}: node 1000: lat 'x49.00001574146' is not a number (and 19 more problems: "
+    )
+    assert message.count("is not a number") == MAX_SHOWN and message.endswith("; ...)")
+
+
+def test_osm_check_passes_the_bundled_maps_in_any_element_order(tmp_path: Path) -> None:
+    """The bundled maps pass; so does curbs.osm with its nodes moved after the ways and relations
+    (references may point forward), and lanelet2 reads it to the same lanelets."""
+    for path in (CURBS, LANES, KARLSRUHE):
+        check_osm_map(path)
+    lines = CURBS.read_text(encoding="utf-8").splitlines(keepends=True)
+    nodes = [line for line in lines if line.lstrip().startswith("<node ")]
+    body = [line for line in lines[2:-1] if line not in nodes]
+    moved = tmp_path / "nodes_last.osm"
+    moved.write_text("".join([*lines[:2], *body, *nodes, lines[-1]]), encoding="utf-8")
+    check_osm_map(moved)
+    ids = sorted(ll.id for ll in Lanelet2Map.load(moved).map.laneletLayer)
+    assert ids == sorted(ll.id for ll in Lanelet2Map.load(CURBS).map.laneletLayer) == [100, 101, 102]
 
 
 # ---------------------------------------------------------------------- the Karlsruhe map, end to end

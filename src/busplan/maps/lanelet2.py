@@ -8,7 +8,9 @@
 
 Steps (docs/maps.md):
 
-1. load the OSM file with lanelet2's ``UtmProjector(Origin(lat, lon))`` (:meth:`Lanelet2Map.load`);
+1. check the OSM file (:func:`busplan.maps.osm_check.check_osm_map`: lanelet2 crashes or hangs on
+   dangling references, missing bounds or bad coordinates), then load it with lanelet2's
+   ``UtmProjector(Origin(lat, lon))`` (:meth:`Lanelet2Map.load`);
 2. route with a routing graph built for the German traffic rules of a ``VehicleBus`` (``Vehicle`` on
    lanelet2 builds without it, said in :attr:`Lanelet2Map.notes`): between two lanelets
    (:meth:`~Lanelet2Map.route_between`, no lane changes) or along given ids
@@ -50,6 +52,7 @@ from busplan.maps.labelling import (
     label_map,
     pieces_for,
 )
+from busplan.maps.osm_check import check_osm_map
 from busplan.maps.reference import FloatArray, arc_length, reference_points
 from busplan.maps.settings import DEFAULT_ORIGIN, ImportSettings
 from busplan.maps.span import cut_to_span
@@ -126,8 +129,10 @@ class Lanelet2Map:
     @classmethod
     def load(cls, path: str | os.PathLike[str], origin: tuple[float, float] = DEFAULT_ORIGIN) -> Lanelet2Map:
         """Read an OSM map, projected with ``UtmProjector(Origin(lat, lon))``, and build its bus
-        routing graph. Raises :class:`InputFileError` (missing file), :class:`MapError` (not a
-        Lanelet2 map, no lanelets), :class:`MissingDependencyError` (no lanelet2)."""
+        routing graph. The file reaches lanelet2 only once :func:`~busplan.maps.osm_check.check_osm_map`
+        has passed it (see :func:`_read_map`). Raises :class:`InputFileError` (missing file),
+        :class:`MapError` (malformed OSM XML, naming the element; a node the projection drops; not a
+        Lanelet2 map; no lanelets), :class:`MissingDependencyError` (no lanelet2)."""
         p = Path(path)
         if not p.exists():
             raise InputFileError(f"{p}: no such file")
@@ -137,14 +142,10 @@ class Lanelet2Map:
             raise InputFileError(f"{p}: permission denied (cannot read the file)")
         ImportSettings(origin=origin)  # validates the origin
         ll2 = require_lanelet2()
-        projector = ll2.projection.UtmProjector(ll2.io.Origin(origin[0], origin[1]))
-        try:
-            lmap, errors = ll2.io.loadRobust(str(p), projector)
-        except RuntimeError as exc:
-            raise MapError(f"{p}: not a readable Lanelet2 OSM map: {exc}") from None
+        lmap, warnings = _read_map(ll2, p, origin)
         if len(lmap.laneletLayer) == 0:
-            raise MapError(f"{p}: the map has no lanelets" + (f" ({errors[0]})" if errors else ""))
-        notes = [f"{len(errors)} parser warning(s), e.g. {errors[0]}"] if errors else []
+            raise MapError(f"{p}: the map has no lanelets" + (f" ({warnings[0]})" if warnings else ""))
+        notes = [f"{len(warnings)} parser warning(s), e.g. {warnings[0]}"] if warnings else []
         tr = ll2.traffic_rules
         participant = getattr(tr.Participants, "VehicleBus", None)
         if participant is None:
@@ -370,6 +371,44 @@ class Lanelet2Map:
 
 
 # ---------------------------------------------------------------------- helpers
+def _read_map(ll2: Any, path: Path, origin: tuple[float, float]) -> tuple[Any, list[str]]:
+    """The lanelet2 map read from ``path`` with ``UtmProjector(Origin(*origin))``, and lanelet2's
+    parser warnings without its header line. Guarantees: lanelet2 sees the file only after
+    :func:`check_osm_map` passed it, and every node of the file is a point of the map (see
+    :func:`_check_projected`); :class:`MapError` otherwise."""
+    node_ids = check_osm_map(path)
+    projector = ll2.projection.UtmProjector(ll2.io.Origin(origin[0], origin[1]))
+    try:
+        lmap, errors = ll2.io.loadRobust(str(path), projector)
+    except RuntimeError as exc:
+        raise MapError(f"{path}: not a readable Lanelet2 OSM map: {exc}") from None
+    lines = [str(e).strip() for e in errors]
+    warnings = [w.removeprefix("- ") for w in lines if w and not (w.startswith("Errors") and w.endswith(":"))]
+    _check_projected(path, origin, lmap, node_ids, warnings)
+    return lmap, warnings
+
+
+def _check_projected(
+    path: Path, origin: tuple[float, float], lmap: Any, node_ids: set[int], warnings: list[str]
+) -> None:
+    """Return only if each of ``node_ids`` is a point of ``lmap``. lanelet2 drops a node its UTM
+    projector cannot project (too far from the origin's zone) and builds the ways through it with a
+    dummy point instead; :class:`MapError` names the first such node, with lanelet2's reason."""
+    if len(lmap.pointLayer) >= len(node_ids):
+        return
+    dropped = sorted(i for i in node_ids if not lmap.pointLayer.exists(i))
+    if not dropped:
+        return
+    first = dropped[0]
+    prefix = f"Error parsing primitive {first}: "
+    reason = next((w.removeprefix(prefix) for w in warnings if w.startswith(prefix)), "dropped by lanelet2")
+    count = "" if len(dropped) == 1 else f"; {len(dropped)} such nodes in all"
+    raise MapError(
+        f"{path}: node {first} cannot be projected from the origin {origin[0]:g}, {origin[1]:g} "
+        f"({reason}){count}; give an origin near the map (--origin LAT,LON)"
+    )
+
+
 def _lanelet_data(ll: Any, clip: BaseGeometry | None = None) -> MapLanelet:
     return MapLanelet(
         id=int(ll.id),
