@@ -424,3 +424,202 @@ def test_fit_vehicle_moves_the_start_until_the_rear_section_stands_in_its_lane()
     )
     assert sc.bus.name == "articulated-18m" and 0.5 < moved <= 10.5
     assert fit_vehicle(doc, "citybus-12m")["reference"] == doc["reference"]
+
+
+# Malformed variants of Town01, each one text substitution (the first occurrence of ``old``):
+# id, old, new, what the message must say. The first road is road[0] (id '0'), 36.36 m long, one
+# line, lanes 3, 2, 1 (sidewalk, shoulder, driving) on the left; the first junction is junction[0]
+# (id '26'); road[1] (id '1') has the first arc, its geometry[1].
+ROAD0 = r"carla_Town01\.xodr: road\[0\] \(id '0'\): "
+GEOM0 = ROAD0 + r"planView/geometry\[0\]"
+LANE3 = ROAD0 + r"lanes/laneSection\[0\]/left/lane\[0\] \(id '3'\)"
+CONN0 = r"carla_Town01\.xodr: junction\[0\] \(id '26'\): connection\[0\] \(id '0'\)"
+GEOM_LENGTH = 'hdg="3.1410614169049995e+0" length="3.6360000000000007e+1"'
+ROAD_LENGTH = '<road name="Road 0" length="3.6360000000000007e+1"'
+WIDTH3 = '<width sOffset="0.0000000000000000e+0" a="4.0000000000000009e+0"'
+PRED0 = '<predecessor elementType="road" elementId="11" contactPoint="start"/>'
+LINE = "<line/>"
+CONTACT0 = 'connectingRoad="27" contactPoint="end"'
+SECOND = '<geometry s="{s}" x="0" y="0" hdg="0" length="{length}"><line/></geometry>'
+MALFORMED = [
+    ("geom-length-negative", GEOM_LENGTH, 'hdg="3.1410614169049995e+0" length="-36.36"',
+     GEOM0 + r": attribute 'length' must be > 0, got '-36.36'"),
+    ("geom-length-zero", GEOM_LENGTH, 'hdg="3.1410614169049995e+0" length="0"',
+     GEOM0 + r": attribute 'length' must be > 0, got '0'"),
+    ("geom-length-huge", GEOM_LENGTH, 'hdg="3.1410614169049995e+0" length="1e12"',
+     GEOM0 + r": attribute 'length' must be ≤ 1e\+07, got '1e12'"),
+    ("geom-length-missing", GEOM_LENGTH, 'hdg="3.1410614169049995e+0"',
+     GEOM0 + r": attribute 'length' is missing"),
+    ("geom-x-nan", 'x="3.8458999633789063e+2"', 'x="nan"',
+     GEOM0 + r": attribute 'x' must be finite, got 'nan'"),
+    ("geom-hdg-text", 'hdg="3.1410614169049995e+0"', 'hdg="east"',
+     GEOM0 + r": attribute 'hdg' must be a number, got 'east'"),
+    ("geom-first-s", '<geometry s="0.0000000000000000e+0"', '<geometry s="5"',
+     GEOM0 + r": attribute 's' is 5; the first record must start at s = 0"),
+    ("geom-overlap", "</geometry>", "</geometry>" + SECOND.format(s=10, length=26.36),
+     ROAD0 + r"planView/geometry\[1\]: attribute 's' is 10, but geometry\[0\] ends at s = 36\.36 "
+     r".*overlap by 26\.36 m"),
+    ("geom-gap", "</geometry>", "</geometry>" + SECOND.format(s=40, length=1),
+     ROAD0 + r"planView/geometry\[1\]: attribute 's' is 40, .*leave a gap of 3\.64 m"),
+    ("geom-unknown", LINE, "<clothoid/>", GEOM0 + r": unknown geometry 'clothoid'"),
+    ("spiral-missing", LINE, '<spiral curvStart="0"/>', GEOM0 + r"/spiral: attribute 'curvEnd' is missing"),
+    ("spiral-tight", LINE, '<spiral curvStart="0" curvEnd="500"/>',
+     GEOM0 + r"/spiral: attribute 'curvEnd' is '500' 1/m, a radius of 0\.002 m; a road bends at most 100"),
+    ("arc-tight", '<arc curvature="2.0000000000000000e-3"/>', '<arc curvature="-1e12"/>',
+     r"road\[1\] \(id '1'\): planView/geometry\[1\]/arc: attribute 'curvature' is '-1e12' 1/m"),
+    ("param-poly3-range", LINE,
+     '<paramPoly3 aU="0" bU="36.36" cU="0" dU="0" aV="0" bV="0" cV="0" dV="0" pRange="weird"/>',
+     GEOM0 + r"/paramPoly3: attribute 'pRange' must be one of normalized, arcLength, got 'weird'"),
+    ("no-plan-view", "<planView>", "<planVue>", None),  # needs the closing tag renamed too
+    ("road-length-negative", ROAD_LENGTH, '<road name="Road 0" length="-36.36"',
+     ROAD0 + r"attribute 'length' must be > 0, got '-36.36'"),
+    ("road-length-text", ROAD_LENGTH, '<road name="Road 0" length="abc"',
+     ROAD0 + r"attribute 'length' must be a number, got 'abc'"),
+    ("road-length-mismatch", ROAD_LENGTH, '<road name="Road 0" length="40"',
+     ROAD0 + r"attribute 'length' is '40', but the planView's records end at s = 36\.36"),
+    ("road-id-duplicate", 'length="1.5754999999999998e+2" id="1"', 'length="1.5754999999999998e+2" id="0"',
+     r"road\[1\] \(id '0'\): duplicate road id '0': road\[0\] has it too"),
+    ("section-s-negative", '<laneSection s="0.0000000000000000e+0">', '<laneSection s="-5">',
+     ROAD0 + r"lanes/laneSection\[0\]: attribute 's' must be ≥ 0, got '-5'"),
+    ("section-s-beyond", '<laneSection s="0.0000000000000000e+0">', '<laneSection s="100">',
+     ROAD0 + r"lanes/laneSection\[0\]: attribute 's' is 100, beyond the road's length 36\.36"),
+    ("lane-id-text", '<lane id="3" type="sidewalk"', '<lane id="x" type="sidewalk"',
+     ROAD0 + r"lanes/laneSection\[0\]/left/lane\[0\]: attribute 'id' must be an integer, got 'x'"),
+    ("lane-id-missing", '<lane id="3" type="sidewalk"', '<lane type="sidewalk"',
+     ROAD0 + r"lanes/laneSection\[0\]/left/lane\[0\]: attribute 'id' is missing"),
+    ("lane-id-side", '<lane id="3" type="sidewalk"', '<lane id="-3" type="sidewalk"',
+     ROAD0 + r"lanes/laneSection\[0\]/left/lane\[0\] \(id '-3'\): a lane in <left> has a positive id, "
+     r"got -3"),
+    ("lane-id-twice", '<lane id="2" type="shoulder"', '<lane id="3" type="shoulder"',
+     ROAD0 + r"lanes/laneSection\[0\]/left/lane\[1\]: lane id 3 appears twice in the section"),
+    ("width-negative", WIDTH3, '<width sOffset="0.0000000000000000e+0" a="-4"',
+     LANE3 + r"/width\[0\]: the width a \+ b ds \+ c ds² \+ d ds³ is -4 m at ds = 0 m"),
+    ("width-dips-negative", WIDTH3 + ' b="0.0000000000000000e+0" c="0.0000000000000000e+0"',
+     '<width sOffset="0" a="1" b="-1" c="0.05"',  # least at ds = 10 m: 1 − 10 + 5
+     LANE3 + r"/width\[0\]: the width .* is -4 m at ds = 10 m past its sOffset"),
+    ("width-offset-negative", WIDTH3, '<width sOffset="-1" a="4"',
+     LANE3 + r"/width\[0\]: attribute 'sOffset' must be ≥ 0, got '-1'"),
+    ("width-missing", WIDTH3, '<widthless sOffset="0" a="4"', LANE3 + r": no <width> record"),
+    ("road-mark-offset-text", '<roadMark sOffset="0.0000000000000000e+0" type="none"',
+     '<roadMark sOffset="x" type="none"',
+     LANE3 + r"/roadMark\[0\]: attribute 'sOffset' must be a number, got 'x'"),
+    ("height-text", '<roadMark sOffset="0.0000000000000000e+0" type="none"',
+     '<height sOffset="0" inner="x" outer="0.1"/><roadMark sOffset="0" type="none"',
+     LANE3 + r"/height\[0\]: attribute 'inner' must be a number, got 'x'"),
+    ("lane-link-text", '<predecessor id="-3"/>', '<predecessor id="minus three"/>',
+     LANE3 + r"/link/predecessor: attribute 'id' must be an integer, got 'minus three'"),
+    ("road-link-dangling", PRED0, PRED0.replace('"11"', '"999"'),
+     ROAD0 + r"link/predecessor: attribute 'elementId' is '999', but there is no road '999'"),
+    ("road-link-type", PRED0, PRED0.replace('"road"', '"lane"'),
+     ROAD0 + r"link/predecessor: attribute 'elementType' must be one of road, junction, got 'lane'"),
+    ("road-link-contact-missing", PRED0, PRED0.replace(' contactPoint="start"', ""),
+     ROAD0 + r"link/predecessor: attribute 'contactPoint' is missing"),
+    ("junction-link-dangling", '<successor elementType="junction" elementId="26"/>',
+     '<successor elementType="junction" elementId="999"/>',
+     ROAD0 + r"link/successor: attribute 'elementId' is '999', but there is no junction '999'"),
+    ("connection-road-dangling", 'connectingRoad="27"', 'connectingRoad="999"',
+     CONN0 + r": attribute 'connectingRoad' is '999', but there is no road '999'"),
+    ("connection-road-missing", ' incomingRoad="1"', "", CONN0 + r": attribute 'incomingRoad' is missing"),
+    ("connection-contact", CONTACT0, CONTACT0.replace('"end"', '"middle"'),
+     CONN0 + r": attribute 'contactPoint' must be one of start, end, got 'middle'"),
+    ("lane-link-from-text", '<laneLink from="', '<laneLink from="a" was="',
+     CONN0 + r"/laneLink\[0\]: attribute 'from' must be an integer, got 'a'"),
+    ("lane-link-from-missing", '<laneLink from="', '<laneLink was="',
+     CONN0 + r"/laneLink\[0\]: attribute 'from' is missing"),
+]  # fmt: skip
+
+
+def malformed_town01(tmp_path: Path, old: str, new: str) -> Path:
+    """Town01 with the first ``old`` replaced by ``new``, written to ``tmp_path``."""
+    text = (MAPS / "carla_Town01.xodr").read_text(encoding="utf-8")
+    assert old in text, old
+    bad = tmp_path / "carla_Town01.xodr"
+    bad.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return bad
+
+
+@pytest.mark.parametrize(("old", "new", "words"), [m[1:] for m in MALFORMED], ids=[m[0] for m in MALFORMED])
+def test_a_malformed_record_is_refused_naming_the_file_the_element_and_the_problem(
+    tmp_path: Path, old: str, new: str, words: str | None
+) -> None:
+    bad = malformed_town01(tmp_path, old, new)
+    if words is None:  # no <planView>: rename the closing tag too
+        bad.write_text(
+            bad.read_text(encoding="utf-8").replace("</planView>", "</planVue>", 1), encoding="utf-8"
+        )
+        words = ROAD0 + "no <planView>"
+    with pytest.raises(MapError, match=words):
+        load_opendrive(bad)
+
+
+def test_a_map_within_the_tolerances_loads(tmp_path: Path) -> None:
+    """A record 5 mm after the previous one's end (STATION_TOLERANCE is 5 cm), a road 5 mm longer
+    than its plan view and a width dipping to −0.5 mm (WIDTH_TOLERANCE is 5 cm) are rounding."""
+    gap = '</geometry><geometry s="36.365" x="0" y="0" hdg="0" length="1"><line/></geometry>'
+    bad = malformed_town01(tmp_path, "</geometry>", gap)
+    text = bad.read_text(encoding="utf-8").replace(ROAD_LENGTH, '<road name="Road 0" length="37.37"', 1)
+    bad.write_text(text.replace(WIDTH3, '<width sOffset="0" a="-0.0005"', 1), encoding="utf-8")
+    road = load_opendrive(bad).roads["0"]
+    assert len(road.plan_view.records) == 2 and road.length == 37.37
+
+
+def test_a_setting_that_samples_a_road_too_finely_is_refused_naming_the_road_and_the_setting() -> None:
+    from busplan.maps.xodr_import import MAX_ROAD_SAMPLES, XodrSettings, movement_document
+    from busplan.maps.xodr_routes import turning_movements
+
+    town01 = load_opendrive(MAPS / "carla_Town01.xodr")
+    mv = next(m for m in turning_movements(town01) if m.label() == "0:-1>46:-1>16:-1")
+    words = r"carla_Town01\.xodr: movement 0:-1>46:-1>16:-1: road '0': 36\.36 m sampled every 1e-09 m "
+    words += rf"\(import setting sample\) would be .* more than the {MAX_ROAD_SAMPLES:,}"
+    with pytest.raises(MapError, match=words + r".*set sample to at least 0\.000364 m"):
+        movement_document(town01, mv, XodrSettings(sample=1e-9))
+    with pytest.raises(MapError, match=r"movement 0:-1>46:-1>16:-1: the reference .* reference_step"):
+        movement_document(town01, mv, XodrSettings(reference_step=1e-9))
+
+
+def test_lane_type_settings_must_be_opendrive_lane_types() -> None:
+    from busplan.maps.xodr_import import XodrSettings
+
+    assert XodrSettings().with_overrides({"sweepable": "shoulder,curb,HOV"}).sweepable == (
+        "shoulder",
+        "curb",
+        "HOV",
+    )
+    for bad, words in [
+        (
+            {"sweepable": "bogus_type"},
+            r"--set: sweepable: unknown lane type 'bogus_type'; OpenDRIVE's lane types",
+        ),
+        ({"drivable": "drivng"}, r"drivable: unknown lane type 'drivng'; did you mean 'driving'\?"),
+        ({"sweepable": "none"}, r"sweepable: lane type 'none' gives no region"),
+    ]:
+        with pytest.raises(MapError, match=words):
+            XodrSettings().with_overrides(bad)
+
+
+def test_the_cli_refuses_a_malformed_map_with_exit_2_and_no_traceback(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    bad = malformed_town01(tmp_path, '<laneLink from="', '<laneLink from="a" was="')
+    cmd = [sys.executable, "-m", "busplan.cli"]
+    words = "/laneLink[0]: attribute 'from' must be an integer, got 'a'"
+    for args in (
+        ["routes", str(bad)],
+        ["import-opendrive", str(bad), "--route", "0:-1>46:-1>16:-1", "-o", str(tmp_path / "x.toml")],
+    ):
+        r = subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert (
+            r.stderr.startswith(f"error: {bad}: junction[0] (id '26'): connection[0] (id '0')")
+            and words in r.stderr
+        )
+    assert not (tmp_path / "x.toml").exists()
+    town01 = str(MAPS / "carla_Town01.xodr")
+    r = subprocess.run(
+        [*cmd, "import-opendrive", town01, "--route", "0:-1>46:-1>16:-1", "-o", str(tmp_path / "y.toml"),
+         "--set", "sample=1e-9"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "(import setting sample)" in r.stderr
+    assert not (tmp_path / "y.toml").exists()

@@ -13,7 +13,15 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import fresnel
 
-from busplan.maps.xodr_geometry import GeometryRecordError, PlanView, Record, plan_view
+from busplan.maps.errors import MapError
+from busplan.maps.xodr_geometry import (
+    MAX_CURVATURE,
+    STATION_TOLERANCE,
+    GeometryRecordError,
+    PlanView,
+    Record,
+    plan_view,
+)
 
 MAPS = Path(__file__).resolve().parent / "data" / "maps"
 
@@ -131,3 +139,60 @@ def test_bad_records_name_the_record() -> None:
     )
     with pytest.raises(GeometryRecordError, match="'y' must be finite"):
         plan_view(el)
+
+
+def records(*geometries: str) -> ET.Element:
+    """A ``<planView>`` of the given ``<geometry>`` elements."""
+    return ET.fromstring(f"<planView>{''.join(geometries)}</planView>")
+
+
+def geometry(s: float = 0.0, length: str = "10", shape: str = "<line/>") -> str:
+    return f'<geometry s="{s}" x="0" y="0" hdg="0" length="{length}">{shape}</geometry>'
+
+
+@pytest.mark.parametrize(
+    ("view", "words"),
+    [
+        (records(geometry(length="-60")), r"geometry\[0\]: attribute 'length' must be > 0, got '-60'"),
+        (records(geometry(length="0")), r"geometry\[0\]: attribute 'length' must be > 0, got '0'"),
+        (records(geometry(length="1e12")), r"geometry\[0\]: attribute 'length' must be ≤ 1e\+07, got '1e12'"),
+        (records(geometry(length="inf")), r"geometry\[0\]: attribute 'length' must be finite, got 'inf'"),
+        (records(geometry(s=-5.0)),
+         r"geometry\[0\]: attribute 's' is -5; the first record must start at s = 0"),
+        (records(geometry(), geometry(s=5.0)),
+         r"geometry\[1\]: attribute 's' is 5, but geometry\[0\] ends at s = 10 \(its s \+ length\): "
+         r"the records overlap by 5 m; they must run end to end within 0\.05 m"),
+        (records(geometry(), geometry(s=12.0)), r"geometry\[1\]: .* the records leave a gap of 2 m"),
+        (records(geometry(shape='<arc curvature="-1e12"/>')),
+         r"geometry\[0\]/arc: attribute 'curvature' is '-1e12' 1/m, a radius of 1e-12 m"),
+        (records(geometry(shape='<spiral curvStart="-200" curvEnd="0"/>')),
+         r"geometry\[0\]/spiral: attribute 'curvStart' is '-200' 1/m"),
+        (records(geometry(shape='<poly3 a="0" b="x" c="0" d="0"/>')),
+         r"geometry\[0\]/poly3: attribute 'b' must be a number, got 'x'"),
+        (records(geometry(shape='<paramPoly3 aU="0" bU="1" cU="0" dU="0" aV="0" bV="0" cV="0" dV="0" '
+                                'pRange="weird"/>')),
+         r"geometry\[0\]/paramPoly3: attribute 'pRange' must be one of normalized, arcLength, got 'weird'"),
+        (records(), r"planView: no geometry records"),
+    ],
+)  # fmt: skip
+def test_records_that_cannot_describe_a_road_are_refused_naming_the_record(
+    view: ET.Element, words: str
+) -> None:
+    with pytest.raises(GeometryRecordError, match=words):
+        plan_view(view)
+
+
+def test_records_within_the_tolerances_are_read() -> None:
+    """A record starting half the station tolerance after the previous one's end, and an arc and a
+    spiral at the curvature bound, are a valid reference line; the error is a MapError."""
+    view = plan_view(
+        records(
+            geometry(length="10"),
+            geometry(s=10.0 + STATION_TOLERANCE / 2, shape=f'<arc curvature="{MAX_CURVATURE}"/>'),
+            geometry(
+                s=20.0 + STATION_TOLERANCE / 2, shape=f'<spiral curvStart="-{MAX_CURVATURE}" curvEnd="0"/>'
+            ),
+        )
+    )
+    assert len(view.records) == 3 and view.length == pytest.approx(30.0 + STATION_TOLERANCE / 2)
+    assert issubclass(GeometryRecordError, MapError)

@@ -351,6 +351,8 @@ def import_opendrive(
         if not (math.isfinite(kerb_strip) and kerb_strip >= 0):
             fail(f"--kerb-strip: expected a width in metres ≥ 0, got {kerb_strip}")
         _check_import_outputs(map_file, output, None)
+        # the settings first: a typo in --set is reported before a large map is read
+        cfg = XodrSettings(kerb_strip=kerb_strip).with_overrides(parse_overrides(settings))
         odr = load_opendrive(map_file)
         found = [m for m in turning_movements(odr) if m.label() == route.strip()]
         if not found:
@@ -363,7 +365,6 @@ def import_opendrive(
         check_output_path(out, map_file)
         if output is None:
             check_default_scenario_path(out)
-        cfg = XodrSettings(kerb_strip=kerb_strip).with_overrides(parse_overrides(settings))
         doc = movement_document(odr, mv, cfg, preset=vehicle)
         options = f"--route '{mv.label()}'" + (f" --kerb-strip {kerb_strip:g}" if kerb_strip != 1.0 else "")
         options += f" --vehicle {vehicle}" if vehicle != "citybus-12m" else ""

@@ -86,13 +86,15 @@ def usable_span(
     *,
     step: float = 0.5,
     max_cut: float = MAX_CUT,
+    widen: str = "make the lanes beside it drivable (--adjacent)",
 ) -> tuple[float, float]:
     """(s_start, s_end) [m]: the first station where the bus fits with its rear axle on the
     reference, and the last station where its front overhang fits (module docstring).
 
     Raises :class:`MapError` if no start and end at least a bus length apart exist within
     ``max_cut`` [m] of the reference's ends (cutting more would drop the part of the route that
-    matters, typically the turn)."""
+    matters, typically the turn); ``widen`` ends the message: how the caller's map reader widens
+    the drivable space."""
     front = bus.wheelbase + bus.front_overhang
     length = path.length
 
@@ -108,8 +110,7 @@ def usable_span(
         raise MapError(
             f"the bus ({bus.length:.1f} m × {bus.width:.2f} m) does not fit aligned with the reference "
             f"anywhere in the route's first {max_cut:g} m with its wheels in the drivable lanelets (the "
-            "lane is too narrow or curved there); start the route a lanelet earlier, or make the lanes "
-            "beside it drivable (--adjacent)"
+            f"lane is too narrow or curved there); start the route a lanelet earlier, or {widen}"
         )
     end = None
     for s in length - stations:
@@ -135,12 +136,14 @@ def cut_to_span(
     spacing: float,
     *,
     ahead: float = 0.0,
+    widen: str = "make the lanes beside it drivable (--adjacent)",
 ) -> tuple[NDArray[np.float64] | None, float, float]:
     """The reference cut to its :func:`usable_span`: its points every ≤ ``spacing`` [m] between the
     span's start plus ``ahead`` [m] (a vehicle whose planning point lies that far ahead of the rear
     axle that ``bus`` stands for) and its end (None when that is the whole path), and the span
-    (s_start, s_end) [m]. Raises :class:`MapError` as :func:`usable_span` does."""
-    s0, s1 = usable_span(path, bus, allowed, drivable)
+    (s_start, s_end) [m]. Raises :class:`MapError` as :func:`usable_span` does (``widen``: its
+    message's advice)."""
+    s0, s1 = usable_span(path, bus, allowed, drivable, widen=widen)
     start = s0 + ahead
     if start + bus.front_overhang >= s1:
         raise MapError(f"the route is too short for the bus: it fits from s = {s0:.1f} m to {s1:.1f} m only")

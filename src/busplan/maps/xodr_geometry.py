@@ -19,6 +19,11 @@ own local frame (u along h₀, v to the left) at the distance l = s − s₀ alo
 
 The global point is (x₀, y₀) + R(h₀)(u, v), its heading h₀ plus the local one. Stations beyond the
 last record continue on its end tangent.
+
+:func:`plan_view` refuses records that cannot describe a road (:class:`GeometryRecordError`): every
+number must be finite, a length in (0, :data:`MAX_LENGTH`], an arc's or a spiral's curvature at most
+:data:`MAX_CURVATURE` in magnitude, and the records must run end to end from s = 0: each starts where the one
+before ends (s + length) within :data:`STATION_TOLERANCE`.
 """
 
 from __future__ import annotations
@@ -31,6 +36,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import fresnel
 
+from busplan.maps.xodr_attributes import RecordError, number, text
+
 FloatArray = NDArray[np.float64]
 Kind = Literal["line", "arc", "spiral", "poly3", "paramPoly3"]
 
@@ -39,8 +46,26 @@ _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 _GL_X, _GL_W = 0.5 * (_GL_X + 1.0), 0.5 * _GL_W
 
 
-class GeometryRecordError(ValueError):
-    """A plan-view record that cannot be evaluated (an unknown kind, a missing or bad parameter)."""
+#: A plan-view record that cannot be read: an unknown kind, a missing or bad parameter, or records
+#: that do not run end to end. The same class as every OpenDRIVE record error (a :class:`MapError`).
+GeometryRecordError = RecordError
+
+#: How far [m] a record may start from where the previous one ends (its s + length), and the first
+#: from s = 0: 5 cm. Map writers carry stations at full precision (both CARLA test maps agree to
+#: 3e-14 m); 5 cm leaves room for files written with rounded stations and still refuses records
+#: that overlap or leave gaps, which would place the road's stations on the wrong record.
+STATION_TOLERANCE = 0.05
+
+#: The largest curvature [1/m] an arc or a spiral may have: 100 1/m, a radius of 1 cm. No road,
+#: kerb or sidewalk corner bends that tightly (the tightest record of both CARLA test maps is
+#: 0.245 1/m, radius 4.1 m), so a larger value is an error in the map (a −1e12 typed for −1e−2),
+#: while the tight corners of real maps' sidewalk and parking roads, which the map reader also
+#: reads, still load.
+MAX_CURVATURE = 100.0
+
+#: The longest record or road [m]: 10,000 km, a quarter of the Earth's circumference. Longer is an
+#: error in the map.
+MAX_LENGTH = 1e7
 
 
 @dataclass(frozen=True)
@@ -170,35 +195,66 @@ _PARAMS: dict[str, tuple[str, ...]] = {
     "paramPoly3": ("aU", "bU", "cU", "dU", "aV", "bV", "cV", "dV"),
 }
 
+#: The parameters that are curvatures [1/m] (bounded by MAX_CURVATURE), and paramPoly3's ranges.
+_CURVATURES = frozenset({"curvature", "curvStart", "curvEnd"})
+_P_RANGES = ("normalized", "arcLength")
+
 
 def plan_view(element: Any) -> PlanView:
-    """The :class:`PlanView` of a ``<planView>`` XML element (xml.etree); :class:`GeometryRecordError`
-    naming the record for an unknown kind or a missing or non-finite number."""
-    records = []
-    for i, g in enumerate(element.findall("geometry")):
-        where = f"planView/geometry[{i}]"
-        kids = list(g)
-        if not kids or kids[0].tag not in _PARAMS:
-            tag = kids[0].tag if kids else "(none)"
-            raise GeometryRecordError(f"{where}: unknown geometry {tag!r}; known: {', '.join(_PARAMS)}")
-        kind: Kind = kids[0].tag
-        s0, x0, y0, h0, length = (_number(g, key, where) for key in ("s", "x", "y", "hdg", "length"))
-        params = tuple(_number(kids[0], key, f"{where}/{kind}") for key in _PARAMS[kind])
-        if kind == "paramPoly3":
-            params += (0.0 if kids[0].get("pRange", "normalized") == "arcLength" else 1.0,)
-        records.append(Record(s0, x0, y0, h0, length, kind, params))
+    """The :class:`PlanView` of a ``<planView>`` XML element (xml.etree).
+
+    Guarantees at least one record. Every number is finite, every length in (0, MAX_LENGTH], each
+    arc's or spiral's curvature within ±MAX_CURVATURE, a paramPoly3's pRange normalized or arcLength,
+    and the records run end to end from s = 0 within STATION_TOLERANCE. Anything else raises
+    :class:`GeometryRecordError` naming the record (``planView/geometry[i]``), the attribute and the
+    value found."""
+    records = [_record(g, f"planView/geometry[{i}]") for i, g in enumerate(element.findall("geometry"))]
     if not records:
         raise GeometryRecordError("planView: no geometry records")
+    _check_end_to_end(records)
     return PlanView(tuple(records))
 
 
-def _number(element: Any, key: str, where: str) -> float:
-    """``element``'s attribute ``key`` as a finite float, else :class:`GeometryRecordError`."""
-    raw = element.get(key)
-    try:
-        value = float(raw)
-    except (TypeError, ValueError):
-        raise GeometryRecordError(f"{where}: attribute {key!r} must be a number, got {raw!r}") from None
-    if not math.isfinite(value):
-        raise GeometryRecordError(f"{where}: attribute {key!r} must be finite, got {raw!r}")
+def _record(g: Any, where: str) -> Record:
+    """One ``<geometry>`` element as a :class:`Record`, its numbers checked as :func:`plan_view` says."""
+    kids = list(g)
+    if not kids or kids[0].tag not in _PARAMS:
+        tag = kids[0].tag if kids else "(none)"
+        raise GeometryRecordError(f"{where}: unknown geometry {tag!r}; known: {', '.join(_PARAMS)}")
+    kind: Kind = kids[0].tag
+    s0, x0, y0, h0 = (number(g, key, where) for key in ("s", "x", "y", "hdg"))
+    length = number(g, "length", where, positive=True, maximum=MAX_LENGTH)
+    params = tuple(_parameter(kids[0], key, f"{where}/{kind}") for key in _PARAMS[kind])
+    if kind == "paramPoly3":
+        p_range = text(kids[0], "pRange", f"{where}/{kind}", default="normalized", choices=_P_RANGES)
+        params += (0.0 if p_range == "arcLength" else 1.0,)
+    return Record(s0, x0, y0, h0, length, kind, params)
+
+
+def _parameter(element: Any, key: str, where: str) -> float:
+    """A geometry's parameter: a finite number. A curvature must lie within ±MAX_CURVATURE."""
+    value = number(element, key, where)
+    if key in _CURVATURES and abs(value) > MAX_CURVATURE:
+        raise GeometryRecordError(
+            f"{where}: attribute {key!r} is {element.get(key)!r} 1/m, a radius of {1.0 / abs(value):.3g} m; "
+            f"a road bends at most {MAX_CURVATURE:g} 1/m (radius {1.0 / MAX_CURVATURE:g} m)"
+        )
     return value
+
+
+def _check_end_to_end(records: list[Record]) -> None:
+    """Refuse records that do not run end to end from s = 0 within :data:`STATION_TOLERANCE`: a
+    :class:`GeometryRecordError` naming the record, its s and where it should start."""
+    end = 0.0
+    for i, r in enumerate(records):
+        step = r.s - end
+        if abs(step) > STATION_TOLERANCE:
+            where = f"planView/geometry[{i}]: attribute 's' is {r.s:g}"
+            if i == 0:
+                raise GeometryRecordError(f"{where}; the first record must start at s = 0")
+            what = f"overlap by {-step:g} m" if step < 0 else f"leave a gap of {step:g} m"
+            raise GeometryRecordError(
+                f"{where}, but geometry[{i - 1}] ends at s = {end:g} (its s + length): the records {what}; "
+                f"they must run end to end within {STATION_TOLERANCE:g} m"
+            )
+        end = r.s + r.length

@@ -15,6 +15,10 @@
   they stay drivable (unlabelled space is obstacle anyway); every other type (median, restricted,
   unknown) obstacle; the gaps between a junction's lanes (:func:`junction_gaps`)
   ``junction_gaps``. Binary labelling is the planner's ``sweepable_is_obstacle``.
+
+A road is sampled at most :data:`MAX_ROAD_SAMPLES` times (its length / ``sample``), and the
+reference at most as often (its length / a quarter of ``reference_step``). A setting that would
+give more raises :class:`MapError` naming the road and the setting, before anything is allocated.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
+from difflib import get_close_matches
 from typing import Any
 
 import numpy as np
@@ -46,6 +51,25 @@ DRIVABLE_LANES = ("driving",)
 SWEEPABLE_LANES = ("shoulder", "parking", "biking", "border")
 
 
+#: The lane types of OpenDRIVE 1.4 to 1.8 (its e_laneType), which ``drivable`` and ``sweepable``
+#: may name. ``sidewalk`` is labelled by the kerb settings and ``none`` gives no region, so neither
+#: may be named.
+LANE_TYPES = (
+    "shoulder", "border", "driving", "stop", "none", "restricted", "parking", "median", "biking",
+    "sidewalk", "curb", "exit", "entry", "onRamp", "offRamp", "connectingRamp", "bidirectional",
+    "special1", "special2", "special3", "roadWorks", "tram", "rail", "bus", "taxi", "HOV", "mwyEntry",
+    "mwyExit", "walking", "slipLane",
+)  # fmt: skip
+
+#: The most points one road's lane edges may be sampled at (length / ``sample``), and the raw
+#: reference (length / (``reference_step`` / 4)): 100,000, a 50 km road at the default 0.5 m.
+#: The longest road of the CARLA test maps (309 m) gives 618. This bounds memory (a few MB per
+#: road) and time, since a road's lane boundaries are evaluated station by station.
+MAX_ROAD_SAMPLES = 100_000
+
+#: Spacing [m] of the points that decide whether a road lies within ``window`` of the route.
+WINDOW_STEP = 2.0
+
 #: What the gaps of a junction may be labelled.
 GAP_LABELS = ("sweepable", "drivable", "obstacle", "unlabelled")
 _POSITIVE = ("gap_width", "approach", "depart", "window", "sample", "reference_step", "smoothing")
@@ -55,7 +79,8 @@ _POSITIVE = ("gap_width", "approach", "depart", "window", "sample", "reference_s
 class XodrSettings:
     """How an OpenDRIVE movement becomes a scenario (docs/maps.md has the table).
 
-    drivable: lane types labelled drivable (default driving).
+    drivable: lane types labelled drivable (default driving); this and ``sweepable`` name OpenDRIVE
+        lane types (:data:`LANE_TYPES`), not ``none`` or ``sidewalk``.
     sweepable: lane types labelled sweepable: flat, the wheels stay out, the overhangs may pass
         (default shoulder, parking, biking, border).
     kerb_strip: width [m] of the sweepable strip of a sidewalk beyond each low kerb; the rest of the
@@ -71,7 +96,8 @@ class XodrSettings:
     gap_width: seams between lanes up to this wide [m] are closed before the gaps are found (1.0).
     approach / depart: lane length before and after the junction in the reference [m] (default 40).
     window: roads within this distance of the route give regions [m] (default 30).
-    sample: spacing of the lane edges' points [m] (default 0.5).
+    sample: spacing of the lane edges' points [m] (default 0.5); a road may give at most
+        :data:`MAX_ROAD_SAMPLES` of them.
     reference_step, smoothing, max_reference_curvature: as for the Lanelet2 import (1.0 m, 3.0 m,
         0.3 1/m).
     """
@@ -92,8 +118,9 @@ class XodrSettings:
     max_reference_curvature: float = 0.3
 
     def __post_init__(self) -> None:
-        """Lengths positive (``kerb_strip``, ``max_kerb_height`` ≥ 0), the curvature in (0, 1] 1/m, no
-        lane type both drivable and sweepable; the first violation raises :class:`MapError`."""
+        """Lengths positive (``kerb_strip``, ``max_kerb_height`` ≥ 0), the curvature in (0, 1] 1/m, lane
+        types OpenDRIVE's (not none or sidewalk), none both drivable and sweepable; the first violation
+        raises :class:`MapError`."""
         for name, least in [(n, 0.0) for n in _POSITIVE] + [("kerb_strip", None), ("max_kerb_height", None)]:
             value = getattr(self, name)
             ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
@@ -109,6 +136,8 @@ class XodrSettings:
             raise MapError(
                 f"junction_gaps must be one of {', '.join(GAP_LABELS)}, got {self.junction_gaps!r}"
             )
+        for name in ("drivable", "sweepable"):
+            _check_lane_types(name, getattr(self, name))
         both = set(self.drivable) & set(self.sweepable)
         if both:
             raise MapError(f"lane types cannot be both drivable and sweepable: {', '.join(sorted(both))}")
@@ -142,9 +171,64 @@ class XodrSettings:
             raise MapError(f"{source}: {exc}") from None
 
 
+def _check_lane_types(name: str, types: tuple[str, ...]) -> None:
+    """Refuse a lane type that OpenDRIVE does not define (:data:`LANE_TYPES`), or ``none``, which
+    gives no region: :class:`MapError` naming the setting, the type and, when one is close, the type
+    meant. (``sidewalk`` is refused by the caller, with its own reason.)"""
+    for t in types:
+        if t == "none":
+            raise MapError(f"{name}: lane type 'none' gives no region (OpenDRIVE's space without content)")
+        if t not in LANE_TYPES:
+            close = get_close_matches(t, LANE_TYPES, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise MapError(
+                f"{name}: unknown lane type {t!r}; {hint}OpenDRIVE's lane types are {', '.join(LANE_TYPES)}"
+            )
+
+
+def _sample_count(road: Road, span: float, step: float) -> int:
+    """The number of intervals of at most ``step`` [m] (the setting ``sample``) in ``span`` [m] of
+    ``road``, at least 1. Guarantees at most :data:`MAX_ROAD_SAMPLES`; more raises :class:`MapError`
+    naming the road, the setting and the least value that would do."""
+    n = max(math.ceil(abs(span) / step), 1)
+    if n > MAX_ROAD_SAMPLES:
+        least = abs(span) / MAX_ROAD_SAMPLES
+        raise MapError(
+            f"road {road.id!r}: {abs(span):g} m sampled every {step:g} m (import setting sample) would "
+            f"be {n:,} points, more than the {MAX_ROAD_SAMPLES:,} a road may give; "
+            f"set sample to at least {least:.3g} m"
+        )
+    return n
+
+
 def _stations(road: Road, s_from: float, s_to: float, step: float) -> FloatArray:
-    n = max(math.ceil(abs(s_to - s_from) / step), 1)
+    """Stations [m] from ``s_from`` to ``s_to`` at most ``step`` (the setting ``sample``) apart, ends
+    included; at most MAX_ROAD_SAMPLES + 1 of them (:func:`_sample_count`)."""
+    n = _sample_count(road, s_to - s_from, step)
     return np.asarray(np.linspace(s_from, s_to, n + 1), dtype=float)
+
+
+def _window_stations(road: Road) -> FloatArray:
+    """Stations [m] along the whole road every WINDOW_STEP, or further apart on a road so long that
+    there would be more than MAX_ROAD_SAMPLES of them (no setting to blame: a road near enough to the
+    route is sampled at ``sample`` anyway, and that is checked)."""
+    n = min(max(math.ceil(road.length / WINDOW_STEP), 1), MAX_ROAD_SAMPLES)
+    return np.asarray(np.linspace(0.0, road.length, n + 1), dtype=float)
+
+
+def _check_reference_sampling(lines: list[FloatArray], step: float) -> None:
+    """Refuse a reference of the joined ``lines`` that, resampled every ``step`` / 4 [m] (as
+    :func:`busplan.maps.reference.reference_points` does), would have more than MAX_ROAD_SAMPLES
+    points: :class:`MapError` naming the setting reference_step and the least value that would do."""
+    length = sum(float(np.sum(np.hypot(*np.diff(line, axis=0).T))) for line in lines if len(line) > 1)
+    n = math.ceil(length / (step / 4.0))
+    if n > MAX_ROAD_SAMPLES:
+        least = 4.0 * length / MAX_ROAD_SAMPLES
+        raise MapError(
+            f"the reference ({length:.1f} m) resampled every {step / 4.0:g} m (a quarter of the import "
+            f"setting reference_step = {step:g} m) would be {n:,} points, more than {MAX_ROAD_SAMPLES:,}; "
+            f"set reference_step to at least {least:.3g} m"
+        )
 
 
 def lane_centre(road: Road, lane: int, s: FloatArray) -> FloatArray:
@@ -178,8 +262,10 @@ def lane_polygons(
     road: Road, cfg: XodrSettings, route: frozenset[tuple[str, int]] = frozenset()
 ) -> list[tuple[str, str, Any]]:
     """(label, name, polygon) of every lane of ``road`` (module docstring); a drivable lane not in
-    ``route`` (road id, lane id) is labelled ``cfg.other_lanes``."""
+    ``route`` (road id, lane id) is labelled ``cfg.other_lanes``. :class:`MapError` naming the road
+    and the setting when ``cfg.sample`` would sample the road more than MAX_ROAD_SAMPLES times."""
     out: list[tuple[str, str, Any]] = []
+    _sample_count(road, road.length, cfg.sample)
     for k, sec in enumerate(road.sections):
         end = road.sections[k + 1].s if k + 1 < len(road.sections) else road.length
         s = _stations(road, sec.s, end, cfg.sample)
@@ -315,7 +401,11 @@ def movement_document(
 ) -> dict[str, Any]:
     """The scenario document of movement ``mv``; :class:`MapError` when it is not a valid scenario."""
     cfg = cfg or XodrSettings()
-    lines = movement_lines(odr, mv, cfg)
+    try:
+        lines = movement_lines(odr, mv, cfg)
+        _check_reference_sampling(lines, cfg.reference_step)
+    except MapError as exc:
+        raise MapError(f"{odr.source}: movement {mv.label()}: {exc}") from None
     points, sigma = reference_points(
         lines, step=cfg.reference_step, sigma=cfg.smoothing, max_curvature=cfg.max_reference_curvature
     )
@@ -327,10 +417,13 @@ def movement_document(
     pieces = []
     hulls: dict[str, list[Any]] = {}
     for road in odr.roads.values():
-        x, y, _ = road.plan_view.evaluate(np.linspace(0.0, road.length, math.ceil(road.length / 2.0) + 1))
+        x, y, _ = road.plan_view.evaluate(_window_stations(road))
         if float(shapely.distance(route, shapely.MultiPoint(np.column_stack([x, y])))) > cfg.window:
             continue
-        lanes = lane_polygons(road, cfg, frozenset((mv.incoming, mv.connecting, mv.outgoing)))
+        try:
+            lanes = lane_polygons(road, cfg, frozenset((mv.incoming, mv.connecting, mv.outgoing)))
+        except MapError as exc:
+            raise MapError(f"{odr.source}: {exc}") from None
         pieces += lanes
         if road.junction != "-1":
             hulls.setdefault(road.junction, []).extend(g for _, _, g in lanes)
@@ -349,7 +442,10 @@ def movement_document(
     except VehicleError as exc:
         raise MapError(f"--vehicle: {exc}") from None
     try:
-        cut, _, _ = cut_to_span(path, _aligned(vehicle), allowed, drivable, cfg.reference_step)
+        cut, _, _ = cut_to_span(
+            path, _aligned(vehicle), allowed, drivable, cfg.reference_step,
+            widen="label more lane types drivable or sweepable (--set drivable=... or sweepable=...)",
+        )  # fmt: skip
     except MapError as exc:
         raise MapError(f"{odr.source}: movement {mv.label()}: {exc}") from None
     regions = [
