@@ -26,17 +26,11 @@ def report_command(
     """Write a plan's swept-path report: one HTML file that works offline (docs/report.md).
 
     Exit 0 written, 2 invalid input (the scenario, the plan file, the output path)."""
-    from busplan.io.files import read_json
-    from busplan.io.plan_file import read_plan_path
-    from busplan.planning.plan import PLAN_FORMAT
+    from busplan.io.plan_file import read_plan
     from busplan.viz.report import write_report
 
     with user_errors():
         check_report_path(output, scenario, plan_file)
         sc = load_for(scenario, vehicle)
-        data = read_json(plan_file)
-        path = data.get("path") if isinstance(data, dict) else None
-        if not (isinstance(path, dict) and path.get("x") == [] and data.get("format") == PLAN_FORMAT):
-            read_plan_path(plan_file)  # the format and the path's fields, checked with clear errors
-        write_report(output, sc, data)
+        write_report(output, sc, read_plan(plan_file))  # checked: the file, the field, the problem
     typer.echo(f"wrote {output}")

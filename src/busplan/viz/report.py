@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from busplan.core.errors import BusplanError
 from busplan.core.vehicle import ArticulatedBus
 from busplan.io.envelopes import envelopes, outlines
+from busplan.io.plan_file import PlanFile, as_plan
 from busplan.world.labels import Label
 from busplan.world.scenario import Scenario
 from busplan.world.space import labelled_space
@@ -61,18 +62,20 @@ def _geojson(geom: Any) -> dict[str, Any]:
 
 class ReportData:
     """What the page shows, computed from a scenario and a plan file's content (``plan``, format
-    busplan-plan/1): the poses, the envelopes, the per-station figures and the footprints."""
+    busplan-plan/1, checked by :func:`busplan.io.plan_file.check_plan` unless it is a
+    :class:`~busplan.io.plan_file.PlanFile` already): the poses, the envelopes, the per-station
+    figures and the footprints."""
 
-    def __init__(self, scenario: Scenario, plan: dict[str, Any]) -> None:
-        p = plan["path"]
-        self.scenario, self.plan = scenario, plan
-        self.s = np.asarray(p["s"], dtype=float)
-        self.x, self.y, self.h = (np.asarray(p[k], dtype=float) for k in ("x", "y", "heading"))
-        phi = p.get("articulation_angle")
-        self.phi = np.asarray(phi, dtype=float) if phi else np.zeros(len(self.x))
-        self.curvature = np.asarray(p["curvature"], dtype=float)
-        self.e_y = np.asarray(p["lateral_offset"], dtype=float)
-        self.e_psi = np.asarray(p["heading_error"], dtype=float)
+    def __init__(self, scenario: Scenario, plan: PlanFile | dict[str, Any]) -> None:
+        checked = as_plan(plan)
+        p = checked.path
+        self.scenario, self.plan = scenario, checked
+        self.s = p.s
+        self.x, self.y, self.h = p.x, p.y, p.heading
+        self.phi = p.articulation_angle if p.articulation_angle is not None else np.zeros(len(self.x))
+        self.curvature = p.curvature
+        self.e_y = p.lateral_offset
+        self.e_psi = p.heading_error
         space = labelled_space(scenario.regions)
         self.drivable = space.drivable
         self.allowed = space.allowed
@@ -125,9 +128,11 @@ class ReportData:
         }
 
 
-def report_html(scenario: Scenario, plan: dict[str, Any], *, command: str | None = None) -> str:
-    """The report page of ``plan`` (a plan file's content) over ``scenario`` (module docstring).
-    Raises :class:`BusplanError` when Bokeh is not installed."""
+def report_html(scenario: Scenario, plan: PlanFile | dict[str, Any], *, command: str | None = None) -> str:
+    """The report page of ``plan`` (a plan file's content, checked as :class:`ReportData` says) over
+    ``scenario`` (module docstring). Raises :class:`BusplanError` when Bokeh is not installed, and
+    :class:`~busplan.core.errors.InputFileError` naming the field when ``plan`` is malformed."""
+    checked = as_plan(plan)
     try:
         import bokeh  # noqa: F401
     except ImportError:
@@ -135,10 +140,10 @@ def report_html(scenario: Scenario, plan: dict[str, Any], *, command: str | None
     from bokeh.embed import file_html
     from bokeh.resources import INLINE
 
-    return file_html(_layout(scenario, plan, command), INLINE, title=f"busplan report: {scenario.name}")
+    return file_html(_layout(scenario, checked, command), INLINE, title=f"busplan report: {scenario.name}")
 
 
-def _layout(scenario: Scenario, plan: dict[str, Any], command: str | None) -> Any:
+def _layout(scenario: Scenario, plan: PlanFile, command: str | None) -> Any:
     from bokeh.layouts import column, row
     from bokeh.models import ColumnDataSource, CustomJS, HoverTool
     from bokeh.models.annotations import ScaleBar, Span
@@ -146,7 +151,7 @@ def _layout(scenario: Scenario, plan: dict[str, Any], command: str | None) -> An
     from bokeh.models.widgets import Button, CheckboxGroup, Div, Slider
     from bokeh.plotting import figure
 
-    data = ReportData(scenario, plan) if plan["path"]["x"] else None
+    data = ReportData(scenario, plan) if len(plan.path) else None
     header = Div(text=_header(scenario, plan, command), name="header", sizing_mode="stretch_width")
     fig = figure(
         match_aspect=True,
@@ -232,10 +237,10 @@ def _layout(scenario: Scenario, plan: dict[str, Any], command: str | None) -> An
                 ],
             )
         )
-        for k, it in enumerate(plan.get("iterates", [])):
+        for k, it in enumerate(plan.iterates):
             layers[f"SQP iterate {k + 1}"] = fig.line(
-                it["x"],
-                it["y"],
+                it.x,
+                it.y,
                 color="#7f7f7f",
                 line_width=1,
                 alpha=0.7,
@@ -374,23 +379,27 @@ def _fmt(v: Any, unit: str, digits: int = 3) -> str:
     return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{digits}f} {unit}"
 
 
-def _header(scenario: Scenario, plan: dict[str, Any], command: str | None) -> str:
+def _header(scenario: Scenario, plan: PlanFile, command: str | None) -> str:
     from html import escape
 
-    v = plan.get("verdict") or {}
+    v = plan.verdict
     bus = scenario.bus
     kind = "articulated" if isinstance(bus, ArticulatedBus) else "rigid"
+
+    def figure(name: str) -> float | None:
+        return None if v is None else getattr(v, name)
+
     figures = (
-        f"clearance {_fmt(v.get('min_clearance'), 'm')} · "
-        f"max body exit {_fmt(v.get('max_overhang_exit'), 'm')} · "
-        f"swept outside drivable {_fmt(v.get('swept_area_outside_drivable'), 'm²', 2)} · "
-        f"penetration {_fmt(v.get('penetration'), 'm')} · wheel exit {_fmt(v.get('wheel_exit'), 'm')}"
+        f"clearance {_fmt(figure('min_clearance'), 'm')} · "
+        f"max body exit {_fmt(figure('max_overhang_exit'), 'm')} · "
+        f"swept outside drivable {_fmt(figure('swept_area_outside_drivable'), 'm²', 2)} · "
+        f"penetration {_fmt(figure('penetration'), 'm')} · wheel exit {_fmt(figure('wheel_exit'), 'm')}"
     )
-    made = plan.get("command") or command
+    made = plan.command or command
     return (
         f"<h2 style='margin:4px 0'>{escape(scenario.name)}: "
-        f"<span id='status'>{escape(str(plan['status']))}</span></h2>"
-        f"<div>{escape(str(plan['message']))}</div>"
+        f"<span id='status'>{escape(plan.status.value)}</span></h2>"
+        f"<div>{escape(plan.message)}</div>"
         f"<div>vehicle {escape(bus.name)} ({kind}, {bus.length:.2f} m × {bus.width:.2f} m) · "
         f"judge: {figures}</div>"
         "<div style='color:#555'>regions: drivable green, sweepable yellow, obstacle red; unlabelled space "
@@ -440,9 +449,12 @@ document.body.appendChild(a); a.click(); a.remove();
 """
 
 
-def write_report(path: Any, scenario: Scenario, plan: dict[str, Any], *, command: str | None = None) -> None:
-    """Write the report page of ``plan`` over ``scenario`` to ``path`` (atomically). Raises
-    :class:`BusplanError` when Bokeh is not installed."""
+def write_report(
+    path: Any, scenario: Scenario, plan: PlanFile | dict[str, Any], *, command: str | None = None
+) -> None:
+    """Write the report page of ``plan`` (a :class:`~busplan.io.plan_file.PlanFile`, or a plan
+    file's content, checked first) over ``scenario`` to ``path`` (atomically). Raises
+    :class:`BusplanError` when Bokeh is not installed or ``plan`` is malformed."""
     from busplan.io.files import atomic_write
 
     text = report_html(scenario, plan, command=command).encode("utf-8")
