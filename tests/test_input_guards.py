@@ -254,3 +254,12 @@ def test_a_refused_survey_leaves_no_directory(tmp_path: Path, options: list[str]
     code, err = _cli("survey", town, "--out", out, *options)
     assert code == 2 and message in err
     assert not out.exists()
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")
+@pytest.mark.parametrize("suffix", [".osm", ".xodr"])
+def test_a_map_that_is_a_fifo_is_refused(tmp_path: Path, suffix: str) -> None:
+    fifo = tmp_path / f"map{suffix}"
+    os.mkfifo(fifo)
+    code, err = _cli("routes", fifo)
+    assert code == 2 and f"map{suffix}: is a FIFO" in err

@@ -41,6 +41,7 @@ from shapely.geometry.base import BaseGeometry
 
 from busplan.core.errors import GeometryError, InputFileError, ScenarioError
 from busplan.core.geometry import ReferencePath
+from busplan.core.input_files import regular_file
 from busplan.core.vehicle import Bus
 from busplan.maps.errors import INSTALL_HINT, MapError, MissingDependencyError
 from busplan.maps.labelling import (
@@ -133,11 +134,7 @@ class Lanelet2Map:
         has passed it (see :func:`_read_map`). Raises :class:`InputFileError` (missing file),
         :class:`MapError` (malformed OSM XML, naming the element; a node the projection drops; not a
         Lanelet2 map; no lanelets), :class:`MissingDependencyError` (no lanelet2)."""
-        p = Path(path)
-        if not p.exists():
-            raise InputFileError(f"{p}: no such file")
-        if p.is_dir():
-            raise InputFileError(f"{p}: is a directory, not a map file")
+        p = regular_file(path, "a map file")
         if not os.access(p, os.R_OK):
             raise InputFileError(f"{p}: permission denied (cannot read the file)")
         ImportSettings(origin=origin)  # validates the origin

@@ -24,12 +24,13 @@ import os
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from busplan.core.errors import InputFileError
+from busplan.core.input_files import regular_file
 from busplan.maps.errors import MapError
 from busplan.maps.xodr_attributes import RecordError, integer, number, optional_text, text
 from busplan.maps.xodr_geometry import MAX_LENGTH, STATION_TOLERANCE, PlanView, plan_view
@@ -200,8 +201,10 @@ def load_opendrive(path: str | os.PathLike[str]) -> OpenDriveMap:
     negative sOffset, a repeated road or junction id, and a reference to a road or junction that is
     not in the file."""
     file = str(path)
-    if not Path(path).is_file():
-        raise MapError(f"{file}: no such file")
+    try:
+        regular_file(path, "an OpenDRIVE file")
+    except InputFileError as exc:  # this reader's callers catch MapError for every unreadable map
+        raise MapError(str(exc)) from None
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
