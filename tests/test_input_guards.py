@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -144,10 +145,10 @@ def test_a_smoothing_spacing_that_needs_too_many_knots_names_the_spacing(tmp_pat
 def test_spacings_that_cut_the_road_into_too_many_pieces_are_refused_naming_the_setting() -> None:
     cfg = PlannerSettings()
     check_sizes(cfg, 2000.0)  # a 2 km road at the defaults holds
-    with pytest.raises(SettingsError, match=r"step = 1e-06 m cuts the 100.0 m reference into 1e\+08 pieces"):
-        check_sizes(PlannerSettings(step=1e-6), 100.0)
+    with pytest.raises(SettingsError, match=r"step = 0.001 m cuts the 200.0 m reference into 2e\+05 pieces"):
+        check_sizes(PlannerSettings(step=0.001), 200.0)
     with pytest.raises(SettingsError, match="judge_spacing"):
-        check_sizes(PlannerSettings(judge_spacing=1e-9), 100.0)
+        check_sizes(PlannerSettings(judge_spacing=0.001), 5000.0)
 
 
 def test_point_counts_have_an_upper_bound() -> None:
@@ -159,7 +160,9 @@ def test_point_counts_have_an_upper_bound() -> None:
 def test_the_command_line_refuses_a_tiny_step_before_planning(tmp_path: Path) -> None:
     out = tmp_path / "p.json"
     code, err = _cli("plan", EXAMPLE, "--set", "step=1e-12", "-o", out)
-    assert code == 2 and "planner setting step = 1e-12 m" in err and not out.exists()
+    assert (
+        code == 2 and "planner setting step must be from 0.001 to 10 m, got 1e-12" in err and not out.exists()
+    )
 
 
 def test_an_online_window_shorter_than_the_least_window_is_refused() -> None:
@@ -263,3 +266,53 @@ def test_a_map_that_is_a_fifo_is_refused(tmp_path: Path, suffix: str) -> None:
     os.mkfifo(fifo)
     code, err = _cli("routes", fifo)
     assert code == 2 and f"map{suffix}: is a FIFO" in err
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"w_smooth": 1e308}, "w_smooth must be from 0 to 1e+09"),
+        ({"osqp_max_iter": 10**21}, "osqp_max_iter must be from 1 to 1e+08"),
+        ({"corridor_spacing": 1e308}, "corridor_spacing must be from 0.001 to 10 m"),
+        ({"guide_offset_step": 1e-320}, "guide_offset_step must be from 0.01 to 10 m"),
+        ({"guide_reach": 1e308}, "guide_reach must be from 0.001 to 1000 m"),
+        ({"step": 1e308}, "step must be from 0.001 to 10 m"),
+    ],
+)
+def test_numeric_settings_have_finite_ranges(settings: dict[str, float], message: str) -> None:
+    with pytest.raises(SettingsError, match=re.escape(message)):
+        PlannerSettings(**settings)  # type: ignore[arg-type]
+
+
+def test_drive_settings_have_upper_bounds() -> None:
+    from busplan.tools.simulate import SimSettings
+
+    with pytest.raises(SettingsError, match="noise_position must be at most 10"):
+        SimSettings(noise_position=1e308)
+    with pytest.raises(SettingsError, match="tracking_margin must be at most 10"):
+        OnlineSettings(tracking_margin=1e308)
+    code, err = _cli("drive", EXAMPLE, "-q", "--pose-delay", "1e308")
+    assert code == 2 and "pose_delay must be at most 10" in err
+
+
+@pytest.mark.parametrize(
+    ("find", "replace", "message"),
+    [
+        (r'(<geometry [^>]*?) x="[^"]*"', r'\1 x="1e308"', "attribute 'x' must be at most 1e+09 in size"),
+        (r'<lane id="-1"', '<lane id="-99999999999999999999999"', "at most 9,223,372,036,854,775,807"),
+        (r'<lane id="-1"', '<lane id="-1000"', "a side of a road has at most 100 lanes"),
+    ],
+)
+def test_opendrive_numbers_beyond_any_map_are_refused(
+    tmp_path: Path, find: str, replace: str, message: str
+) -> None:
+    from busplan.maps.errors import MapError
+    from busplan.maps.xodr import load_opendrive
+
+    town = (ROOT / "tests" / "data" / "maps" / "carla_Town01.xodr").read_text(encoding="utf-8")
+    changed = re.sub(find, replace, town, count=1)
+    assert changed != town
+    bad = tmp_path / "bad.xodr"
+    bad.write_text(changed, encoding="utf-8")
+    with pytest.raises(MapError, match=re.escape(message)):
+        load_opendrive(bad)

@@ -155,7 +155,7 @@ def geometry(s: float = 0.0, length: str = "10", shape: str = "<line/>") -> str:
     [
         (records(geometry(length="-60")), r"geometry\[0\]: attribute 'length' must be > 0, got '-60'"),
         (records(geometry(length="0")), r"geometry\[0\]: attribute 'length' must be > 0, got '0'"),
-        (records(geometry(length="1e12")), r"geometry\[0\]: attribute 'length' must be ≤ 1e\+07, got '1e12'"),
+        (records(geometry(length="1e8")), r"geometry\[0\]: attribute 'length' must be ≤ 1e\+07, got '1e8'"),
         (records(geometry(length="inf")), r"geometry\[0\]: attribute 'length' must be finite, got 'inf'"),
         (records(geometry(s=-5.0)),
          r"geometry\[0\]: attribute 's' is -5; the first record must start at s = 0"),
@@ -163,8 +163,8 @@ def geometry(s: float = 0.0, length: str = "10", shape: str = "<line/>") -> str:
          r"geometry\[1\]: attribute 's' is 5, but geometry\[0\] ends at s = 10 \(its s \+ length\): "
          r"the records overlap by 5 m; they must run end to end within 0\.05 m"),
         (records(geometry(), geometry(s=12.0)), r"geometry\[1\]: .* the records leave a gap of 2 m"),
-        (records(geometry(shape='<arc curvature="-1e12"/>')),
-         r"geometry\[0\]/arc: attribute 'curvature' is '-1e12' 1/m, a radius of 1e-12 m"),
+        (records(geometry(shape='<arc curvature="-1e5"/>')),
+         r"geometry\[0\]/arc: attribute 'curvature' is '-1e5' 1/m, a radius of 1e-05 m"),
         (records(geometry(shape='<spiral curvStart="-200" curvEnd="0"/>')),
          r"geometry\[0\]/spiral: attribute 'curvStart' is '-200' 1/m"),
         (records(geometry(shape='<poly3 a="0" b="x" c="0" d="0"/>')),

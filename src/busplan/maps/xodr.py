@@ -20,6 +20,7 @@ path and the problem (:func:`load_opendrive` lists the checks).
 
 from __future__ import annotations
 
+import bisect
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
@@ -176,6 +177,9 @@ class OpenDriveMap:
     source: str = ""
     header: dict[str, str] = field(default_factory=dict)
 
+
+#: Most lanes on one side of a road (a lane's id counts them from the centre lane).
+MAX_LANES = 100
 
 #: How far below 0 [m] a width record may dip before it is refused: 5 cm (a cubic tapering a lane
 #: to 0 often overshoots a little; it is read as no width there).
@@ -334,6 +338,8 @@ def _lane(el: Any, where: str, side: str, span: float) -> Lane:
     if (lane_id > 0) - (lane_id < 0) != sign:
         must = {1: "positive", 0: "0", -1: "negative"}[sign]
         raise RecordError(f"{where}: a lane in <{side}> has a {must} id, got {lane_id}")
+    if abs(lane_id) > MAX_LANES:
+        raise RecordError(f"{where}: lane id {lane_id}: a side of a road has at most {MAX_LANES} lanes")
     widths = _cubics(el.findall("width"), "sOffset", f"{where}/width")
     if lane_id != 0 and not widths:
         raise RecordError(
@@ -365,14 +371,19 @@ def _sections(lanes: Any | None, length: float) -> tuple[LaneSection, ...]:
         raise RecordError("no <laneSection>")
     starts = [number(sec, "s", f"lanes/laneSection[{k}]", minimum=0.0) for k, sec in enumerate(elements)]
     out = []
+    first_at: dict[float, int] = {}
+    ordered = sorted(set(starts))  # the next section's start by bisection: linear in the sections
     for k, (sec, s0) in enumerate(zip(elements, starts, strict=True)):
         where = f"lanes/laneSection[{k}]"
         if s0 > length + STATION_TOLERANCE:
             raise RecordError(f"{where}: attribute 's' is {s0:g}, beyond the road's length {length:g}")
-        same = [j for j in range(k) if starts[j] == s0]
-        if same:
-            raise RecordError(f"{where}: attribute 's' is {s0:g}, where laneSection[{same[0]}] starts too")
-        end = min([s for s in starts if s > s0], default=length)
+        if s0 in first_at:
+            raise RecordError(
+                f"{where}: attribute 's' is {s0:g}, where laneSection[{first_at[s0]}] starts too"
+            )
+        first_at[s0] = k
+        i = bisect.bisect_right(ordered, s0)
+        end = ordered[i] if i < len(ordered) else length
         by_id: dict[int, Lane] = {}
         for part in sec:
             if part.tag not in _SIDES:

@@ -24,6 +24,14 @@ class RecordError(MapError):
     attribute or record, and the problem."""
 
 
+#: Largest magnitude of a number attribute (coordinates [m], headings [rad], polynomial
+#: coefficients): 10⁹, beyond any map's local frame, so that sums and powers of them stay finite.
+MAX_MAGNITUDE = 1e9
+#: Largest magnitude of an integer attribute (ids, lane ids): what an OpenDRIVE writer produces fits
+#: in 64 bits; a lane id is also a count of lanes from the centre, which some loops run through.
+MAX_INTEGER = 2**63 - 1
+
+
 def at(where: str, message: str) -> str:
     """``message`` with ``where`` and ``": "`` in front of it, or ``message`` alone when ``where``
     is empty (an attribute of the road element itself)."""
@@ -62,6 +70,9 @@ def number(
         raise RecordError(at(where, f"attribute {key!r} must be a number, got {raw!r}")) from None
     if not math.isfinite(value):
         raise RecordError(at(where, f"attribute {key!r} must be finite, got {raw!r}"))
+    if abs(value) > MAX_MAGNITUDE:
+        too_large = f"attribute {key!r} must be at most {MAX_MAGNITUDE:g} in size, got {raw!r}"
+        raise RecordError(at(where, too_large))
     rule = _broken_bound(value, positive, minimum, maximum)
     if rule:
         raise RecordError(at(where, f"attribute {key!r} must be {rule}, got {raw!r}"))
@@ -89,7 +100,11 @@ def integer(element: Any, key: str, where: str = "", *, default: int | None = No
         return default
     if not _INTEGER.fullmatch(raw):
         raise RecordError(at(where, f"attribute {key!r} must be an integer, got {raw!r}"))
-    return int(raw)
+    value = int(raw)
+    if abs(value) > MAX_INTEGER:
+        too_large = f"attribute {key!r} must be at most {MAX_INTEGER:,} in size, got {raw!r}"
+        raise RecordError(at(where, too_large))
+    return value
 
 
 def text(

@@ -95,6 +95,12 @@ class OnlineSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
                 raise SettingsError(f"online setting {name} must be a positive number, got {v!r}")
+        for name, most in (("horizon", 10_000.0), ("min_window", 10_000.0), ("reset_lateral", 100.0),
+                           ("reset_heading", math.pi), ("tracking_margin", 10.0)):  # fmt: skip
+            if getattr(self, name) > most:
+                raise SettingsError(
+                    f"online setting {name} must be at most {most:g}, got {getattr(self, name)!r}"
+                )
         if self.horizon < self.min_window:
             raise SettingsError(
                 f"online setting horizon ({self.horizon:g} m) must be at least min_window "

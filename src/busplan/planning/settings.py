@@ -117,6 +117,7 @@ class PlannerSettings:
         and limits, switches, then the choices of QP solver and body model."""
         _check_numbers(self)
         _check_counts_and_limits(self)
+        _check_ranges(self)
         _check_switches(self)
         _check_choices(self)
 
@@ -146,6 +147,42 @@ MAX_POINTS = 200
 #: Most planning stations, corridor stations and judged poses along one plan: with them, arrays of
 #: a few GB (a 2 km plan at the defaults holds 4,000 stations, 20,000 corridor stations and poses).
 MAX_STATIONS, MAX_CORRIDOR_STATIONS, MAX_POSES = 100_000, 2_000_000, 2_000_000
+
+
+#: The range [lo, hi] of each numeric setting (unit): far wider than any use, and narrow enough that
+#: the planner's arrays and arithmetic stay finite (1e308 smoothing weights broke OSQP, 1e-320
+#: spacings overflowed the guide's grid, a 1 mm guide offset step asked for 2.7 GiB).
+RANGES: dict[str, tuple[float, float, str]] = {
+    "step": (1e-3, 10.0, "m"),
+    "tol_lateral": (1e-9, 10.0, "m"),
+    "tol_heading": (1e-9, math.pi, "rad"),
+    "corridor_spacing": (1e-3, 10.0, "m"),
+    "lateral_range": (1e-3, 1000.0, "m"),
+    "osqp_eps": (1e-15, 1.0, ""),
+    "judge_spacing": (1e-3, 10.0, "m"),
+    "guide_spacing": (0.1, 100.0, "m"),
+    "guide_offset_step": (0.01, 10.0, "m"),
+    "guide_reach": (1e-3, 1000.0, "m"),
+    "w_center": (0.0, 1e9, ""),
+    "w_smooth": (0.0, 1e9, ""),
+    "w_overhang": (0.0, 1e9, ""),
+    "clearance_margin": (0.0, 10.0, "m"),
+    "wheel_margin": (0.0, 10.0, "m"),
+    "search_budget": (0.0, 86_400.0, "s"),
+    "time_limit": (0.0, 86_400.0, "s"),
+    "max_iterations": (1, 100_000, ""),
+    "osqp_max_iter": (1, 100_000_000, ""),
+}
+
+
+def _check_ranges(settings: PlannerSettings) -> None:
+    """Every numeric setting lies in its :data:`RANGES` (after the type checks above)."""
+    for name, (lo, hi, unit) in RANGES.items():
+        v = getattr(settings, name)
+        if v is not None and not lo <= v <= hi:
+            raise SettingsError(
+                f"planner setting {name} must be from {lo:g} to {hi:g}{' ' + unit if unit else ''}, got {v!r}"
+            )
 
 
 def check_sizes(settings: PlannerSettings, length: float) -> None:

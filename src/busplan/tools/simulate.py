@@ -63,6 +63,25 @@ DRIVE_FORMAT = "busplan-drive/1"
 _END_TOLERANCE = 1e-3  # the bus has reached the end of its plan within this distance [m]
 
 
+#: Upper bounds of the simulation settings (their units as in :class:`SimSettings`): far beyond a
+#: bus (50 m/s, 1 m of position noise, 10 s of delay), near enough that the loop's arithmetic and
+#: its delay buffer stay finite.
+SIM_UPPER_BOUNDS: dict[str, float] = {
+    "speed": 50.0,
+    "deceleration": 20.0,
+    "sim_step": 0.5,
+    "replan_spacing": 100.0,
+    "steering_lag": 10.0,
+    "steering_rate": 100.0,
+    "noise_position": 10.0,
+    "noise_heading": math.pi,
+    "noise_correlation": 1000.0,
+    "pose_delay": 10.0,
+    "lateral_gain": 100.0,
+    "heading_gain": 100.0,
+}
+
+
 @dataclass(frozen=True)
 class SimSettings:
     """Settings of the simulated bus, its controller and the loop (:func:`drive`).
@@ -126,6 +145,10 @@ class SimSettings:
             raise SettingsError(
                 f"simulation setting steering_rate must be a positive number, got {self.steering_rate!r}"
             )
+        for name, most in SIM_UPPER_BOUNDS.items():
+            v = getattr(self, name)
+            if v is not None and v > most:
+                raise SettingsError(f"simulation setting {name} must be at most {most:g}, got {v!r}")
         if self.log_spacing > 0.5:
             raise SettingsError(f"simulation setting log_spacing must be ≤ 0.5 m, got {self.log_spacing!r}")
         if self.sim_step > self.log_spacing:
