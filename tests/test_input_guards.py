@@ -126,6 +126,9 @@ def test_a_scenario_with_far_coordinates_is_refused_naming_the_points(tmp_path: 
     f = tmp_path / "far.toml"
     f.write_text(SCENARIO.format(far=1e200), encoding="utf-8")
     code, err = _cli("check", f)
+    assert code == 2 and "far.toml: reference.points[1][0]: 1e+200 is out of range" in err
+    f.write_text(SCENARIO.format(far=5e7), encoding="utf-8")  # within the file's range, beyond a local frame
+    code, err = _cli("check", f)
     assert code == 2 and "far.toml: reference.points: reference point 1" in err
 
 
@@ -316,3 +319,42 @@ def test_opendrive_numbers_beyond_any_map_are_refused(
     bad.write_text(changed, encoding="utf-8")
     with pytest.raises(MapError, match=re.escape(message)):
         load_opendrive(bad)
+
+
+def test_scenario_numbers_beyond_any_frame_and_lone_surrogates_are_refused_with_their_field(
+    tmp_path: Path,
+) -> None:
+    f = tmp_path / "odd.json"
+    doc = (
+        '{{"name": {name}, "reference": {{"points": [[0, 0], [100, 0]]}}, '
+        '"regions": [{{"label": "drivable", "polygon": [[-10, -3], [110, -3], [110, {y}], [-10, 3]]}}]}}'
+    )
+    f.write_text(doc.format(name='"\\ud800"', y=3), encoding="utf-8")
+    with pytest.raises(ScenarioError, match="not Unicode text: a lone surrogate") as exc:
+        load_scenario(f)
+    assert exc.value.field == "name"
+    f.write_text(doc.format(name='"ok"', y="1e300"), encoding="utf-8")
+    with pytest.raises(ScenarioError, match=r"1e\+300 is out of range") as exc:
+        load_scenario(f)
+    assert exc.value.field == "regions[0].polygon[2][1]"
+
+
+def test_a_symbolic_link_loop_is_refused_as_an_input_and_as_an_output(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    code, err = _cli("check", a)
+    assert code == 2 and "a.toml" in err
+    code, err = _cli("plan", EXAMPLE, "-o", a)
+    assert code == 2 and "a symbolic link that loops" in err
+
+
+def test_nan_in_a_plan_file_is_refused_with_its_field(tmp_path: Path) -> None:
+    out = tmp_path / "p.json"
+    assert _cli("plan", EXAMPLE, "-o", out)[0] == 0
+    text = out.read_text(encoding="utf-8")
+    bad = tmp_path / "bad.json"
+    bad.write_text(re.sub(r'("x": \[\s*)0\.0', r"\1NaN", text, count=1), encoding="utf-8")
+    assert "NaN" in bad.read_text(encoding="utf-8")
+    code, err = _cli("verify", EXAMPLE, bad)
+    assert code == 2 and "path.x[0]: not a finite number (nan)" in err

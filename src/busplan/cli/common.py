@@ -56,11 +56,20 @@ def is_validation_error(exc: BaseException) -> bool:
     return pydantic is not None and isinstance(exc, pydantic.ValidationError)
 
 
+def resolved_path(path: Path) -> Path:
+    """``path.resolve()``, with :class:`InputFileError` for a symbolic link that loops."""
+    try:
+        return path.resolve()
+    except (RuntimeError, OSError):  # Python 3.11 raises RuntimeError for a loop
+        raise InputFileError(f"{path}: a symbolic link that loops (it never reaches a file)") from None
+
+
 def check_output_path(output: Path, *inputs: Path) -> None:
-    """Refuse an output path that is one of the input files (never overwrite an input)."""
-    target = output.resolve()
+    """Refuse an output path that is one of the input files (never overwrite an input), or a
+    symbolic link that loops."""
+    target = resolved_path(output)
     for src in inputs:
-        same = target == src.resolve()
+        same = target == resolved_path(src)
         if not same and output.exists() and src.exists():
             same = os.path.samefile(output, src)
         if same:

@@ -17,6 +17,7 @@ from busplan.cli.common import (
     check_report_path,
     load_for,
     parse_overrides,
+    resolved_path,
     user_errors,
 )
 
@@ -105,7 +106,7 @@ class _Outputs:
 
         seen: dict[Path, Path] = {}
         for given in self.paths():
-            if seen.setdefault(given.resolve(), given) is not given:
+            if seen.setdefault(resolved_path(given), given) is not given:
                 raise InputFileError(f"{given}: named for two outputs; give each output its own file")
         for path, check in (
             (self.output, check_output_path),

@@ -151,9 +151,15 @@ def suggest_smoothing(xy: ArrayLike, *, max_curvature: float = 1.0, above: float
 
 
 def spacing_problem(xy: FloatArray, spacing: float) -> str | None:
-    """Why knots every ``spacing`` [m] are too many for the polyline ``xy`` (N×2, finite), or None:
-    more than :data:`MAX_KNOTS` knot intervals along it."""
+    """Why knots every ``spacing`` [m] do not suit the polyline ``xy`` (N×2, finite), or None: fewer
+    than four knot intervals along it (the fit needs two inner knots), or more than
+    :data:`MAX_KNOTS`."""
     extent = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
+    if extent < 4.0 * spacing:
+        return (
+            f"the trace spans {extent:.3g} m, less than four knot intervals of {spacing:g} m; a "
+            "smoothed reference needs a longer trace or a smaller spacing"
+        )
     if extent / spacing <= MAX_KNOTS:
         return None
     return (

@@ -122,7 +122,7 @@ class PlanFile:
 def read_plan(path: str | os.PathLike[str]) -> PlanFile:
     """The checked content of plan file ``path`` (module docstring); :class:`InputFileError` naming
     the file, the field and the problem otherwise (also for an unreadable file or invalid JSON)."""
-    data = read_json(path)
+    data = read_json(path, constants=True)  # NaN: check_plan names its field
     duplicate = _duplicate_key(path)
     if duplicate is not None:
         where, key = duplicate

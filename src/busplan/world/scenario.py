@@ -369,6 +369,22 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
 
 #: The largest integer magnitude a scenario field may hold (a float's range).
 MAX_FLOAT_INTEGER = 10**MAX_INTEGER_DIGITS
+#: The largest magnitude of a number in a scenario file: far beyond any coordinate of a local frame
+#: [m] or any limit, near enough that areas and squared distances of them stay finite.
+MAX_NUMBER = 1e9
+
+
+def _check_text(text: str, where: tuple[str | int, ...], file: str) -> None:
+    """Refuse a string that is not Unicode text (JSON's escapes can write a lone surrogate, which no
+    file or terminal can print)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise ScenarioError(
+            f"not Unicode text: a lone surrogate {text[exc.start]!r} at character {exc.start}",
+            file=file,
+            field=_field_path(where) or None,
+        ) from None
 
 
 def _check_values(value: Any, where: tuple[str | int, ...], file: str) -> None:
@@ -378,6 +394,7 @@ def _check_values(value: Any, where: tuple[str | int, ...], file: str) -> None:
     null would be read as that same default, hiding a mistake)."""
     if isinstance(value, dict):
         for key, item in value.items():
+            _check_text(key, (*where, key), file)
             _check_values(item, (*where, key), file)
     elif isinstance(value, list):
         for i, item in enumerate(value):
@@ -385,6 +402,15 @@ def _check_values(value: Any, where: tuple[str | int, ...], file: str) -> None:
     elif value is None:
         raise ScenarioError(
             "null is not a value; leave the key out for its default",
+            file=file,
+            field=_field_path(where) or None,
+        )
+    elif isinstance(value, str):
+        _check_text(value, where, file)
+    elif isinstance(value, float) and math.isfinite(value) and abs(value) > MAX_NUMBER:
+        raise ScenarioError(
+            f"{value:g} is out of range: no scenario value exceeds {MAX_NUMBER:g} in size (coordinates are "
+            "metres in a local frame)",
             file=file,
             field=_field_path(where) or None,
         )
