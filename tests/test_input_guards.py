@@ -358,3 +358,23 @@ def test_nan_in_a_plan_file_is_refused_with_its_field(tmp_path: Path) -> None:
     assert "NaN" in bad.read_text(encoding="utf-8")
     code, err = _cli("verify", EXAMPLE, bad)
     assert code == 2 and "path.x[0]: not a finite number (nan)" in err
+
+
+def test_map_import_settings_have_finite_ranges() -> None:
+    from busplan.maps.errors import MapError
+    from busplan.maps.lanelet2 import parse_ids
+    from busplan.maps.settings import ImportSettings
+    from busplan.maps.xodr_import import XodrSettings
+
+    with pytest.raises(MapError, match="low_curb_strip must be from 0 to 100 m"):
+        ImportSettings(low_curb_strip=1e308)
+    with pytest.raises(MapError, match=r"reference_step must be from 0\.001 to 100 m"):
+        XodrSettings(reference_step=1e-320)
+    with pytest.raises(MapError, match="does not fit in 64 bits"):
+        parse_ids("100," + "9" * 20)
+
+
+def test_routes_options_of_lanelet2_are_refused_for_an_opendrive_map() -> None:
+    town = ROOT / "tests" / "data" / "maps" / "carla_Town01.xodr"
+    code, err = _cli("routes", town, "--min-length", "5")
+    assert code == 2 and "--min-length and --max-lanelets shape Lanelet2 routes" in err

@@ -565,18 +565,27 @@ def test_a_map_within_the_tolerances_loads(tmp_path: Path) -> None:
     assert len(road.plan_view.records) == 2 and road.length == 37.37
 
 
-def test_a_setting_that_samples_a_road_too_finely_is_refused_naming_the_road_and_the_setting() -> None:
-    from busplan.maps.xodr_import import MAX_ROAD_SAMPLES, XodrSettings, movement_document
+def test_a_setting_that_samples_a_road_too_finely_is_refused_naming_the_road_and_the_setting(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The settings' own range refuses a sample below 1 mm; the cap on a road's samples (shrunk here
+    to 1,000, so that a 36 m road reaches it at 1 cm) names the road and the least sample."""
+    import busplan.maps.xodr_import as xi
     from busplan.maps.xodr_routes import turning_movements
 
+    with pytest.raises(MapError, match=r"sample must be from 0\.001 to 100 m, got 1e-09"):
+        xi.XodrSettings(sample=1e-9)
+    with pytest.raises(MapError, match=r"reference_step must be from 0\.001 to 100 m"):
+        xi.XodrSettings(reference_step=1e-9)
+    monkeypatch.setattr(xi, "MAX_ROAD_SAMPLES", 1000)
     town01 = load_opendrive(MAPS / "carla_Town01.xodr")
     mv = next(m for m in turning_movements(town01) if m.label() == "0:-1>46:-1>16:-1")
-    words = r"carla_Town01\.xodr: movement 0:-1>46:-1>16:-1: road '0': 36\.36 m sampled every 1e-09 m "
-    words += rf"\(import setting sample\) would be .* more than the {MAX_ROAD_SAMPLES:,}"
-    with pytest.raises(MapError, match=words + r".*set sample to at least 0\.000364 m"):
-        movement_document(town01, mv, XodrSettings(sample=1e-9))
+    words = r"carla_Town01\.xodr: movement 0:-1>46:-1>16:-1: road '0': 36\.36 m sampled every 0\.01 m "
+    words += r"\(import setting sample\) would be .* more than the 1,000"
+    with pytest.raises(MapError, match=words + r".*set sample to at least 0\.0364 m"):
+        xi.movement_document(town01, mv, xi.XodrSettings(sample=0.01))
     with pytest.raises(MapError, match=r"movement 0:-1>46:-1>16:-1: the reference .* reference_step"):
-        movement_document(town01, mv, XodrSettings(reference_step=1e-9))
+        xi.movement_document(town01, mv, xi.XodrSettings(reference_step=0.001))
 
 
 def test_lane_type_settings_must_be_opendrive_lane_types() -> None:
@@ -623,5 +632,5 @@ def test_the_cli_refuses_a_malformed_map_with_exit_2_and_no_traceback(tmp_path: 
          "--set", "sample=1e-9"],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
-    assert r.returncode == 2 and "Traceback" not in r.stderr and "(import setting sample)" in r.stderr
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "sample must be from 0.001" in r.stderr
     assert not (tmp_path / "y.toml").exists()

@@ -254,11 +254,15 @@ def routes(
     ] = 60.0,
     limit: Annotated[int, typer.Option("--limit", metavar="N", min=1, help="list at most N routes")] = 20,
     min_length: Annotated[
-        float, typer.Option("--min-length", metavar="M", help="least route length [m]")
-    ] = 30.0,
+        float | None,
+        typer.Option("--min-length", metavar="M", help="least route length [m] (Lanelet2) [default: 30]"),
+    ] = None,
     max_lanelets: Annotated[
-        int, typer.Option("--max-lanelets", metavar="N", min=2, help="most lanelets in a route")
-    ] = 8,
+        int | None,
+        typer.Option(
+            "--max-lanelets", metavar="N", min=2, help="most lanelets in a route (Lanelet2) [default: 8]"
+        ),
+    ] = None,
     origin: OriginOpt = None,
 ) -> None:
     """List candidate bus routes through intersections that turn, for import-lanelet2 --route; for
@@ -275,8 +279,14 @@ def routes(
             fail(f"--min-turn: expected a heading change in degrees from 0 to 360, got {min_turn:g}")
         if origin is not None:
             fail("--origin: an OpenDRIVE map carries its own frame; the option is for Lanelet2 maps")
+        if min_length is not None or max_lanelets is not None:
+            fail(
+                "--min-length and --max-lanelets shape Lanelet2 routes; an OpenDRIVE map lists its movements"
+            )
         _xodr_routes(map_file, min_turn, limit)
         return
+    min_length = 30.0 if min_length is None else min_length
+    max_lanelets = 8 if max_lanelets is None else max_lanelets
     with user_errors():
         org = parse_origin(origin) if origin is not None else DEFAULT_ORIGIN
         lmap = Lanelet2Map.load(map_file, org)

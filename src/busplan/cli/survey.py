@@ -77,6 +77,8 @@ def survey_command(
 
     with user_errors():
         _check_options(map_file, out, workers, scheduler, time_limit, min_turn)
+        if origin is not None and map_file.suffix.lower() == ".xodr":
+            fail("--origin: an OpenDRIVE map carries its own frame; the option is for Lanelet2 maps")
         _require_dask()
         spec = SurveySpec(
             map_file=str(map_file.resolve()),

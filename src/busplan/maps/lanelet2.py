@@ -434,6 +434,8 @@ def parse_ids(text: str) -> list[int]:
         item = part.strip()
         if not item.lstrip("-").isdigit() or item.count("-") > 1 or item.strip("-") == "0":
             raise MapError(f"lanelet ids must be integers separated by commas, got {item!r} in {text!r}")
+        if abs(int(item)) >= 2**63:
+            raise MapError(f"lanelet id {item} does not fit in 64 bits (no map has such an id), in {text!r}")
         ids.append(int(item))
     return ids
 

@@ -16,6 +16,19 @@ OBSTACLE_AREAS = ("building", "keepout", "vegetation")
 CURB_KINDS = ("high", "low")
 
 
+#: The range [m] of each length setting: far beyond any map's strips and steps, and narrow enough
+#: that the shapes built from them stay finite (a 1e308 m curb strip broke GEOS).
+LENGTH_RANGES: dict[str, tuple[float, float]] = {
+    "low_curb_strip": (0.0, 100.0),
+    "obstacle_strip": (0.0, 100.0),
+    "line_width": (0.0, 10.0),
+    "reference_step": (1e-3, 100.0),
+    "smoothing": (1e-4, 100.0),
+    "context_length": (0.0, 10_000.0),
+    "window_margin": (0.0, 10_000.0),
+}
+
+
 @dataclass(frozen=True)
 class ImportSettings:
     """How a Lanelet2 map becomes a scenario.
@@ -76,6 +89,10 @@ class ImportSettings:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise MapError(f"{name} must be a number of metres ≥ 0, got {value!r}")
+        for name, (lo, hi) in LENGTH_RANGES.items():
+            value = getattr(self, name)
+            if not lo <= value <= hi:
+                raise MapError(f"{name} must be from {lo:g} to {hi:g} m, got {value!r}")
         if not (math.isfinite(self.max_reference_curvature) and 0 < self.max_reference_curvature <= 1.0):
             raise MapError(
                 f"max_reference_curvature must be in (0, 1] 1/m, got {self.max_reference_curvature!r}"

@@ -73,6 +73,19 @@ WINDOW_STEP = 2.0
 #: What the gaps of a junction may be labelled.
 GAP_LABELS = ("sweepable", "drivable", "obstacle", "unlabelled")
 _POSITIVE = ("gap_width", "approach", "depart", "window", "sample", "reference_step", "smoothing")
+#: The range [m] of each length setting: far beyond any junction's, and narrow enough that the
+#: samples and shapes built from them stay finite (a 1e-320 reference step overflowed).
+_RANGES: dict[str, tuple[float, float]] = {
+    "gap_width": (1e-3, 100.0),
+    "approach": (1e-3, 10_000.0),
+    "depart": (1e-3, 10_000.0),
+    "window": (1e-3, 10_000.0),
+    "sample": (1e-3, 100.0),
+    "reference_step": (1e-3, 100.0),
+    "smoothing": (1e-4, 100.0),
+    "kerb_strip": (0.0, 100.0),
+    "max_kerb_height": (0.0, 100.0),
+}
 
 
 @dataclass(frozen=True)
@@ -127,6 +140,9 @@ class XodrSettings:
             if not ok or (value <= 0.0 if least is not None else value < 0.0):
                 what = "a positive number of metres" if least is not None else "a number of metres ≥ 0"
                 raise MapError(f"{name} must be {what}, got {value!r}")
+        for name, (lo, hi) in _RANGES.items():
+            if not lo <= getattr(self, name) <= hi:
+                raise MapError(f"{name} must be from {lo:g} to {hi:g} m, got {getattr(self, name)!r}")
         curvature = self.max_reference_curvature
         if not (math.isfinite(curvature) and 0 < curvature <= 1.0):
             raise MapError(f"max_reference_curvature must be in (0, 1] 1/m, got {curvature!r}")
