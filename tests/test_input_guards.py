@@ -378,3 +378,14 @@ def test_routes_options_of_lanelet2_are_refused_for_an_opendrive_map() -> None:
     town = ROOT / "tests" / "data" / "maps" / "carla_Town01.xodr"
     code, err = _cli("routes", town, "--min-length", "5")
     assert code == 2 and "--min-length and --max-lanelets shape Lanelet2 routes" in err
+
+
+def test_a_path_far_from_the_scenario_is_judged_unsafe_not_a_crash() -> None:
+    import numpy as np
+
+    import busplan
+
+    sc = load_scenario(EXAMPLE)
+    x = np.linspace(9e6, 9e6 + 20.0, 41)
+    verdict = busplan.verify(sc, x, np.zeros_like(x), np.zeros_like(x))
+    assert not verdict.safe and verdict.penetration > 8e6

@@ -475,6 +475,8 @@ class Rects:
         and the feet of the triangle (c, chord) fall on the chord (its angles there are acute): δ(P, G) ≤
         dist(c, chord line) + σ."""
         chain = self._chain_pieces(idx, pairs, segs, corner_out)
+        if chain.body.size == 0:  # no piece of ∂G in any of the rectangles: no chain bounds them
+            return np.full(chain.m, np.inf)
         pieces = np.bincount(chain.body, minlength=chain.m)
         bad, side = self._cuts_one_corner(chain)
         not_chain, toward = _chain_turns(chain, side, pieces)
