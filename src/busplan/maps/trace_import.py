@@ -16,7 +16,7 @@ from typing import Any
 
 from busplan.core.errors import ScenarioError
 from busplan.world.scenario import Scenario, scenario_from_dict
-from busplan.world.traces import read_trace
+from busplan.world.traces import TraceError, read_trace
 
 #: Default half-width of the drivable corridor [m] (a 4 m lane).
 DEFAULT_HALF_WIDTH = 2.0
@@ -49,7 +49,10 @@ def trace_document(job: TraceImport) -> tuple[dict[str, Any], Scenario]:
         raise ScenarioError(f"--half-width must be a positive width in metres, got {job.half_width!r}")
     origin = job.origin
     if origin is None:  # pin the frame of geographic input: the first point, as read_trace chooses
-        origin = read_trace(job.trace, topic=job.topic, shape_id=job.shape_id).origin
+        try:
+            origin = read_trace(job.trace, topic=job.topic, shape_id=job.shape_id).origin
+        except TraceError as exc:  # its advice in the command's options
+            raise TraceError(_options_for_fields(str(exc))) from None
     if origin is not None:  # as the file will hold it
         origin = (round(origin[0], ORIGIN_DIGITS), round(origin[1], ORIGIN_DIGITS))
     folder = job.out.resolve().parent
@@ -96,13 +99,18 @@ _FIELD_OPTIONS: dict[str, str | None] = {
 }
 
 
+def _options_for_fields(text: str) -> str:
+    """``text`` with each scenario field that an option fills named as that option."""
+    for name, option in _FIELD_OPTIONS.items():
+        if option is not None:
+            text = text.replace(f"{name} = ", f"{option} ").replace(name, option)
+    return text
+
+
 def _in_options(exc: ScenarioError, job: TraceImport) -> ScenarioError:
     """``exc`` (about the document written to job.out, not yet on disk) told in the command's terms:
     the trace's name, and the option a field came from (a corridor too narrow: --half-width)."""
-    reason = exc.reason
-    for name, option in _FIELD_OPTIONS.items():
-        if option is not None:
-            reason = reason.replace(f"{name} = ", f"{option} ").replace(name, option)
+    reason = _options_for_fields(exc.reason)
     field = exc.field or ""
     option = _FIELD_OPTIONS.get(field, "--half-width" if field.startswith("regions") else field or None)
     return ScenarioError(reason, file=str(job.trace), field=option)
