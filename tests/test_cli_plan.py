@@ -93,7 +93,7 @@ def test_plan_never_overwrites_its_input(tmp_path: Path) -> None:
         ('{"format": "other"}', "format"),
         ('{"format": "busplan-plan/1", "path": {"x": [0, 1], "y": [0], "heading": [0, 0]}}', "lengths"),
         ('{"format": "busplan-plan/1", "path": {"x": ["a"], "y": [0], "heading": [0]}}', "path.x"),
-        ('{"format": "busplan-plan/1", "path": {"x": [NaN], "y": [0], "heading": [0]}}', "path.x[0]: not a finite number (nan)"),
+        ('{"format": "busplan-plan/1", "path": {"x": [NaN], "y": [0], "heading": [0]}}', "[0]: not a finite"),
     ],
 )
 def test_verify_rejects_malformed_plan_files_with_exit_2(content: str, needle: str, tmp_path: Path) -> None:

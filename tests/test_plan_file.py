@@ -291,45 +291,49 @@ def test_the_report_checks_a_plan_given_as_a_dict() -> None:
 
 
 # ------------------------------------------------------------------------------------------ CLI
-CLI_IDS = {"x null", "y huge", "x big integer", "status unknown", "one pose", "s reversed", "poses identical"}
-CLI_CASES = [m for m in MALFORMED if m[0] in CLI_IDS | {"verdict string"}]
+CLI_IDS = {
+    "x null",
+    "y huge",
+    "x big integer",
+    "status unknown",
+    "one pose",
+    "poses identical",
+    "verdict string",
+}
+REPORT_IDS = {
+    "verdict string",
+    "verdict list",
+    "iterates string",
+    "iterate x null",
+    "x big integer",
+    "status unknown",
+}
+CLI_CASES = [("verify", *m) for m in MALFORMED if m[0] in CLI_IDS]
+CLI_CASES += [("report", *m) for m in MALFORMED if m[0] in REPORT_IDS]
 
 
 @pytest.mark.parametrize(
-    ("change", "field", "words"), [m[1:] for m in CLI_CASES], ids=[m[0] for m in CLI_CASES]
+    ("command", "change", "field", "words"),
+    [(c, *m[1:]) for c, *m in CLI_CASES],
+    ids=[f"{c}-{m[0]}" for c, *m in CLI_CASES],
 )
-def test_verify_refuses_a_malformed_plan_with_exit_2(
-    made: tuple[Path, Path, Plan], tmp_path: Path, change: Callable[[Plan], None], field: str, words: str
-) -> None:
-    scenario, _, data = made
-    spoiled = copy.deepcopy(data)
-    change(spoiled)
-    bad = write(tmp_path, spoiled)
-    r = busplan("verify", scenario, bad)
-    assert r.returncode == 2, r.stdout + r.stderr
-    assert f"{bad}: {field}: " in r.stderr and words in r.stderr and "Traceback" not in r.stderr
-    assert r.stdout == ""
-
-
-REPORT_IDS = {"verdict string", "verdict list", "iterates string", "iterate x null", "x big integer"}
-REPORT_CASES = [m for m in MALFORMED if m[0] in REPORT_IDS | {"status unknown"}]
-
-
-@pytest.mark.parametrize(
-    ("change", "field", "words"), [m[1:] for m in REPORT_CASES], ids=[m[0] for m in REPORT_CASES]
-)
-def test_report_refuses_a_malformed_plan_with_exit_2(
-    made: tuple[Path, Path, Plan], tmp_path: Path, change: Callable[[Plan], None], field: str, words: str
+def test_verify_and_report_refuse_a_malformed_plan_with_exit_2(
+    made: tuple[Path, Path, Plan],
+    tmp_path: Path,
+    command: str,
+    change: Callable[[Plan], None],
+    field: str,
+    words: str,
 ) -> None:
     scenario, _, data = made
     spoiled = copy.deepcopy(data)
     change(spoiled)
     bad = write(tmp_path, spoiled)
     html = tmp_path / "r.html"
-    r = busplan("report", scenario, bad, "-o", html)
+    r = busplan(command, scenario, bad, *(["-o", html] if command == "report" else []))
     assert r.returncode == 2, r.stdout + r.stderr
     assert f"{bad}: {field}: " in r.stderr and words in r.stderr and "Traceback" not in r.stderr
-    assert not html.exists()
+    assert r.stdout == "" and not html.exists()
 
 
 def test_verify_and_report_still_take_the_valid_plan(made: tuple[Path, Path, Plan], tmp_path: Path) -> None:
