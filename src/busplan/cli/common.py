@@ -86,11 +86,13 @@ def check_default_scenario_path(output: Path) -> None:
     write: an import may replace its own earlier result, never the user's file of the same name."""
     if not output.exists() or output.is_dir():
         return
-    try:
-        with output.open(encoding="utf-8", errors="replace") as fh:
-            first = fh.readline()
-    except OSError:
-        first = ""
+    first = ""
+    if output.is_file():  # a FIFO or a device is not opened (it could block): it is not an import's
+        try:
+            with output.open(encoding="utf-8", errors="replace") as fh:
+                first = fh.readline()
+        except OSError:
+            pass
     if not first.startswith(IMPORT_HEADERS):
         raise InputFileError(
             f"{output}: exists and was not written by a busplan import; refusing to replace it "
