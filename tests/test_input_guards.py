@@ -389,3 +389,14 @@ def test_a_path_far_from_the_scenario_is_judged_unsafe_not_a_crash() -> None:
     x = np.linspace(9e6, 9e6 + 20.0, 41)
     verdict = busplan.verify(sc, x, np.zeros_like(x), np.zeros_like(x))
     assert not verdict.safe and verdict.penetration > 8e6
+
+
+def test_toml_integers_too_long_for_python_or_beyond_any_frame_are_refused(tmp_path: Path) -> None:
+    f = tmp_path / "long.toml"
+    f.write_text(SCENARIO.format(far=100.0) + "\n[planner]\nstep = 1" + "0" * 5000 + "\n", encoding="utf-8")
+    with pytest.raises(ScenarioError, match="an integer literal too long to read"):
+        load_scenario(f)
+    f.write_text(SCENARIO.format(far=10**20), encoding="utf-8")
+    with pytest.raises(ScenarioError, match=r"1e\+20 is out of range") as exc:
+        load_scenario(f)
+    assert exc.value.field == "reference.points[1][0]"

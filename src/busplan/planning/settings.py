@@ -229,8 +229,7 @@ def _check_numbers(settings: PlannerSettings) -> None:
 
 def _check_counts_and_limits(settings: PlannerSettings) -> None:
     """Point counts are integers ≥ 2 (edge and wheelbase points) or ≥ 0 (face points), at most
-    :data:`MAX_POINTS`; iteration
-    limits are integers ≥ 1; time_limit, if set, is positive [s]."""
+    :data:`MAX_POINTS`; iteration limits are integers ≥ 1; time_limit, if set, is positive [s]."""
     for name, least in (("edge_points", 2), ("wheelbase_points", 2), ("face_points", 0)):
         v = getattr(settings, name)
         if isinstance(v, bool) or not isinstance(v, int) or not least <= v <= MAX_POINTS:

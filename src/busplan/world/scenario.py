@@ -387,11 +387,23 @@ def _check_text(text: str, where: tuple[str | int, ...], file: str) -> None:
         ) from None
 
 
+def _beyond_a_frame(value: object) -> bool:
+    """Whether ``value`` is a finite float, or an integer a float can hold, beyond MAX_NUMBER."""
+    if isinstance(value, float):
+        return math.isfinite(value) and abs(value) > MAX_NUMBER
+    return (
+        isinstance(value, int)
+        and not isinstance(value, bool)
+        and MAX_NUMBER < abs(value) <= MAX_FLOAT_INTEGER
+    )
+
+
 def _check_values(value: Any, where: tuple[str | int, ...], file: str) -> None:
-    """Refuse, with its field path, a value of the parsed document that no field may hold: an
-    integer no float can hold (TOML reads any size; JSON's are refused while parsing,
-    :func:`busplan.core.input_files.parse_json`) and JSON's null (a key left out takes its default;
-    null would be read as that same default, hiding a mistake)."""
+    """Refuse, with its field path, a value of the parsed document that no field may hold: a number
+    beyond :data:`MAX_NUMBER` in size, an integer no float can hold (TOML reads any size; JSON's are
+    refused while parsing, :func:`busplan.core.input_files.parse_json`), a string that is not
+    Unicode text, and JSON's null (a key left out takes its default; null would be read as that
+    same default, hiding a mistake)."""
     if isinstance(value, dict):
         for key, item in value.items():
             _check_text(key, (*where, key), file)
@@ -407,7 +419,7 @@ def _check_values(value: Any, where: tuple[str | int, ...], file: str) -> None:
         )
     elif isinstance(value, str):
         _check_text(value, where, file)
-    elif isinstance(value, float) and math.isfinite(value) and abs(value) > MAX_NUMBER:
+    elif _beyond_a_frame(value):
         raise ScenarioError(
             f"{value:g} is out of range: no scenario value exceeds {MAX_NUMBER:g} in size (coordinates are "
             "metres in a local frame)",
@@ -431,6 +443,11 @@ def _parse_text(text: str, suffix: str, file: str) -> dict[str, Any]:
             raise ScenarioError(f"TOML syntax error: {exc}", file=file) from None
         except RecursionError:
             raise ScenarioError("TOML error: arrays or tables nested too deeply to read", file=file) from None
+        except ValueError:  # Python's own limit on an integer literal's digits (4,300)
+            raise ScenarioError(
+                f"TOML error: an integer literal too long to read (at most {MAX_INTEGER_DIGITS} digits)",
+                file=file,
+            ) from None
         _check_values(doc, (), file)
         return doc
     try:
