@@ -71,10 +71,16 @@ def write_json(path: str | os.PathLike[str], data: Any) -> Path:
     return atomic_write(path, lambda fh: fh.write(encoded))
 
 
-def read_json(path: str | os.PathLike[str], *, constants: bool = False) -> Any:
+def read_json(
+    path: str | os.PathLike[str],
+    *,
+    constants: bool = False,
+    object_pairs_hook: Callable[[list[tuple[str, Any]]], Any] | None = None,
+) -> Any:
     """Read a JSON file, with :class:`InputFileError` for missing, unreadable, not regular (a FIFO, a
     device) or invalid files (bad syntax, NaN, an integer too large for a float, nesting too deep);
-    with ``constants`` NaN and Infinity are read as floats, for a reader that names their field."""
+    with ``constants`` NaN and Infinity are read as floats, for a reader that names their field;
+    ``object_pairs_hook`` builds the objects (json.loads's)."""
     p = regular_file(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -83,7 +89,7 @@ def read_json(path: str | os.PathLike[str], *, constants: bool = False) -> Any:
     except OSError as exc:
         raise InputFileError(f"{p}: cannot read: {exc.strerror or exc}") from None
     try:
-        return parse_json(text, constants=constants)
+        return parse_json(text, object_pairs_hook, constants=constants)
     except json.JSONDecodeError as exc:
         raise InputFileError(
             f"{p}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from busplan.core.errors import InputFileError
+from busplan.core.geometry import MAX_LENGTH
 from busplan.io.files import read_json
 from busplan.planning.plan import PLAN_FORMAT, PlanStatus
 
@@ -42,7 +43,7 @@ FloatArray = NDArray[np.float64]
 #: angles [rad], curvatures [1/m]).
 MAX_MAGNITUDE = 1e7
 #: Longest path a plan file may hold [m] (the sum of the distances between consecutive poses).
-MAX_PATH_LENGTH = 2e5  # the longest reference path (busplan.core.geometry.MAX_LENGTH)
+MAX_PATH_LENGTH = MAX_LENGTH  # the longest reference path
 
 #: The arrays every plan's ``path`` holds, in the order of docs/plan-format.md.
 PATH_KEYS = ("s", "x", "y", "heading", "curvature", "lateral_offset", "heading_error")
@@ -122,8 +123,8 @@ class PlanFile:
 def read_plan(path: str | os.PathLike[str]) -> PlanFile:
     """The checked content of plan file ``path`` (module docstring); :class:`InputFileError` naming
     the file, the field and the problem otherwise (also for an unreadable file or invalid JSON)."""
-    data = read_json(path, constants=True)  # NaN: check_plan names its field
-    duplicate = _duplicate_key(path)
+    data = read_json(path, constants=True, object_pairs_hook=_object_pairs)  # NaN: check_plan names it
+    duplicate = _duplicate_key(data)
     if duplicate is not None:
         where, key = duplicate
         raise InputFileError(
@@ -388,21 +389,23 @@ def _object_pairs(pairs: list[tuple[str, Any]]) -> _Object:
     return obj
 
 
-def _duplicate_key(path: str | os.PathLike[str]) -> tuple[str, str] | None:
-    """The first repeated key of the JSON file ``path`` (already read by :func:`read_json`, so its
-    text parses): (where, as ``path`` or ``iterates[2]``, empty at the top; the key), else None."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            root = json.load(fh, object_pairs_hook=_object_pairs)
-    except (OSError, ValueError, RecursionError):
-        return None  # read_json judged the file; only its duplicates are looked for here
+def _duplicate_key(root: object) -> tuple[str, str] | None:
+    """The first repeated key of a document parsed with :func:`_object_pairs`: (where, as ``path``
+    or ``iterates[2]``, empty at the top; the key), else None. Only objects and lists are visited
+    (the numbers of a path's arrays are not)."""
     stack: list[tuple[str, Any]] = [("", root)]
     while stack:
         where, node = stack.pop()
         if isinstance(node, _Object):
             if node.duplicates:
                 return where, node.duplicates[0]
-            stack.extend((f"{where}.{k}" if where else k, v) for k, v in reversed(node.items()))
+            stack.extend(
+                (f"{where}.{k}" if where else k, v)
+                for k, v in reversed(node.items())
+                if isinstance(v, dict | list)
+            )
         elif isinstance(node, list):
-            stack.extend((f"{where}[{i}]", v) for i, v in reversed(list(enumerate(node))))
+            stack.extend(
+                (f"{where}[{i}]", v) for i, v in reversed(list(enumerate(node))) if isinstance(v, dict | list)
+            )
     return None
