@@ -150,6 +150,19 @@ def test_reference_ending_at_the_stop_is_refused() -> None:
             "stop.kerb",
             "outside every region",
         ),
+        (
+            lambda s: s.update(kerb=[[46.0, -3.825], [64.0, -3.825], [50.0, -3.825]]),
+            "stop.kerb",
+            "turns by 180.0°",
+        ),
+        (lambda s: s.update(kerb=[[40.0, -3.825], [64.0, -3.825], [60.0, -1.0]]), "stop.kerb", "at most 90°"),
+        (
+            lambda s: s.update(
+                kerb=[[40.0, -3.825], [64.0, -3.825], [64.0, -10.0], [58.0, -10.0], [58.0, 0.0]]
+            ),
+            "stop.kerb",
+            "crosses or overlaps itself",
+        ),
         (lambda s: s.update(doors=[1.2, 14.0]), "stop.doors[1]", "outside the body"),
         (lambda s: s.update(gap=[0.05, 0.01]), "stop.gap", "low < high"),
         (lambda s: s.update(side="left"), "stop.side", "on the right"),

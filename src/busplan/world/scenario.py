@@ -38,7 +38,14 @@ from busplan.core.vehicle import ARTICULATED_PRESETS, PRESETS, ArticulatedBus, B
 from busplan.world.labels import Label, Region
 from busplan.world.reference_source import ReferenceFieldError, ReferenceInfo, ReferenceSpec, build_reference
 from busplan.world.space import labelled_space
-from busplan.world.stop import DEFAULT_GAP, DEFAULT_HEADING_TOLERANCE, MARKER_ON_KERB, Stop, default_doors
+from busplan.world.stop import (
+    DEFAULT_GAP,
+    DEFAULT_HEADING_TOLERANCE,
+    KERB_MAX_TURN,
+    MARKER_ON_KERB,
+    Stop,
+    default_doors,
+)
 from busplan.world.traces import TraceError
 
 #: Sampling step of band regions along the reference [m].
@@ -671,7 +678,20 @@ class _Builder:
         kerb = np.asarray(t.kerb, dtype=float)
         if np.any(np.hypot(*np.diff(kerb, axis=0).T) <= 1e-9):
             raise self.error("two consecutive kerb points coincide", "stop.kerb")
+        seg = np.diff(kerb, axis=0)
+        a, b = seg[:-1], seg[1:]
+        turn = np.abs(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], np.einsum("ij,ij->i", a, b)))
+        if len(turn) and float(turn.max()) > KERB_MAX_TURN:
+            k = int(np.argmax(turn))
+            raise self.error(
+                f"the kerb turns by {math.degrees(float(turn[k])):.1f}° at point {k + 1} "
+                f"({kerb[k + 1, 0]:g}, {kerb[k + 1, 1]:g}); a platform edge turns by at most "
+                f"{math.degrees(KERB_MAX_TURN):g}° at a point",
+                "stop.kerb",
+            )
         line = shapely.LineString(kerb)
+        if not line.is_simple:
+            raise self.error("the kerb crosses or overlaps itself", "stop.kerb")
         covered = shapely.union_all([r.polygon for r in regions]).buffer(MARKER_ON_KERB)
         if not line.intersects(covered):
             raise self.error("the kerb lies outside every region of the scenario", "stop.kerb")

@@ -40,6 +40,9 @@ DEFAULT_GAP = (0.0, 0.05)
 DEFAULT_HEADING_TOLERANCE = math.radians(0.5)
 #: How far the marker may lie from the kerb polyline [m].
 MARKER_ON_KERB = 0.01
+#: The sharpest corner a kerb polyline may turn by at a point [rad]: a platform edge that turns
+#: further (or folds back on itself) has no direction of travel to dock along.
+KERB_MAX_TURN = math.radians(90.0)
 
 
 def default_doors(bus: Vehicle) -> tuple[float, ...]:
