@@ -400,3 +400,48 @@ def test_toml_integers_too_long_for_python_or_beyond_any_frame_are_refused(tmp_p
     with pytest.raises(ScenarioError, match=r"1e\+20 is out of range") as exc:
         load_scenario(f)
     assert exc.value.field == "reference.points[1][0]"
+
+
+# ---------------------------------------------------------------------- empty paths
+def _path_parameters() -> list[tuple[str, str, object]]:
+    """(command, parameter, its typer info) of every path argument and option of the app."""
+    import typing
+
+    found = []
+    for command in app.registered_commands:
+        assert command.callback is not None
+        hints = typing.get_type_hints(command.callback, include_extras=True)
+        for name, hint in hints.items():
+            args = typing.get_args(hint)
+            if name != "return" and args and Path in (typing.get_args(args[0]) or (args[0],)):
+                found.append((command.name or command.callback.__name__, name, args[1]))
+    return found
+
+
+def test_every_path_argument_and_option_refuses_an_empty_path() -> None:
+    from busplan.cli.common import nonempty_path
+
+    params = _path_parameters()
+    assert len(params) >= 30  # every command's files and directories
+    missing = [(c, n) for c, n, info in params if getattr(info, "parser", None) is not nonempty_path]
+    assert not missing
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["reproduce", "--out", ""],
+        ["fuzz", "--n", "1", "--out", ""],
+        ["plan", EXAMPLE, "-o", ""],
+        ["plan", EXAMPLE, "--plot", ""],
+        ["stop-length", EXAMPLE, "--out", ""],
+        ["check", ""],
+    ],
+)
+def test_an_empty_path_is_a_usage_error_and_the_current_directory_is_untouched(
+    args: list[object], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, [str(a) for a in args])
+    assert r.exit_code == 2 and "an empty path" in r.output
+    assert list(tmp_path.iterdir()) == []

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from busplan.cli.common import nonempty_path
+
 if TYPE_CHECKING:
     from busplan.tools.bench import BenchConfig
 
@@ -852,7 +854,10 @@ def bench(
         bool, typer.Option("--quick", help="smoke run (< 1 min): one example, four gates, two horizons")
     ] = False,
     out: Annotated[
-        Path, typer.Option("--out", metavar="DIR", help="directory of bench.json (created if missing)")
+        Path,
+        typer.Option(
+            "--out", metavar="DIR", help="directory of bench.json (created if missing)", parser=nonempty_path
+        ),
     ] = Path("results"),
     docs: Annotated[
         Path | None,
@@ -860,6 +865,7 @@ def bench(
             "--docs",
             metavar="FILE.md",
             help="report to write [default: docs/benchmarks.md; with --quick, DIR/benchmarks.md]",
+            parser=nonempty_path,
         ),
     ] = None,
 ) -> None:

@@ -209,8 +209,21 @@ def describe_scenario(sc: Scenario) -> str:
     return "\n".join(lines)
 
 
+def nonempty_path(value: str | Path) -> Path:
+    """A command-line path, refused when empty: ``--out ''`` would otherwise name the current
+    directory and replace what is there (typer's parser also passes defaults, already paths)."""
+    if isinstance(value, Path):
+        return value
+    if value == "":
+        raise typer.BadParameter("an empty path; name a file or directory (. is the current directory)")
+    return Path(value)
+
+
 ScenarioArg = Annotated[
-    Path, typer.Argument(metavar="SCENARIO", readable=False, help="scenario file (.toml or .json)")
+    Path,
+    typer.Argument(
+        metavar="SCENARIO", readable=False, help="scenario file (.toml or .json)", parser=nonempty_path
+    ),
 ]
 VehicleOption = Annotated[
     str | None,

@@ -13,16 +13,25 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from busplan.cli.common import nonempty_path
+
 if TYPE_CHECKING:
     from busplan.tools.simulate import DriveProgress, DriveResult
 
 _SCENARIO = Annotated[
-    Path, typer.Argument(metavar="SCENARIO", readable=False, help="scenario file (.toml or .json)")
+    Path,
+    typer.Argument(
+        metavar="SCENARIO", readable=False, help="scenario file (.toml or .json)", parser=nonempty_path
+    ),
 ]
 # The options of the command that take more than a line.
-_LOG = Annotated[Path | None, typer.Option("-o", "--output", metavar="LOG.json", help="drive log to write")]
+_LOG = Annotated[
+    Path | None,
+    typer.Option("-o", "--output", metavar="LOG.json", help="drive log to write", parser=nonempty_path),
+]
 _ANIMATION = Annotated[
-    Path | None, typer.Option("--animate", metavar="OUT.gif", help="animation to write (.gif)")
+    Path | None,
+    typer.Option("--animate", metavar="OUT.gif", help="animation to write (.gif)", parser=nonempty_path),
 ]
 _NOISE_CORRELATION = Annotated[
     float, typer.Option(help="correlation length of the noise (m), 0: independent samples")

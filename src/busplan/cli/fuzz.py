@@ -16,6 +16,8 @@ from typing import Annotated
 
 import typer
 
+from busplan.cli.common import nonempty_path
+
 
 def register(app: typer.Typer) -> None:
     """Add the ``fuzz`` command to ``app`` (once: a second call changes nothing)."""
@@ -29,7 +31,13 @@ def fuzz(
         int, typer.Option("--seed", min=0, help="campaign seed (case i is reproducible alone)")
     ] = 0,
     out: Annotated[
-        Path, typer.Option("--out", metavar="DIR", help="directory for report.json, report.md, case files")
+        Path,
+        typer.Option(
+            "--out",
+            metavar="DIR",
+            help="directory for report.json, report.md, case files",
+            parser=nonempty_path,
+        ),
     ] = Path("results/fuzz"),
     workers: Annotated[int, typer.Option("--workers", min=1, help="planning processes")] = 1,
     quiet: Annotated[bool, typer.Option("--quiet", help="no progress lines on stderr")] = False,

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from busplan.cli.common import nonempty_path
+
 if TYPE_CHECKING:
     from busplan.maps.labelling import MapWindow
     from busplan.maps.lanelet2 import Lanelet2Map, Route
@@ -24,6 +26,7 @@ MapArg = Annotated[
         metavar="MAP.osm",
         readable=False,
         help="Lanelet2 map (OSM XML, lat/lon nodes); routes also takes .xodr",
+        parser=nonempty_path,
     ),
 ]
 OriginOpt = Annotated[
@@ -53,6 +56,7 @@ ScenarioOutOpt = Annotated[
         "--output",
         metavar="SCENARIO.toml",
         help="scenario file to write [default: lanelet2-FIRST-LAST.toml]",
+        parser=nonempty_path,
     ),
 ]
 XodrOutOpt = Annotated[
@@ -62,6 +66,7 @@ XodrOutOpt = Annotated[
         "--output",
         metavar="SCENARIO.toml",
         help="scenario file to write [default: xodr-ROAD_LANE-ROAD_LANE-ROAD_LANE.toml]",
+        parser=nonempty_path,
     ),
 ]
 LowCurbStripOpt = Annotated[
@@ -85,7 +90,12 @@ AdjacentOpt = Annotated[
 ]
 PlotOpt = Annotated[
     Path | None,
-    typer.Option("--plot", metavar="FIG", help="also plan the scenario and draw the plan over the map"),
+    typer.Option(
+        "--plot",
+        metavar="FIG",
+        help="also plan the scenario and draw the plan over the map",
+        parser=nonempty_path,
+    ),
 ]
 
 
@@ -325,7 +335,9 @@ def _xodr_routes(map_file: Path, min_turn: float, limit: int) -> None:
 
 
 def import_opendrive(
-    map_file: Annotated[Path, typer.Argument(metavar="MAP.xodr", readable=False, help="OpenDRIVE map")],
+    map_file: Annotated[
+        Path, typer.Argument(metavar="MAP.xodr", readable=False, help="OpenDRIVE map", parser=nonempty_path)
+    ],
     route: Annotated[
         str,
         typer.Option(

@@ -16,6 +16,7 @@ from busplan.cli.common import (
     check_output_path,
     check_report_path,
     load_for,
+    nonempty_path,
     parse_overrides,
     resolved_path,
     user_errors,
@@ -34,10 +35,14 @@ def register(app: typer.Typer) -> None:
 def plan(
     scenario: ScenarioArg,
     output: Annotated[
-        Path | None, typer.Option("-o", "--output", metavar="PLAN.json", help="plan file to write")
+        Path | None,
+        typer.Option("-o", "--output", metavar="PLAN.json", help="plan file to write", parser=nonempty_path),
     ] = None,
     plot: Annotated[
-        Path | None, typer.Option("--plot", metavar="FIG", help="figure to write (.png, .svg or .pdf)")
+        Path | None,
+        typer.Option(
+            "--plot", metavar="FIG", help="figure to write (.png, .svg or .pdf)", parser=nonempty_path
+        ),
     ] = None,
     settings: Annotated[
         list[str] | None,
@@ -46,7 +51,12 @@ def plan(
     vehicle: VehicleOption = None,
     report: Annotated[
         Path | None,
-        typer.Option("--report", metavar="REPORT.html", help="swept-path report to write (one HTML file)"),
+        typer.Option(
+            "--report",
+            metavar="REPORT.html",
+            help="swept-path report to write (one HTML file)",
+            parser=nonempty_path,
+        ),
     ] = None,
     bag: Annotated[
         Path | None,
@@ -54,6 +64,7 @@ def plan(
             "--bag",
             metavar="OUT.mcap",
             help="ROS 2 bag to write: the path (nav_msgs/Path) and the body envelope (MarkerArray)",
+            parser=nonempty_path,
         ),
     ] = None,
 ) -> None:

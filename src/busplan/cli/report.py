@@ -7,7 +7,14 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import ScenarioArg, VehicleOption, check_report_path, load_for, user_errors
+from busplan.cli.common import (
+    ScenarioArg,
+    VehicleOption,
+    check_report_path,
+    load_for,
+    nonempty_path,
+    user_errors,
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -18,9 +25,15 @@ def register(app: typer.Typer) -> None:
 def report_command(
     scenario: ScenarioArg,
     plan_file: Annotated[
-        Path, typer.Argument(metavar="PLAN.json", readable=False, help="plan file (busplan plan -o)")
+        Path,
+        typer.Argument(
+            metavar="PLAN.json", readable=False, help="plan file (busplan plan -o)", parser=nonempty_path
+        ),
     ],
-    output: Annotated[Path, typer.Option("-o", "--output", metavar="REPORT.html", help="report to write")],
+    output: Annotated[
+        Path,
+        typer.Option("-o", "--output", metavar="REPORT.html", help="report to write", parser=nonempty_path),
+    ],
     vehicle: VehicleOption = None,
 ) -> None:
     """Write a plan's swept-path report: one HTML file that works offline (docs/report.md).

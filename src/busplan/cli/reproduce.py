@@ -7,6 +7,8 @@ from typing import Annotated, Any
 
 import typer
 
+from busplan.cli.common import nonempty_path
+
 
 def table(results: dict[str, dict[str, Any]]) -> str:
     """The paper-vs-ours table (Markdown) of a results.json."""
@@ -43,7 +45,9 @@ def register(app: typer.Typer) -> None:
 
     @app.command()
     def reproduce(
-        out: Annotated[Path, typer.Option("--out", metavar="DIR", help="output directory")] = Path("results"),
+        out: Annotated[
+            Path, typer.Option("--out", metavar="DIR", help="output directory", parser=nonempty_path)
+        ] = Path("results"),
     ) -> None:
         """Reproduce the paper's results: DIR/results.json, DIR/table.md and figures (PNG and SVG)."""
         from busplan.cli.common import user_errors

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import ScenarioArg, check_figure_path, user_errors
+from busplan.cli.common import ScenarioArg, check_figure_path, nonempty_path, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -20,7 +20,12 @@ def show(
     output: Annotated[
         Path,
         typer.Option(
-            "-o", "--output", metavar="FIG", readable=False, help="figure to write (.png, .svg or .pdf)"
+            "-o",
+            "--output",
+            metavar="FIG",
+            readable=False,
+            help="figure to write (.png, .svg or .pdf)",
+            parser=nonempty_path,
         ),
     ],
 ) -> None:

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import ScenarioArg, VehicleOption, load_for, user_errors
+from busplan.cli.common import ScenarioArg, VehicleOption, load_for, nonempty_path, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -18,7 +18,10 @@ def register(app: typer.Typer) -> None:
 def stop_length_command(
     scenario: ScenarioArg,
     out: Annotated[
-        Path, typer.Option("--out", metavar="DIR", help="directory for stop-length.json and .png")
+        Path,
+        typer.Option(
+            "--out", metavar="DIR", help="directory for stop-length.json and .png", parser=nonempty_path
+        ),
     ],
     vehicle: VehicleOption = None,
 ) -> None:

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from busplan.cli.common import fail, parse_overrides, user_errors
+from busplan.cli.common import fail, nonempty_path, parse_overrides, user_errors
 
 if TYPE_CHECKING:
     from busplan.survey.store import SurveyStore
@@ -27,10 +27,19 @@ def register(app: typer.Typer) -> None:
 
 def survey_command(
     map_file: Annotated[
-        Path, typer.Argument(metavar="MAP", readable=False, help="OpenDRIVE (.xodr) or Lanelet2 (.osm) map")
+        Path,
+        typer.Argument(
+            metavar="MAP",
+            readable=False,
+            help="OpenDRIVE (.xodr) or Lanelet2 (.osm) map",
+            parser=nonempty_path,
+        ),
     ],
     out: Annotated[
-        Path, typer.Option("--out", metavar="DIR", help="survey directory (resumed if it exists)")
+        Path,
+        typer.Option(
+            "--out", metavar="DIR", help="survey directory (resumed if it exists)", parser=nonempty_path
+        ),
     ],
     vehicles: Annotated[
         str, typer.Option("--vehicles", metavar="PRESET,...", help="vehicle presets, comma-separated")

@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from busplan.cli.common import nonempty_path
+
 
 def register(app: typer.Typer) -> None:
     """Add the ``import-trace`` command to ``app``."""
@@ -20,12 +22,17 @@ def import_trace(
             metavar="TRACE",
             readable=False,
             help="the trace: .csv (x,y or lat,lon), GTFS shapes.txt, .gpx, .mcap/.db3 or a rosbag2 folder",
+            parser=nonempty_path,
         ),
     ],
     output: Annotated[
         Path | None,
         typer.Option(
-            "-o", "--output", metavar="SCENARIO.toml", help="scenario to write [default: TRACE's name.toml]"
+            "-o",
+            "--output",
+            metavar="SCENARIO.toml",
+            help="scenario to write [default: TRACE's name.toml]",
+            parser=nonempty_path,
         ),
     ] = None,
     smoothing: Annotated[

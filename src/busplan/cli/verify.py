@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import ScenarioArg, VehicleOption, load_for, user_errors
+from busplan.cli.common import ScenarioArg, VehicleOption, load_for, nonempty_path, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -17,7 +17,9 @@ def register(app: typer.Typer) -> None:
 
 def verify_command(
     scenario: ScenarioArg,
-    plan_file: Annotated[Path, typer.Argument(metavar="PLAN.json", readable=False, help="plan file")],
+    plan_file: Annotated[
+        Path, typer.Argument(metavar="PLAN.json", readable=False, help="plan file", parser=nonempty_path)
+    ],
     binary: Annotated[
         bool, typer.Option("--sweepable-is-obstacle", help="judge with sweepable space counted as obstacle")
     ] = False,

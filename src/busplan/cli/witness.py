@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import ScenarioArg, check_output_path, fail, user_errors
+from busplan.cli.common import ScenarioArg, check_output_path, fail, nonempty_path, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -19,7 +19,13 @@ def witness_command(
     scenario: ScenarioArg,
     output: Annotated[
         Path | None,
-        typer.Option("-o", "--output", metavar="PATH.json", help="plan file of the witness to write"),
+        typer.Option(
+            "-o",
+            "--output",
+            metavar="PATH.json",
+            help="plan file of the witness to write",
+            parser=nonempty_path,
+        ),
     ] = None,
     budget: Annotated[float, typer.Option("--budget", metavar="SECONDS", help="search time [s]")] = 30.0,
     binary: Annotated[
