@@ -339,6 +339,30 @@ def test_scenario_numbers_beyond_any_frame_and_lone_surrogates_are_refused_with_
     assert exc.value.field == "regions[0].polygon[2][1]"
 
 
+@pytest.mark.parametrize(
+    ("text", "char"), [("evil\\u001b[2Jname", "\\x1b"), ("a\\rb", "\\r"), ("x\\u009by", "\\x9b")]
+)
+def test_control_characters_in_scenario_text_are_refused_but_tabs_and_newlines_kept(
+    tmp_path: Path, text: str, char: str
+) -> None:
+    f = tmp_path / "ctl.toml"
+    body = '[reference]\npoints = [[0.0, 0.0], [50.0, 0.0]]\n[[regions]]\nlabel = "drivable"\n'
+    body += 'name = "{region}"\nband = {{ right = -2.0, left = 2.0 }}\n'
+    f.write_text(f'name = "{text}"\n' + body.format(region="lane"), encoding="utf-8")
+    with pytest.raises(ScenarioError, match=f"a control character '{re.escape(char)}'") as exc:
+        load_scenario(f)
+    assert exc.value.field == "name"
+    f.write_text('description = "two\\tcolumns\\nand lines"\n' + body.format(region=text), encoding="utf-8")
+    with pytest.raises(ScenarioError, match="control character") as exc:
+        load_scenario(f)
+    assert exc.value.field == "regions[0].name"
+    f.write_text('description = "two\\tcolumns\\nand lines"\n' + body.format(region="lane"), encoding="utf-8")
+    assert load_scenario(f).description == "two\tcolumns\nand lines"
+    f.write_text(f'name = "{text}"\n' + body.format(region="lane"), encoding="utf-8")
+    code, err = _cli("check", f)
+    assert code == 2 and "control character" in err and not re.search("[\x1b\r\x9b]", err)
+
+
 def test_a_symbolic_link_loop_is_refused_as_an_input_and_as_an_output(tmp_path: Path) -> None:
     a, b = tmp_path / "a.toml", tmp_path / "b.toml"
     a.symlink_to(b)

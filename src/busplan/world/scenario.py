@@ -381,9 +381,15 @@ MAX_FLOAT_INTEGER = 10**MAX_INTEGER_DIGITS
 MAX_NUMBER = 1e9
 
 
+#: A control character (C0, DEL, C1) other than the tab and the newline: printed raw, it would
+#: move a terminal's cursor, recolour or hide what follows.
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
 def _check_text(text: str, where: tuple[str | int, ...], file: str) -> None:
     """Refuse a string that is not Unicode text (JSON's escapes can write a lone surrogate, which no
-    file or terminal can print)."""
+    file or terminal can print) or that holds a control character other than tab and newline (the
+    commands print names and descriptions to the terminal)."""
     try:
         text.encode("utf-8")
     except UnicodeEncodeError as exc:
@@ -392,6 +398,14 @@ def _check_text(text: str, where: tuple[str | int, ...], file: str) -> None:
             file=file,
             field=_field_path(where) or None,
         ) from None
+    bad = _CONTROL.search(text)
+    if bad is not None:
+        raise ScenarioError(
+            f"a control character {bad.group()!r} at character {bad.start()}; text may hold tabs and "
+            "newlines but no other control character",
+            file=file,
+            field=_field_path(where) or None,
+        )
 
 
 def _beyond_a_frame(value: object) -> bool:
