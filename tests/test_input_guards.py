@@ -443,12 +443,27 @@ def _path_parameters() -> list[tuple[str, str, object]]:
 
 
 def test_every_path_argument_and_option_refuses_an_empty_path() -> None:
-    from busplan.cli.common import nonempty_path
+    from busplan.cli.common import nonempty_path, output_file
 
     params = _path_parameters()
     assert len(params) >= 30  # every command's files and directories
-    missing = [(c, n) for c, n, info in params if getattr(info, "parser", None) is not nonempty_path]
-    assert not missing
+    parsers = {(c, n): getattr(info, "parser", None) for c, n, info in params}
+    assert not [k for k, p in parsers.items() if p not in (nonempty_path, output_file)]
+    # the files a command writes refuse a trailing separator too
+    assert (
+        parsers[("plan", "output")]
+        is parsers[("show", "output")]
+        is parsers[("drive", "animate")]
+        is output_file
+    )
+
+
+def test_a_file_to_write_named_with_a_trailing_separator_is_refused(tmp_path: Path) -> None:
+    existing = tmp_path / "p.json"
+    existing.write_text("mine", encoding="utf-8")
+    r = runner.invoke(app, ["plan", str(EXAMPLE), "-o", f"{existing}/"])
+    assert r.exit_code == 2 and "ends with a path separator" in r.output
+    assert existing.read_text(encoding="utf-8") == "mine"
 
 
 @pytest.mark.parametrize(
@@ -469,3 +484,11 @@ def test_an_empty_path_is_a_usage_error_and_the_current_directory_is_untouched(
     r = runner.invoke(app, [str(a) for a in args])
     assert r.exit_code == 2 and "an empty path" in r.output
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_scenario_name_on_the_command_line_may_hold_no_control_character(tmp_path: Path) -> None:
+    osm = ROOT / "tests" / "data" / "maps" / "curbs.osm"
+    out = tmp_path / "x.toml"
+    args = ["import-lanelet2", osm, "--route", "100,101,102", "-o", out, "--name"]
+    r = runner.invoke(app, [str(a) for a in [*args, "a\x1b]0;title\x07b"]])
+    assert r.exit_code == 2 and "a control character '\\x1b'" in r.output and not out.exists()

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from busplan.cli.common import nonempty_path
+from busplan.cli.common import nonempty_path, output_file
 
 if TYPE_CHECKING:
     from busplan.tools.bench import BenchConfig
@@ -865,7 +865,7 @@ def bench(
             "--docs",
             metavar="FILE.md",
             help="report to write [default: docs/benchmarks.md; with --quick, DIR/benchmarks.md]",
-            parser=nonempty_path,
+            parser=output_file,
         ),
     ] = None,
 ) -> None:

@@ -219,6 +219,23 @@ def nonempty_path(value: str | Path) -> Path:
     return Path(value)
 
 
+def output_file(value: str | Path) -> Path:
+    """:func:`nonempty_path` for a file to write, refused when it ends with a path separator (it
+    names a directory: pathlib would drop the separator and replace the file of that name)."""
+    if isinstance(value, str) and value.endswith(("/", os.sep)):
+        raise typer.BadParameter(f"{value!r} ends with a path separator; name the file to write")
+    return nonempty_path(value)
+
+
+def name_text(value: str) -> str:
+    """A name given on the command line, refused when it holds a control character (it is written
+    into the scenario and printed to the terminal, where an escape sequence would act)."""
+    bad = next((c for c in value if ord(c) < 0x20 or 0x7F <= ord(c) <= 0x9F), None)
+    if bad is not None:
+        raise typer.BadParameter(f"a control character {bad!r}; a name is one line of printable text")
+    return value
+
+
 ScenarioArg = Annotated[
     Path,
     typer.Argument(

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from busplan.cli.common import nonempty_path
+from busplan.cli.common import nonempty_path, output_file
 
 if TYPE_CHECKING:
     from busplan.tools.simulate import DriveProgress, DriveResult
@@ -27,11 +27,11 @@ _SCENARIO = Annotated[
 # The options of the command that take more than a line.
 _LOG = Annotated[
     Path | None,
-    typer.Option("-o", "--output", metavar="LOG.json", help="drive log to write", parser=nonempty_path),
+    typer.Option("-o", "--output", metavar="LOG.json", help="drive log to write", parser=output_file),
 ]
 _ANIMATION = Annotated[
     Path | None,
-    typer.Option("--animate", metavar="OUT.gif", help="animation to write (.gif)", parser=nonempty_path),
+    typer.Option("--animate", metavar="OUT.gif", help="animation to write (.gif)", parser=output_file),
 ]
 _NOISE_CORRELATION = Annotated[
     float, typer.Option(help="correlation length of the noise (m), 0: independent samples")

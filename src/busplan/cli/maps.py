@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from busplan.cli.common import nonempty_path
+from busplan.cli.common import name_text, nonempty_path, output_file
 
 if TYPE_CHECKING:
     from busplan.maps.labelling import MapWindow
@@ -56,7 +56,7 @@ ScenarioOutOpt = Annotated[
         "--output",
         metavar="SCENARIO.toml",
         help="scenario file to write [default: lanelet2-FIRST-LAST.toml]",
-        parser=nonempty_path,
+        parser=output_file,
     ),
 ]
 XodrOutOpt = Annotated[
@@ -66,7 +66,7 @@ XodrOutOpt = Annotated[
         "--output",
         metavar="SCENARIO.toml",
         help="scenario file to write [default: xodr-ROAD_LANE-ROAD_LANE-ROAD_LANE.toml]",
-        parser=nonempty_path,
+        parser=output_file,
     ),
 ]
 LowCurbStripOpt = Annotated[
@@ -94,7 +94,7 @@ PlotOpt = Annotated[
         "--plot",
         metavar="FIG",
         help="also plan the scenario and draw the plan over the map",
-        parser=nonempty_path,
+        parser=output_file,
     ),
 ]
 
@@ -110,7 +110,9 @@ def import_lanelet2(
     curb_without_subtype: CurbWithoutSubtypeOpt = "high",
     low_curbs_as_high: LowCurbsAsHighOpt = False,
     adjacent: AdjacentOpt = False,
-    name: Annotated[str | None, typer.Option("--name", help="scenario name [default: from the ids]")] = None,
+    name: Annotated[
+        str | None, typer.Option("--name", help="scenario name [default: from the ids]", parser=name_text)
+    ] = None,
     plot: PlotOpt = None,
 ) -> None:
     """Import a bus route from a Lanelet2 map as a scenario file (then: busplan check / plan)."""

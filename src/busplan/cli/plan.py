@@ -16,7 +16,7 @@ from busplan.cli.common import (
     check_output_path,
     check_report_path,
     load_for,
-    nonempty_path,
+    output_file,
     parse_overrides,
     resolved_path,
     user_errors,
@@ -36,12 +36,12 @@ def plan(
     scenario: ScenarioArg,
     output: Annotated[
         Path | None,
-        typer.Option("-o", "--output", metavar="PLAN.json", help="plan file to write", parser=nonempty_path),
+        typer.Option("-o", "--output", metavar="PLAN.json", help="plan file to write", parser=output_file),
     ] = None,
     plot: Annotated[
         Path | None,
         typer.Option(
-            "--plot", metavar="FIG", help="figure to write (.png, .svg or .pdf)", parser=nonempty_path
+            "--plot", metavar="FIG", help="figure to write (.png, .svg or .pdf)", parser=output_file
         ),
     ] = None,
     settings: Annotated[
@@ -55,7 +55,7 @@ def plan(
             "--report",
             metavar="REPORT.html",
             help="swept-path report to write (one HTML file)",
-            parser=nonempty_path,
+            parser=output_file,
         ),
     ] = None,
     bag: Annotated[
@@ -64,7 +64,7 @@ def plan(
             "--bag",
             metavar="OUT.mcap",
             help="ROS 2 bag to write: the path (nav_msgs/Path) and the body envelope (MarkerArray)",
-            parser=nonempty_path,
+            parser=output_file,
         ),
     ] = None,
 ) -> None:

@@ -13,6 +13,7 @@ from busplan.cli.common import (
     check_report_path,
     load_for,
     nonempty_path,
+    output_file,
     user_errors,
 )
 
@@ -32,7 +33,7 @@ def report_command(
     ],
     output: Annotated[
         Path,
-        typer.Option("-o", "--output", metavar="REPORT.html", help="report to write", parser=nonempty_path),
+        typer.Option("-o", "--output", metavar="REPORT.html", help="report to write", parser=output_file),
     ],
     vehicle: VehicleOption = None,
 ) -> None:

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import ScenarioArg, check_figure_path, nonempty_path, user_errors
+from busplan.cli.common import ScenarioArg, check_figure_path, output_file, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -25,7 +25,7 @@ def show(
             metavar="FIG",
             readable=False,
             help="figure to write (.png, .svg or .pdf)",
-            parser=nonempty_path,
+            parser=output_file,
         ),
     ],
 ) -> None:

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import nonempty_path
+from busplan.cli.common import nonempty_path, output_file
 
 
 def register(app: typer.Typer) -> None:
@@ -32,7 +32,7 @@ def import_trace(
             "--output",
             metavar="SCENARIO.toml",
             help="scenario to write [default: TRACE's name.toml]",
-            parser=nonempty_path,
+            parser=output_file,
         ),
     ] = None,
     smoothing: Annotated[

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from busplan.cli.common import ScenarioArg, check_output_path, fail, nonempty_path, user_errors
+from busplan.cli.common import ScenarioArg, check_output_path, fail, output_file, user_errors
 
 
 def register(app: typer.Typer) -> None:
@@ -24,7 +24,7 @@ def witness_command(
             "--output",
             metavar="PATH.json",
             help="plan file of the witness to write",
-            parser=nonempty_path,
+            parser=output_file,
         ),
     ] = None,
     budget: Annotated[float, typer.Option("--budget", metavar="SECONDS", help="search time [s]")] = 30.0,
