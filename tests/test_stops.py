@@ -100,6 +100,36 @@ def test_articulated_bus_docks_with_its_rear_door_too() -> None:
     assert all(0.0 <= g <= 0.05 for g in m.gaps)
 
 
+@pytest.mark.parametrize(
+    ("name", "tolerance", "vehicle"),
+    [("kerbside_stop", 0.01, None), ("kerbside_stop", 0.002, None), ("layby_stop", 0.01, "articulated-18m")],
+)
+def test_a_tight_door_position_is_planned_not_refused(
+    name: str, tolerance: float, vehicle: str | None
+) -> None:
+    """A first linearisation far from the docking pose made the QP of a 1 cm (or 2 mm) door position
+    infeasible, and the plan was refused although the docked path exists (the 5 cm plan's front
+    door already lies 6.8 mm from the marker): the stop rows are widened until the SQP settles,
+    then narrowed back."""
+    doc = document(name)
+    doc["stop"]["position_tolerance"] = tolerance
+    if vehicle is not None:
+        doc["vehicle"] = {"preset": vehicle}
+    sc = scenario_from_dict(doc)
+    p = busplan.plan(sc)
+    assert p.solved, p.message
+    m = p.verdict.stop if p.verdict is not None else None
+    assert m is not None and m.within and abs(m.position_error) <= tolerance
+    # the same docking seen by GEOS, independent of the judge (rigid bus: the front door's centre)
+    if vehicle is None:
+        assert sc.stop is not None and p.path is not None
+        k = m.index
+        front = door_centres(sc.bus, sc.stop, p.path.x[k], p.path.y[k], p.path.heading[k])[0]
+        line = sc.stop.line
+        along = line.project(shapely.Point(front)) - line.project(shapely.Point(sc.stop.marker))
+        assert abs(along) <= tolerance
+
+
 # ---------------------------------------------------------------------- the judge
 def test_judge_refuses_a_stop_pose_off_the_marker(kerbside: tuple[busplan.Scenario, busplan.Plan]) -> None:
     sc, p = kerbside

@@ -33,10 +33,13 @@ BIG = 1e3
 
 # ---------------------------------------------------------------------- entries
 def stop_rows(
-    prob: Problem, z_bar: FloatArray, line: bool = False
+    prob: Problem, z_bar: FloatArray, line: bool = False, scale: float = 1.0
 ) -> tuple[FloatArray, FloatArray, FloatArray] | None:
     """The stop block's entries (COO order) and bounds at the linearisation z̄ (docs/design.md §13,
-    :mod:`busplan.planning.docking`; ``line``: :meth:`Problem.offsets`), or None without a stop."""
+    :mod:`busplan.planning.docking`; ``line``: :meth:`Problem.offsets`), or None without a stop.
+    ``scale`` ≥ 1 widens the windows (the position's, the heading's and the curvature's half
+    widths, the gap's far end from its near one) by that factor (:func:`busplan.planning.sqp.
+    widen_stop`); the gap's near end, the body's distance from the kerb, is kept."""
     d = prob.docking
     if d is None:
         return None
@@ -47,6 +50,7 @@ def stop_rows(
     values, lower, upper = [], [], []
     e_k, cos = d.kerb_at(off.s_hat[0])
     lo, hi = d.gap
+    hi = lo + scale * (hi - lo)
     for j in range(len(d.px)):
         row = [off.a[0, j], off.b[0, j]] + ([off.c[0, j] if off.c is not None else 0.0] if m == 3 else [])
         const = off.e_hat[0, j] - float(np.dot(row, zb[:m]))
@@ -68,15 +72,15 @@ def stop_rows(
     dy, dpsi = float(d.tangent @ np.array([-t[1], t[0]])), float(d.tangent @ np.array([-rq[1], rq[0]]))
     values += [dy, dpsi] + ([0.0] if m == 3 else [])
     base = dy * zb[0] + dpsi * zb[1] - tau
-    lower.append(base - d.position_tolerance)
-    upper.append(base + d.position_tolerance)
+    lower.append(base - scale * d.position_tolerance)
+    upper.append(base + scale * d.position_tolerance)
     values.append(1.0)  # the heading
-    lower.append(d.heading - d.heading_tolerance)
-    upper.append(d.heading + d.heading_tolerance)
+    lower.append(d.heading - scale * d.heading_tolerance)
+    upper.append(d.heading + scale * d.heading_tolerance)
     for _ in range(d.curvature_rows):
         values.append(1.0)
-        lower.append(d.curvature - d.curvature_tolerance)
-        upper.append(d.curvature + d.curvature_tolerance)
+        lower.append(d.curvature - scale * d.curvature_tolerance)
+        upper.append(d.curvature + scale * d.curvature_tolerance)
     return np.array(values), np.array(lower), np.array(upper)
 
 

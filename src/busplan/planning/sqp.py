@@ -73,7 +73,9 @@ class SQPState:
     [m]); u_prev: the previous linearisation's curvature (for back-offs); anchors: where each point
     reads its corridor bounds; trust: the trust radius [m]; line: the body points are
     linearised by the fixed-station line's partials from now on (:func:`iterate`); history and
-    iterates: every iteration's record and rolled-out path."""
+    iterates: every iteration's record and rolled-out path; stop_scale: the factor the stop rows'
+    windows are widened by (1 but after an infeasible QP, :func:`widen_stop`); stop_narrowed:
+    they have been narrowed (from a widened iterate that had settled) and are not widened again."""
 
     u_bar: FloatArray
     z_bar: FloatArray
@@ -84,6 +86,8 @@ class SQPState:
     anchors: Anchors | None = None
     backoffs: int = 0
     line: bool = False
+    stop_scale: float = 1.0
+    stop_narrowed: bool = False
     history: list[IterationRecord] = field(default_factory=list)
     iterates: list[Rollout] = field(default_factory=list)
 
@@ -189,14 +193,16 @@ def iterate(
             # and can be what makes the QP infeasible: once more with every point's bounds read at
             # its last ŝ alone, so that no refusal is owed to the spans
             continue
-        if not (res.status.infeasible and prob.line_fallback and not state.line):
+        if res.status.infeasible and prob.line_fallback and not state.line:
+            # the projection's rows linearise the exact offsets, but far from the solution (a first
+            # guess turned across the road) they can make a QP infeasible that the fixed-station
+            # line's rows, which lean on e_ψ by 1/cos φ, do not: once more with those, and go on
+            # with them, so that no refusal is owed to the choice of partials (and none to the
+            # clock: out of time, not converged)
+            state.line = True
+            continue
+        if not (res.status.infeasible and widen_stop(prob, state)):
             break
-        # the projection's rows linearise the exact offsets, but far from the solution (a first
-        # guess turned across the road) they can make a QP infeasible that the fixed-station line's
-        # rows, which lean on e_ψ by 1/cos φ, do not: once more with those, and go on with them, so
-        # that no refusal is owed to the choice of partials (and none to the clock: out of time,
-        # not converged)
-        state.line = True
     if not res.status.solved:
         state.history.append(
             IterationRecord(math.nan, math.nan, math.nan, res.status, res.iterations, t3 - t_it)
@@ -232,7 +238,7 @@ def linearise(
     if state.anchors is None:
         state.anchors = Anchors.first(off.s_hat, prob.grid.stations[1:], warm_anchors, prob.settings.step)
     state.anchors.follow(off.s_hat, cell)
-    stop = stop_rows(prob, state.z_bar, state.line)
+    stop = stop_rows(prob, state.z_bar, state.line, state.stop_scale)
     lower, upper, closed = row_bounds(
         prob,
         state.z_bar,
@@ -270,6 +276,31 @@ def solve(prob: Problem, state: SQPState, lin: Linearisation) -> QPResult:
         set_trust(prob, state.z_bar, state.trust, lin.lower, lin.upper)
         res = prob.workspace.solve(lin.values, lin.lower, lin.upper, x_guess)
     return res
+
+
+#: The factor each widening (and each narrowing) multiplies (divides) the stop rows' windows by,
+#: and the widest factor.
+STOP_WIDENING, STOP_WIDEST = 4.0, 64.0
+
+
+def widen_stop(prob: Problem, state: SQPState) -> bool:
+    """After an infeasible QP of a plan with a stop: solve the iteration again with the stop rows'
+    windows (position, heading, the gap's far end, curvature) :data:`STOP_WIDENING` times wider,
+    up to :data:`STOP_WIDEST`; False when there is no stop, nothing left to widen, or the windows
+    have been narrowed already (widening again would return to the iterate they were narrowed at).
+
+    The stop rows are linearised at the iterate like the body rows, but their windows are narrow
+    (a 1 cm door position), so a linearisation far from the docking pose can make the QP
+    infeasible although the docked path exists. The SQP goes on with the wider windows until it
+    settles, then narrows them by the same factor each time it settles again, back to the true
+    ones (a homotopy: each stage asks the settled linearisation to move by little, so its error
+    stays below the window); :func:`accept` never ends the SQP on widened windows. The windows
+    only narrow once they have (so the SQP cannot cycle between two widths), and a refusal comes
+    from a QP linearised after a settled iterate of wider windows, not at the first guess."""
+    if prob.docking is None or state.stop_scale >= STOP_WIDEST or state.stop_narrowed:
+        return False
+    state.stop_scale *= STOP_WIDENING
+    return True
 
 
 def back_off(prob: Problem, state: SQPState, res: QPResult) -> bool:
@@ -336,7 +367,12 @@ def accept(prob: Problem, state: SQPState, res: QPResult, t_it: float) -> Outcom
         IterationRecord(d_lat, d_head, cost, res.status, res.iterations, time.perf_counter() - t_it)
     )
     state.iterates.append(rollout_from_states(prob.grid, state.z_bar, state.sigma_bar, state.u_bar))
-    if settled and alpha == 1.0 and d_lat < 0.5 * state.trust:
+    done = settled and alpha == 1.0 and d_lat < 0.5 * state.trust
+    if state.stop_scale > 1.0:  # widened windows: a step towards the docking pose, not a plan
+        if done:
+            state.stop_scale = max(state.stop_scale / STOP_WIDENING, 1.0)
+            state.stop_narrowed = True
+    elif done:
         return CONVERGED
     state.trust = next_trust(state.history, state.trust)
     return NEXT
