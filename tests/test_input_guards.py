@@ -492,3 +492,15 @@ def test_a_scenario_name_on_the_command_line_may_hold_no_control_character(tmp_p
     args = ["import-lanelet2", osm, "--route", "100,101,102", "-o", out, "--name"]
     r = runner.invoke(app, [str(a) for a in [*args, "a\x1b]0;title\x07b"]])
     assert r.exit_code == 2 and "a control character '\\x1b'" in r.output and not out.exists()
+
+
+@pytest.mark.skipif(os.name != "posix", reason="file names of raw bytes are a POSIX matter")
+def test_import_trace_refuses_a_file_name_that_is_not_utf8(tmp_path: Path) -> None:
+    trace = Path(os.fsdecode(os.path.join(os.fsencode(tmp_path), b"tr\xff.csv")))
+    try:
+        trace.write_text("x,y\n0,0\n50,0\n100,0\n", encoding="utf-8")
+    except (OSError, UnicodeEncodeError):
+        pytest.skip("this file system takes no such name")
+    out = tmp_path / "t.toml"
+    code, err = _cli("import-trace", trace, "-o", out)
+    assert code == 2 and "is not UTF-8 text" in err and not out.exists()

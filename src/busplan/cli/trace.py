@@ -80,6 +80,11 @@ def import_trace(
 
     with user_errors():
         out = output or Path(f"{trace.stem}.toml")
+        for path in (trace, out):  # the scenario (UTF-8 text) names both: the trace, and the command
+            try:
+                str(path).encode("utf-8")
+            except UnicodeEncodeError:
+                fail(f"{path}: the file name is not UTF-8 text, and the scenario file names it; rename it")
         check_output_path(out, trace)
         if output is None:
             check_default_scenario_path(out)
