@@ -101,18 +101,25 @@ def test_articulated_bus_docks_with_its_rear_door_too() -> None:
 
 
 @pytest.mark.parametrize(
-    ("name", "tolerance", "vehicle"),
-    [("kerbside_stop", 0.01, None), ("kerbside_stop", 0.002, None), ("layby_stop", 0.01, "articulated-18m")],
+    ("name", "tolerance", "heading", "vehicle"),
+    [
+        ("kerbside_stop", 0.01, None, None),
+        ("kerbside_stop", 0.002, None, None),
+        ("layby_stop", 0.0001, 0.0001, None),
+        ("layby_stop", 0.01, None, "articulated-18m"),
+    ],
 )
 def test_a_tight_door_position_is_planned_not_refused(
-    name: str, tolerance: float, vehicle: str | None
+    name: str, tolerance: float, heading: float | None, vehicle: str | None
 ) -> None:
     """A first linearisation far from the docking pose made the QP of a 1 cm (or 2 mm) door position
     infeasible, and the plan was refused although the docked path exists (the 5 cm plan's front
     door already lies 6.8 mm from the marker): the stop rows are widened until the SQP settles,
-    then narrowed back."""
+    then the true windows are held again (a 0.1 mm position with 10⁻⁴ rad needs 1024× at first)."""
     doc = document(name)
     doc["stop"]["position_tolerance"] = tolerance
+    if heading is not None:
+        doc["stop"]["heading_tolerance"] = heading
     if vehicle is not None:
         doc["vehicle"] = {"preset": vehicle}
     sc = scenario_from_dict(doc)
@@ -120,6 +127,7 @@ def test_a_tight_door_position_is_planned_not_refused(
     assert p.solved, p.message
     m = p.verdict.stop if p.verdict is not None else None
     assert m is not None and m.within and abs(m.position_error) <= tolerance
+    assert heading is None or abs(m.heading_error) <= heading
     # the same docking seen by GEOS, independent of the judge (rigid bus: the front door's centre)
     if vehicle is None:
         assert sc.stop is not None and p.path is not None
@@ -197,6 +205,8 @@ def test_reference_ending_at_the_stop_is_refused() -> None:
         (lambda s: s.update(gap=[0.05, 0.01]), "stop.gap", "low < high"),
         (lambda s: s.update(side="left"), "stop.side", "on the right"),
         (lambda s: s.update(heading_tolerance=0.0), "stop.heading_tolerance", "> 0"),
+        (lambda s: s.update(position_tolerance=1e-320), "stop.position_tolerance", "at least 0.0001 m"),
+        (lambda s: s.update(heading_tolerance=1e-6), "stop.heading_tolerance", "at least 1e-05 rad"),
     ],
 )
 def test_bad_stop_tables_name_the_field(change, where: str, words: str) -> None:  # type: ignore[no-untyped-def]

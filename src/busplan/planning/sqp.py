@@ -74,8 +74,9 @@ class SQPState:
     reads its corridor bounds; trust: the trust radius [m]; line: the body points are
     linearised by the fixed-station line's partials from now on (:func:`iterate`); history and
     iterates: every iteration's record and rolled-out path; stop_scale: the factor the stop rows'
-    windows are widened by (1 but after an infeasible QP, :func:`widen_stop`); stop_narrowed:
-    they have been narrowed (from a widened iterate that had settled) and are not widened again."""
+    windows are widened by (1 but after an infeasible QP, :func:`widen_stop`); stop_ceiling: the
+    factor of the last widened windows the SQP settled with (they are widened to less from then
+    on)."""
 
     u_bar: FloatArray
     z_bar: FloatArray
@@ -87,7 +88,7 @@ class SQPState:
     backoffs: int = 0
     line: bool = False
     stop_scale: float = 1.0
-    stop_narrowed: bool = False
+    stop_ceiling: float = math.inf
     history: list[IterationRecord] = field(default_factory=list)
     iterates: list[Rollout] = field(default_factory=list)
 
@@ -278,28 +279,29 @@ def solve(prob: Problem, state: SQPState, lin: Linearisation) -> QPResult:
     return res
 
 
-#: The factor each widening (and each narrowing) multiplies (divides) the stop rows' windows by,
-#: and the widest factor.
-STOP_WIDENING, STOP_WIDEST = 4.0, 64.0
+#: The factor each widening multiplies the stop rows' windows by, and the widest factor (a
+#: 0.1 mm door position widened to 10 cm, 10⁻⁵ rad of heading to 0.6°).
+STOP_WIDENING, STOP_WIDEST = 4.0, 1024.0
 
 
 def widen_stop(prob: Problem, state: SQPState) -> bool:
     """After an infeasible QP of a plan with a stop: solve the iteration again with the stop rows'
     windows (position, heading, the gap's far end, curvature) :data:`STOP_WIDENING` times wider,
-    up to :data:`STOP_WIDEST`; False when there is no stop, nothing left to widen, or the windows
-    have been narrowed already (widening again would return to the iterate they were narrowed at).
+    up to :data:`STOP_WIDEST` and below the ceiling; False when there is no stop or no wider
+    windows are left.
 
     The stop rows are linearised at the iterate like the body rows, but their windows are narrow
     (a 1 cm door position), so a linearisation far from the docking pose can make the QP
-    infeasible although the docked path exists. The SQP goes on with the wider windows until it
-    settles, then narrows them by the same factor each time it settles again, back to the true
-    ones (a homotopy: each stage asks the settled linearisation to move by little, so its error
-    stays below the window); :func:`accept` never ends the SQP on widened windows. The windows
-    only narrow once they have (so the SQP cannot cycle between two widths), and a refusal comes
-    from a QP linearised after a settled iterate of wider windows, not at the first guess."""
-    if prob.docking is None or state.stop_scale >= STOP_WIDEST or state.stop_narrowed:
+    infeasible although the docked path exists. The SQP goes on with the widened windows until it
+    settles, then holds the true windows again (:func:`accept` never ends the SQP on widened
+    ones): from a settled iterate the linearisation is near a docked path, if one is near. If that
+    QP is infeasible too, the windows are widened again, but to less than the ones the SQP settled
+    with (the ceiling falls at every settling, so the SQP cannot cycle), and a refusal comes from a
+    QP linearised at or after a settled iterate of wider windows, not at the first guess."""
+    wider = state.stop_scale * STOP_WIDENING
+    if prob.docking is None or wider > STOP_WIDEST or wider >= state.stop_ceiling:
         return False
-    state.stop_scale *= STOP_WIDENING
+    state.stop_scale = wider
     return True
 
 
@@ -370,8 +372,7 @@ def accept(prob: Problem, state: SQPState, res: QPResult, t_it: float) -> Outcom
     done = settled and alpha == 1.0 and d_lat < 0.5 * state.trust
     if state.stop_scale > 1.0:  # widened windows: a step towards the docking pose, not a plan
         if done:
-            state.stop_scale = max(state.stop_scale / STOP_WIDENING, 1.0)
-            state.stop_narrowed = True
+            state.stop_ceiling, state.stop_scale = state.stop_scale, 1.0
     elif done:
         return CONVERGED
     state.trust = next_trust(state.history, state.trust)

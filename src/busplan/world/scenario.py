@@ -381,6 +381,9 @@ MAX_FLOAT_INTEGER = 10**MAX_INTEGER_DIGITS
 MAX_NUMBER = 1e9
 
 
+#: The smallest door-position [m] and heading [rad] tolerance a stop may ask for.
+STOP_TOLERANCE_FLOORS = {"position_tolerance": (1e-4, "m"), "heading_tolerance": (1e-5, "rad")}
+
 #: A control character (C0, DEL, C1) other than the tab and the newline: printed raw, it would
 #: move a terminal's cursor, recolour or hide what follows.
 _CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
@@ -731,10 +734,16 @@ class _Builder:
                 f"the marker lies on the {side_of} of the reference (e_y = {e_m[0]:.2f} m), not the {t.side}",
                 "stop.side",
             )
-        for name in ("position_tolerance", "heading_tolerance"):
+        for name, (least, unit) in STOP_TOLERANCE_FLOORS.items():
             v = getattr(t, name)
             if not v > 0:
                 raise self.error(f"{name} must be > 0, got {v:g}", f"stop.{name}")
+            if v < least:
+                raise self.error(
+                    f"{name} must be at least {least:g} {unit}, got {v:g}: below what a plan's docking "
+                    "can be computed and measured to",
+                    f"stop.{name}",
+                )
         lo, hi = (float(v) for v in t.gap)
         if not 0.0 <= lo < hi:
             raise self.error(
