@@ -66,6 +66,37 @@ def test_the_report_is_one_offline_file_with_the_plans_geometry(
     assert "SQP iterate 1" in again and "footprints" in again
 
 
+def test_clearance_and_exit_per_pose_are_geos_distances_one_pair_at_a_time(
+    made: tuple[Path, Path, dict[str, Any]],
+) -> None:
+    """The per-pose figures come from a tree of boundary segments: the same as GEOS's distance of
+    each body to the allowed space's boundary (0 where it is not covered) and of each outline
+    corner to drivable space, computed pose by pose."""
+    _, _, plan = made
+    sc = busplan.load_scenario(EXAMPLES / "tight_passage.toml")
+    data = ReportData(sc, plan)
+    boundary = data.allowed.boundary
+    for k in range(len(data.x)):
+        bodies = [shapely.Polygon(o) for o in data.footprints[k]]
+        clear = min(float(b.distance(boundary)) if data.allowed.covers(b) else 0.0 for b in bodies)
+        exit_ = max(float(data.drivable.distance(shapely.Point(c))) for o in data.footprints[k] for c in o)
+        assert data.clearance[k] == pytest.approx(clear, abs=1e-12)
+        assert data.exit[k] == pytest.approx(exit_, abs=1e-12)
+    assert np.any(data.exit > 0.01)  # the overhang leaves drivable space somewhere: the test bites
+
+
+def test_rigid_envelopes_place_the_outline_as_pose_by_pose() -> None:
+    from busplan.io.envelopes import placed
+    from busplan.world.scenario import place
+
+    bus = busplan.load_scenario(EXAMPLES / "tight_passage.toml").bus
+    rng = np.random.default_rng(3)
+    x, y, h = rng.uniform(-50, 50, 20), rng.uniform(-50, 50, 20), rng.uniform(-4, 4, 20)
+    got = placed(bus.outline(), x, y, h)
+    for k in range(20):
+        assert np.allclose(got[k], place(bus.outline(), x[k], y[k], h[k]), atol=1e-12, rtol=0)
+
+
 def test_report_command_and_its_bad_input(made: tuple[Path, Path, dict[str, Any]], tmp_path: Path) -> None:
     plan_file, _, _ = made
     cmd = [

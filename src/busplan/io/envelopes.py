@@ -17,6 +17,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from busplan.core.vehicle import ArticulatedBus
 from busplan.judge.verify import interpolate_poses
 from busplan.world.scenario import Scenario, body_outlines, low_outlines
 
@@ -62,13 +63,32 @@ def envelopes(
         return Envelopes(shapely.Polygon(), shapely.Polygon())
     phi = np.zeros(len(x)) if articulation is None else np.asarray(articulation, dtype=float)
     dx, dy, dh, dist, _ = interpolate_poses(x, y, heading, spacing)
+    bus = scenario.bus
+    if not isinstance(bus, ArticulatedBus):  # one outline per sample, placed all at once
+        body = shapely.polygons(placed(bus.outline(), dx, dy, dh))
+        tyre = shapely.polygons(placed(bus.wheelbase_outline(), dx, dy, dh))
+        return Envelopes(shapely.union_all(body), shapely.union_all(tyre))
     phis = np.interp(dist, path_distance(x, y), phi)
-    body, tyre = (
-        [
-            shapely.Polygon(o)
-            for k in range(len(dx))
-            for o in outlines(scenario, dx[k], dy[k], dh[k], phis[k], low)
-        ]
+    body_parts, tyre_parts = (
+        [o for k in range(len(dx)) for o in outlines(scenario, dx[k], dy[k], dh[k], phis[k], low)]
         for low in (False, True)
     )
-    return Envelopes(shapely.union_all(body), shapely.union_all(tyre))
+    return Envelopes(shapely.union_all(_polygons(body_parts)), shapely.union_all(_polygons(tyre_parts)))
+
+
+def placed(points: FloatArray, x: FloatArray, y: FloatArray, heading: FloatArray) -> FloatArray:
+    """Vehicle-frame points (K, 2) [m] placed at every pose (x, y [m], heading [rad], each (N,)):
+    (N, K, 2), as :func:`busplan.world.scenario.place` pose by pose."""
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    px, py = np.asarray(points, dtype=float).T
+    return np.stack([px * c - py * s + x[:, None], px * s + py * c + y[:, None]], axis=-1)
+
+
+def _polygons(rings: list[FloatArray]) -> Any:
+    """GEOS polygons of the outlines, made in one call per vertex count (a flat array)."""
+    out = np.empty(len(rings), dtype=object)
+    sizes = np.array([len(r) for r in rings])
+    for size in np.unique(sizes):
+        which = np.flatnonzero(sizes == size)
+        out[which] = shapely.polygons(np.stack([rings[i] for i in which]))
+    return out

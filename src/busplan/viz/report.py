@@ -56,6 +56,22 @@ def _rings(geom: Any) -> tuple[list[list[list[float]]], list[list[list[float]]]]
     return xs, ys
 
 
+def _boundary_distance(area: Any, geoms: NDArray[np.object_]) -> FloatArray:
+    """Each geometry's distance [m] to the boundary of ``area`` (a (multi)polygon), exact: the
+    nearest of the boundary's segments by a GEOS tree, as ``g.distance(area.boundary)`` would give
+    it one pair at a time; NaN for an empty boundary (as GEOS's distance to an empty geometry)."""
+    coords = [shapely.get_coordinates(r) for r in shapely.get_rings(shapely.get_parts(area))]
+    pieces = [np.stack([c[:-1], c[1:]], axis=1) for c in coords if len(c) > 1]
+    if not pieces or len(geoms) == 0:
+        return np.full(len(geoms), np.nan)
+    segments = np.concatenate(pieces)
+    tree = shapely.STRtree(shapely.linestrings(segments))
+    (which, _), dist = tree.query_nearest(geoms, return_distance=True, all_matches=False)
+    out = np.full(len(geoms), np.inf)
+    out[which] = dist
+    return out
+
+
 def _geojson(geom: Any) -> dict[str, Any]:
     return json.loads(shapely.to_geojson(shapely.set_precision(geom, 1e-3)))
 
@@ -84,24 +100,19 @@ class ReportData:
             [o for o in outlines(scenario, self.x[k], self.y[k], self.h[k], self.phi[k], False)]
             for k in range(n)
         ]
-        bodies = [shapely.Polygon(o) for fp in self.footprints for o in fp]
+        bodies = np.array([shapely.Polygon(o) for fp in self.footprints for o in fp], dtype=object)
         per = len(self.footprints[0]) if n else 1
-        boundary = self.allowed.boundary
-        self.clearance = np.array(
-            [
-                min(
-                    float(b.distance(boundary)) if self.allowed.covers(b) else 0.0
-                    for b in bodies[k * per : (k + 1) * per]
-                )
-                for k in range(n)
-            ]
-        )
-        self.exit = np.array(
-            [
-                max(float(self.drivable.distance(shapely.Point(c))) for o in self.footprints[k] for c in o)
-                for k in range(n)
-            ]
-        )
+        shapely.prepare(self.allowed)
+        inside = shapely.covers(self.allowed, bodies)
+        gap = np.where(inside, _boundary_distance(self.allowed, bodies), 0.0)
+        self.clearance = gap.reshape(n, per).min(axis=1) if n else np.zeros(0)
+        corners = np.concatenate([o for fp in self.footprints for o in fp]) if n else np.zeros((0, 2))
+        counts = [sum(len(o) for o in fp) for fp in self.footprints]
+        points = shapely.points(corners)
+        shapely.prepare(self.drivable)
+        off = np.where(shapely.covers(self.drivable, points), 0.0, _boundary_distance(self.drivable, points))
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intp)
+        self.exit = np.maximum.reduceat(off, starts) if n else np.zeros(0)
         env = envelopes(scenario, self.x, self.y, self.h, self.phi)
         self.body_envelope, self.tyre_envelope = env.body, env.tyre
         self.outside = self.body_envelope.difference(self.drivable)
