@@ -804,3 +804,62 @@ def test_the_judge_rejects_a_plan_made_on_a_corrupted_planner_labelling(
     assert fooled.verdict is not None and not fooled.verdict.safe
     assert fooled.verdict.penetration > 0.5  # the body passes through the stopped vehicle
     assert max(abs(e) for e in fooled.path.e_y) < 1e-6  # it kept to the lane centre
+
+
+# ---------------------------------------------------------------------- between samples
+def test_a_corner_that_dips_into_an_obstacle_between_two_samples_is_found() -> None:
+    """A searched path (fuzz seed 31, case 109) whose front corner passes 1.6 cm into an obstacle
+    between two poses 0.1 m apart at the bus's maximum curvature: at the given spacing alone both
+    samples are clear, so the judge refines the arcs where the body passes nearer the boundary
+    than it can reach between samples (verify.between_samples) and finds the depth a 2 mm
+    sampling finds."""
+    import json
+
+    from busplan.judge import verify as judge_verify
+    from busplan.world.scenario import scenario_from_dict
+
+    doc = json.loads((Path(__file__).parent / "data" / "judge" / "between-samples-corner.json").read_text())
+    sc = scenario_from_dict(doc["scenario"])
+    x, y, h = (np.asarray(doc["path"][k]) for k in ("x", "y", "heading"))
+    v = verify(sc, x, y, h, report=False)
+    dense = verify(sc, x, y, h, report=False, spacing=0.002)
+    assert not v.safe and v.penetration > 0.015
+    assert v.penetration == pytest.approx(dense.penetration, abs=1e-3)
+    # without the refinement the two samples hide it: the test bites
+    rounds = judge_verify._REFINE_ROUNDS
+    try:
+        judge_verify._REFINE_ROUNDS = 0
+        assert verify(sc, x, y, h, report=False).safe
+    finally:
+        judge_verify._REFINE_ROUNDS = rounds
+
+
+@pytest.mark.parametrize("curvature", [0.0, 0.02, 0.08, 0.18])
+def test_the_reach_between_samples_bounds_the_sweep_beyond_the_two_outlines(curvature: float) -> None:
+    """between_samples against dense geometry: the body at 200 intermediate poses of an arc lies
+    within the bound of the union of its outlines at the two ends (shapely's exact distance)."""
+    from busplan.judge.verify import between_samples
+
+    bus = Bus()
+    outline = np.asarray(bus.outline(), dtype=float)
+    reach = (float(np.abs(outline[:, 0]).max()), float(np.abs(outline[:, 1]).max()))
+    for step in (0.05, 0.1, 0.3):
+
+        def pose(s: float) -> Polygon:
+            th = curvature * s
+            px = s if curvature == 0.0 else math.sin(th) / curvature
+            py = 0.0 if curvature == 0.0 else (1.0 - math.cos(th)) / curvature
+            c, sn = math.cos(th), math.sin(th)
+            pts = outline @ np.array([[c, sn], [-sn, c]]) + np.array([px, py])
+            return Polygon(pts)
+
+        ends = pose(0.0).union(pose(step))
+        beyond = max(
+            float(Point(p).distance(ends))
+            for s in np.linspace(0.0, step, 200)
+            for p in np.asarray(pose(float(s)).exterior.coords)
+        )
+        b1, b2 = between_samples(step, curvature, reach)
+        assert beyond <= float(b1 + b2) + 1e-9
+        if curvature == 0.0:
+            assert beyond < 1e-9

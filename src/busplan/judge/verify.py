@@ -274,9 +274,10 @@ def _arcs(x: FloatArray, y: FloatArray, heading: FloatArray) -> _Arcs:
 
 
 def _sample(
-    x: FloatArray, y: FloatArray, heading: FloatArray, arcs: _Arcs, spacing: float
+    x: FloatArray, y: FloatArray, heading: FloatArray, arcs: _Arcs, spacing: float | FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.intp]]:
-    """Samples along the arcs; also returns the index of the first sample of every given pose."""
+    """Samples along the arcs (``spacing`` [m] one for all, or one per arc); also returns the index of
+    the first sample of every given pose."""
     n_sub = np.maximum(1, np.ceil(arcs.length / spacing - 1e-9)).astype(np.intp)
     total = int(n_sub.sum()) + 1
     if total > _MAX_SAMPLES:
@@ -297,6 +298,106 @@ def _sample(
     s = np.append(path_start[seg] + s_loc, path_start[-1])
     curv = np.append(k, arcs.curvature[-1] if len(arcs.curvature) else 0.0)
     return xs, ys, hs, s, curv, first
+
+
+#: Rounds of :func:`_refined`, and the finest spacing it samples an arc at [m].
+_REFINE_ROUNDS, _FINEST = 12, 2e-4
+
+
+def between_samples(
+    step: float | FloatArray, curvature: float | FloatArray, reach: tuple[float, float]
+) -> tuple[FloatArray, FloatArray]:
+    """How far [m] the body can reach beyond the union of its outlines at two samples ``step`` Δs [m]
+    apart on an arc of ``curvature`` κ [1/m], for a body whose points lie within ``reach`` = (X, Y)
+    [m] of the rear axle along and across it: (b₁, b₂), with b₁ = Δs·AB/(A + B), A = 1 + |κ|Y,
+    B = |κ|X, near the outline's corners, and b₂ = ½|κ|Δs²(1 + |κ|√(X² + Y²)) everywhere.
+
+    Between the samples the body turns by κΔs about the arc's centre. Seen from the first sample's
+    frame a body point (x, y) reaches (x + δ(1 − κy), y + κδx) to first order after a travel δ,
+    and from the second's (x − (Δs − δ)(1 − κy), y − κ(Δs − δ)x): it lies in one of the two outlines
+    except at a corner, beyond the first outline's end by at most Aδ and the second's side by
+    B(Δs − δ), so at most min(Aδ, B(Δs − δ)) ≤ b₁ from both. The second order (the axle's arc,
+    ½κδ², and the rotation's, ½κ²δ²r) is b₂. On a straight line (κ = 0) the two outlines' union
+    holds the sweep."""
+    kappa = np.abs(np.asarray(curvature, dtype=float))
+    h = np.asarray(step, dtype=float)
+    a, b = 1.0 + kappa * reach[1], kappa * reach[0]
+    r = math.hypot(*reach)
+    return np.asarray(h * a * b / (a + b)), np.asarray(0.5 * kappa * h * h * (1.0 + kappa * r))
+
+
+def _refined(
+    samples: _Samples, x: FloatArray, y: FloatArray, heading: FloatArray, arcs: _Arcs, spacing: float,
+    bus: Bus, regions: tuple[tuple[str, Region], ...], tolerance: float, deadline: float,
+) -> _Samples:  # fmt: skip
+    """The samples, finer on the arcs where a part passes nearer its region's boundary than it can
+    reach between two samples (:func:`between_samples`, b = b₁ + b₂, r the part's farthest corner
+    from the rear axle): ``regions`` pairs "bodies" with allowed space and "wheels" with drivable
+    space. An arc whose sampled parts (and the next arc's first) keep a clearance c is sampled again
+    at the spacing whose reach is 0.8 of max(c, tolerance/2), until no arc needs it (or one reaches
+    :data:`_FINEST`). Then between two samples the part lies within b < c of a sampled one that is
+    inside its region with clearance c, so inside too, or within tolerance/2 of one that is
+    measured; the given spacing is kept elsewhere. Parts outside their region at a sample are
+    measured and refused."""
+    if len(arcs.length) == 0 or not regions:
+        return samples
+    reach = {"bodies": _reach(bus.outline()), "wheels": _reach(bus.wheelbase_outline())}
+    step = np.full(len(arcs.length), float(spacing))
+    for _ in range(_REFINE_ROUNDS):
+        _on_time(deadline, "sampling")
+        travel, curv = np.diff(samples.s), samples.curvature[:-1]
+        parts = [(getattr(samples, part), region, travel, curv, reach[part]) for part, region in regions]
+        finer = _finer_by_reach(arcs, samples.first, parts, tolerance)
+        if finer is None or not _within_budget(arcs, np.minimum(step, finer)):
+            return samples
+        step = np.minimum(step, finer)
+        samples = _Samples.along(x, y, heading, arcs, step, bus)
+    return samples
+
+
+def _within_budget(arcs: _Arcs, step: FloatArray) -> bool:
+    """Whether sampling the arcs at ``step`` stays within :data:`_MAX_SAMPLES` (past it the
+    refinement stops: only a path that grazes its region's boundary for kilometres gets there)."""
+    return int(np.maximum(1, np.ceil(arcs.length / step - 1e-9)).sum()) + 1 <= _MAX_SAMPLES
+
+
+def _finer_by_reach(
+    arcs: _Arcs,
+    first: NDArray[np.intp],
+    parts: list[tuple[Rects, Region, FloatArray, FloatArray, tuple[float, float]]],
+    tolerance: float,
+) -> FloatArray | None:
+    """The spacing [m] per arc at which every part certainly stays in its region between two samples,
+    where the present spacing does not show it (the rule of :func:`_refined`); None when it does
+    everywhere (or the arcs needing it are at :data:`_FINEST`). A part is its rectangles at the
+    samples, its region, the travel Δs [m] and curvature κ [1/m] of its own axle over each interval
+    between samples, and its reach r [m] (:func:`between_samples`)."""
+    per_arc = np.diff(first)
+    h = arcs.length / np.maximum(per_arc, 1)
+    arc = np.repeat(np.arange(len(arcs.length)), per_arc)  # the arc of each interval
+    worst = np.zeros(len(arcs.length))  # reach over target, the largest over the arc's intervals
+    for rects, region, travel, curvature, reach in parts:
+        pairs = rects.pairs(region, _CLEARANCE_MARGIN)
+        clear = np.full(len(rects), np.inf)
+        if pairs.rect.size:
+            np.minimum.at(clear, pairs.rect, rects.distance(pairs, region.segments, _CLEARANCE_MARGIN))
+        b1, b2 = between_samples(travel, curvature, reach)
+        target = np.maximum(np.minimum(clear[:-1], clear[1:]), max(0.5 * tolerance, 1e-15))
+        np.maximum.at(worst, arc, (b1 + b2) / target)
+    need = (worst >= 1.0) & (h > _FINEST) & ~arcs.behind
+    if not need.any():
+        return None
+    out = np.full(len(arcs.length), np.inf)
+    # the reach is at most linear in the spacing once below the present one: 0.8 of the target
+    out[need] = np.maximum(np.minimum(0.8 * h[need] / worst[need], 0.5 * h[need]), _FINEST)
+    return out
+
+
+def _reach(outline: ArrayLike) -> tuple[float, float]:
+    """How far a vehicle-frame outline reaches from its axle (the frame's origin) along and across
+    it: (max |x|, max |y|) [m]."""
+    pts = np.abs(np.asarray(outline, dtype=float))
+    return float(pts[:, 0].max()), float(pts[:, 1].max())
 
 
 def interpolate_poses(
@@ -463,6 +564,10 @@ def verify(
         )  # fmt: skip
         return _docked(verdict, scenario, xa, ya, ha, phi, stop_index)
     samples = _Samples.along(xa, ya, ha, arcs, spacing, bus)
+    parts = (
+        (("bodies", allowed), ("wheels", drivable)) if require_wheels_in_drivable else (("bodies", allowed),)
+    )
+    samples = _refined(samples, xa, ya, ha, arcs, spacing, bus, parts, tolerance, deadline)
     _on_time(deadline, "sampling")
 
     problems: list[str] = []
@@ -553,9 +658,11 @@ class _Samples:
 
     @classmethod
     def along(
-        cls, x: FloatArray, y: FloatArray, heading: FloatArray, arcs: _Arcs, spacing: float, bus: Bus
-    ) -> _Samples:
-        """The samples at ≤ ``spacing`` [m] of arc length along ``arcs`` (the given poses among them)."""
+        cls, x: FloatArray, y: FloatArray, heading: FloatArray, arcs: _Arcs, spacing: float | FloatArray,
+        bus: Bus,
+    ) -> _Samples:  # fmt: skip
+        """The samples at ≤ ``spacing`` [m] (one for all, or one per arc) of arc length along ``arcs``
+        (the given poses among them)."""
         sx, sy, sh, ss, curv, first = _sample(x, y, heading, arcs, spacing)
         bodies = Rects(bus.outline(), sx, sy, sh)
         wheels = Rects(bus.wheelbase_outline(), sx, sy, sh)
@@ -697,12 +804,34 @@ def _verify_articulated(
     (:func:`busplan.judge.articulated.rear_headings`), each section's body and low part measured as a
     rigid bus's, the bellows as convex quadrilaterals (GEOS where that test cannot show them inside),
     and the articulation checked."""
-    sx, sy, sh, ss, curv, first = _sample(x, y, heading, arcs, spacing)
-    th2, arrived = rear_headings(bus, sh, ss, curv, first, phi)
-    sec = Sections.at(bus, sx, sy, sh, th2)
+    step = np.full(len(arcs.length), float(spacing))
+    shift = np.array([bus.rear_wheelbase, 0.0])  # the rear section's joint frame → its axle frame
+    for _ in range(_REFINE_ROUNDS):
+        sx, sy, sh, ss, curv, first = _sample(x, y, heading, arcs, step)
+        th2, arrived = rear_headings(bus, sh, ss, curv, first, phi)
+        sec = Sections.at(bus, sx, sy, sh, th2)
+        _on_time(deadline, "sampling")
+        # each section's own axle: the middle axle on its arcs, the rear axle as it is towed
+        travel = np.diff(ss)
+        rear_travel = np.hypot(np.diff(sec.rear_x), np.diff(sec.rear_y))
+        turn = np.angle(np.exp(1j * np.diff(sec.rear_heading)))
+        rear_curv = np.where(rear_travel > 1e-12, turn / np.maximum(rear_travel, 1e-12), 0.0)
+        front_curv = np.repeat(arcs.curvature, np.diff(first))
+        parts = [
+            (sec.front_body, allowed, travel, front_curv, _reach(bus.front_outline())),
+            (sec.rear_body, allowed, rear_travel, rear_curv, _reach(sec.rear_outline)),
+        ]
+        if require_wheels:
+            parts += [
+                (sec.front_low, drivable, travel, front_curv, _reach(bus.front_low_outline())),
+                (sec.rear_low, drivable, rear_travel, rear_curv, _reach(bus.rear_low_outline() + shift)),
+            ]
+        finer = _finer_by_reach(arcs, first, parts, tolerance)
+        if finer is None or not _within_budget(arcs, np.minimum(step, finer)):
+            break
+        step = np.minimum(step, finer)
     front = _Samples(bus, sx, sy, sh, ss, curv, first, sec.front_body, sec.front_low)
     rear = _Samples(bus, sx, sy, sh, ss, curv, first, sec.rear_body, sec.rear_low)
-    _on_time(deadline, "sampling")
     problems: list[str] = []
     pens, clearances, wheels, near = [], [], [], []
     for part, samples in (("front section ", front), ("rear section ", rear)):
