@@ -8,7 +8,8 @@ measures it against the labelled space with exact polygon geometry (shapely/GEOS
 along its heading ψ_i and passes through the position of pose i+1: with chord c and α = ψ(chord) − ψ_i
 (wrapped to [−π, π)), curvature κ = 2 sin α / c, arc length ℓ = c·α / sin α, end heading ψ_i + 2α (a
 straight line when α = 0). A planner that rolls out piecewise-constant curvature is reproduced exactly.
-The arcs are sampled at ≤ ``spacing`` of arc length; the given poses are samples.
+The arcs are sampled at ≤ ``spacing`` of arc length (finer where the body passes near obstacles,
+below); the given poses are samples.
 
 **Depth measures.** For a set G (``allowed`` or ``drivable``) and a polygon P (body or wheelbase), the
 depth of P outside G is δ(P, G) = sup_{p ∈ P} dist(p, G) [m] (0 when P ⊆ G): the farthest any point of P
@@ -42,11 +43,14 @@ bodies at the samples alone is far smaller on turns: between two samples a corne
 body's edges and leaves a tooth of area ≈ ½·Δs²·|κ|·|u| (u: the corner's distance ahead of the rear
 axle) outside both bodies.
 
-**Between samples.** The measures are exact at the sampled poses. Between two samples a body point moves
-at most Δs·(1 + |κ|·r_max) (r_max: the distance from the rear axle to the farthest body corner,
-for the default Bus() the front corners, hypot(6 + 3.34, 2.54/2) ≈ 9.43 m), so the depth along the
-continuous motion exceeds the sampled maximum by at most half of that (0.05 m·(1 + 0.94) at Δs = 0.1 m,
-κ = 0.1 1/m); in practice far less. Decrease ``spacing`` to tighten it.
+**Between samples.** The measures are exact at the sampled poses, and the samples are refined
+where a part could reach outside its region between two of them: between samples Δs apart on an
+arc of curvature κ a part reaches at most b₁ + b₂ beyond the union of its two sampled outlines
+(:func:`between_samples`; 0 on a straight line), so an arc whose sampled parts keep a clearance
+c ≤ b₁ + b₂ is sampled finer until the bound is below max(c, tolerance/2) (:func:`_refined`). The
+depth along the continuous motion then exceeds the sampled one by at most tolerance/2 there, and
+nothing elsewhere. An articulated bus's sections are refined with their own axles' motion; the
+bellows are judged at the samples.
 
 **Its own space.** The judge labels the scenario's polygons itself (:mod:`busplan.judge.space`, with
 the world's labelling, never the planner's), once per scenario object: judging many paths in one
