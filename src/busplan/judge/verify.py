@@ -381,11 +381,13 @@ def _finer_by_reach(
     arc = np.repeat(np.arange(len(arcs.length)), per_arc)  # the arc of each interval
     worst = np.zeros(len(arcs.length))  # reach over target, the largest over the arc's intervals
     for rects, region, travel, curvature, reach in parts:
-        pairs = rects.pairs(region, _CLEARANCE_MARGIN)
+        b1, b2 = between_samples(travel, curvature, reach)
+        # every boundary segment nearer a sample than it can reach is among the pairs
+        margin = max(_CLEARANCE_MARGIN, 1.01 * float(np.max(b1 + b2, initial=0.0)))
+        pairs = rects.pairs(region, margin)
         clear = np.full(len(rects), np.inf)
         if pairs.rect.size:
-            np.minimum.at(clear, pairs.rect, rects.distance(pairs, region.segments, _CLEARANCE_MARGIN))
-        b1, b2 = between_samples(travel, curvature, reach)
+            np.minimum.at(clear, pairs.rect, rects.distance(pairs, region.segments, margin))
         target = np.maximum(np.minimum(clear[:-1], clear[1:]), max(0.5 * tolerance, 1e-15))
         np.maximum.at(worst, arc, (b1 + b2) / target)
     need = (worst >= 1.0) & (h > _FINEST) & ~arcs.behind
