@@ -85,14 +85,14 @@ def test_clearance_and_exit_per_pose_are_geos_distances_one_pair_at_a_time(
     assert np.any(data.exit > 0.01)  # the overhang leaves drivable space somewhere: the test bites
 
 
-def test_rigid_envelopes_place_the_outline_as_pose_by_pose() -> None:
-    from busplan.io.envelopes import placed
+def test_rigid_envelopes_place_the_outline_as_pose_by_pose() -> None:  # io.envelopes uses outline_at
+    from busplan.judge.geometry import outline_at
     from busplan.world.scenario import place
 
     bus = busplan.load_scenario(EXAMPLES / "tight_passage.toml").bus
     rng = np.random.default_rng(3)
     x, y, h = rng.uniform(-50, 50, 20), rng.uniform(-50, 50, 20), rng.uniform(-4, 4, 20)
-    got = placed(bus.outline(), x, y, h)
+    got = outline_at(np.asarray(bus.outline(), dtype=float), x, y, h)
     for k in range(20):
         assert np.allclose(got[k], place(bus.outline(), x[k], y[k], h[k]), atol=1e-12, rtol=0)
 

@@ -18,6 +18,7 @@ import shapely
 from numpy.typing import NDArray
 
 from busplan.core.vehicle import ArticulatedBus
+from busplan.judge.geometry import outline_at
 from busplan.judge.verify import interpolate_poses
 from busplan.world.scenario import Scenario, body_outlines, low_outlines
 
@@ -65,8 +66,8 @@ def envelopes(
     dx, dy, dh, dist, _ = interpolate_poses(x, y, heading, spacing)
     bus = scenario.bus
     if not isinstance(bus, ArticulatedBus):  # one outline per sample, placed all at once
-        body = shapely.polygons(placed(bus.outline(), dx, dy, dh))
-        tyre = shapely.polygons(placed(bus.wheelbase_outline(), dx, dy, dh))
+        body = shapely.polygons(outline_at(bus.outline(), dx, dy, dh))
+        tyre = shapely.polygons(outline_at(bus.wheelbase_outline(), dx, dy, dh))
         return Envelopes(shapely.union_all(body), shapely.union_all(tyre))
     phis = np.interp(dist, path_distance(x, y), phi)
     body_parts, tyre_parts = (
@@ -74,14 +75,6 @@ def envelopes(
         for low in (False, True)
     )
     return Envelopes(shapely.union_all(_polygons(body_parts)), shapely.union_all(_polygons(tyre_parts)))
-
-
-def placed(points: FloatArray, x: FloatArray, y: FloatArray, heading: FloatArray) -> FloatArray:
-    """Vehicle-frame points (K, 2) [m] placed at every pose (x, y [m], heading [rad], each (N,)):
-    (N, K, 2), as :func:`busplan.world.scenario.place` pose by pose."""
-    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    px, py = np.asarray(points, dtype=float).T
-    return np.stack([px * c - py * s + x[:, None], px * s + py * c + y[:, None]], axis=-1)
 
 
 def _polygons(rings: list[FloatArray]) -> Any:
