@@ -333,7 +333,7 @@ def between_samples(
 def _refined(
     samples: _Samples, x: FloatArray, y: FloatArray, heading: FloatArray, arcs: _Arcs, spacing: float,
     bus: Bus, regions: tuple[tuple[str, Region], ...], tolerance: float, deadline: float,
-) -> _Samples:  # fmt: skip
+) -> tuple[_Samples, Pairs | None]:  # fmt: skip
     """The samples, finer on the arcs where a part passes nearer its region's boundary than it can
     reach between two samples (:func:`between_samples`, b = b₁ + b₂, r the part's farthest corner
     from the rear axle): ``regions`` pairs "bodies" with allowed space and "wheels" with drivable
@@ -342,21 +342,22 @@ def _refined(
     :data:`_FINEST`). Then between two samples the part lies within b < c of a sampled one that is
     inside its region with clearance c, so inside too, or within tolerance/2 of one that is
     measured; the given spacing is kept elsewhere. Parts outside their region at a sample are
-    measured and refused."""
+    measured and refused. Also the bodies' pairs with the first region at the returned samples
+    (None if not computed there), which the obstacle-space check reads again."""
     if len(arcs.length) == 0 or not regions:
-        return samples
+        return samples, None
     reach = {"bodies": _reach(bus.outline()), "wheels": _reach(bus.wheelbase_outline())}
     step = np.full(len(arcs.length), float(spacing))
     for _ in range(_REFINE_ROUNDS):
         _on_time(deadline, "sampling")
         travel, curv = np.diff(samples.s), samples.curvature[:-1]
         parts = [(getattr(samples, part), region, travel, curv, reach[part]) for part, region in regions]
-        finer = _finer_by_reach(arcs, samples.first, parts, tolerance)
+        finer, found = _finer_by_reach(arcs, samples.first, parts, tolerance)
         if finer is None or not _within_budget(arcs, np.minimum(step, finer)):
-            return samples
+            return samples, found[0]
         step = np.minimum(step, finer)
         samples = _Samples.along(x, y, heading, arcs, step, bus)
-    return samples
+    return samples, None
 
 
 def _within_budget(arcs: _Arcs, step: FloatArray) -> bool:
@@ -370,21 +371,24 @@ def _finer_by_reach(
     first: NDArray[np.intp],
     parts: list[tuple[Rects, Region, FloatArray, FloatArray, tuple[float, float]]],
     tolerance: float,
-) -> FloatArray | None:
+) -> tuple[FloatArray | None, list[Pairs]]:
     """The spacing [m] per arc at which every part certainly stays in its region between two samples,
     where the present spacing does not show it (the rule of :func:`_refined`); None when it does
     everywhere (or the arcs needing it are at :data:`_FINEST`). A part is its rectangles at the
     samples, its region, the travel Δs [m] and curvature κ [1/m] of its own axle over each interval
-    between samples, and its reach r [m] (:func:`between_samples`)."""
+    between samples, and its reach r [m] (:func:`between_samples`). Also each part's pairs (within
+    at least :data:`_CLEARANCE_MARGIN`), for the checks that follow on the same samples."""
     per_arc = np.diff(first)
     h = arcs.length / np.maximum(per_arc, 1)
     arc = np.repeat(np.arange(len(arcs.length)), per_arc)  # the arc of each interval
     worst = np.zeros(len(arcs.length))  # reach over target, the largest over the arc's intervals
+    found: list[Pairs] = []
     for rects, region, travel, curvature, reach in parts:
         b1, b2 = between_samples(travel, curvature, reach)
         # every boundary segment nearer a sample than it can reach is among the pairs
         margin = max(_CLEARANCE_MARGIN, 1.01 * float(np.max(b1 + b2, initial=0.0)))
         pairs = rects.pairs(region, margin)
+        found.append(pairs)
         clear = np.full(len(rects), np.inf)
         if pairs.rect.size:
             np.minimum.at(clear, pairs.rect, rects.distance(pairs, region.segments, margin))
@@ -392,11 +396,11 @@ def _finer_by_reach(
         np.maximum.at(worst, arc, (b1 + b2) / target)
     need = (worst >= 1.0) & (h > _FINEST) & ~arcs.behind
     if not need.any():
-        return None
+        return None, found
     out = np.full(len(arcs.length), np.inf)
     # the reach is at most linear in the spacing once below the present one: 0.8 of the target
     out[need] = np.maximum(np.minimum(0.8 * h[need] / worst[need], 0.5 * h[need]), _FINEST)
-    return out
+    return out, found
 
 
 def _reach(outline: ArrayLike) -> tuple[float, float]:
@@ -573,11 +577,11 @@ def verify(
     parts = (
         (("bodies", allowed), ("wheels", drivable)) if require_wheels_in_drivable else (("bodies", allowed),)
     )
-    samples = _refined(samples, xa, ya, ha, arcs, spacing, bus, parts, tolerance, deadline)
+    samples, near = _refined(samples, xa, ya, ha, arcs, spacing, bus, parts, tolerance, deadline)
     _on_time(deadline, "sampling")
 
     problems: list[str] = []
-    pen, clearance = _obstacle_space(samples, allowed, tolerance, problems)
+    pen, clearance = _obstacle_space(samples, allowed, tolerance, problems, near=near)
     _on_time(deadline, "obstacle space")
     wheel, near_drivable = _drivable_space(samples, drivable, tolerance, require_wheels_in_drivable, problems)
     _on_time(deadline, "drivable space")
@@ -703,16 +707,18 @@ class _Samples:
 
 
 def _obstacle_space(
-    samples: _Samples, allowed: Region, tolerance: float, problems: list[str], part: str = ""
-) -> tuple[Depth, float]:
+    samples: _Samples, allowed: Region, tolerance: float, problems: list[str], part: str = "",
+    near: Pairs | None = None,
+) -> tuple[Depth, float]:  # fmt: skip
     """Obstacle space: the penetration δ(body, allowed) [m] (certified bracket, :func:`max_depth`) and the
     exact minimum clearance [m] of the bodies (0 when one leaves allowed space); appends the
     penetration's problem to ``problems`` when it exceeds ``tolerance`` [m].
 
     The bodies are inside allowed space iff no boundary segment meets them and their centres are in it;
-    the pairs within the clearance margin hold them all."""
+    the pairs within the clearance margin hold them all (``near``: those pairs, or pairs within a
+    larger margin, already found for these samples)."""
     bodies = samples.bodies
-    near_allowed = bodies.pairs(allowed, _CLEARANCE_MARGIN)
+    near_allowed = near if near is not None else bodies.pairs(allowed, _CLEARANCE_MARGIN)
     body_out = np.flatnonzero(~bodies.inside(allowed, near_allowed))
     pen = max_depth(bodies, body_out, allowed, near_allowed)
     clearance = 0.0 if body_out.size else bodies.clearance(allowed, near_allowed)
@@ -832,7 +838,7 @@ def _verify_articulated(
                 (sec.front_low, drivable, travel, front_curv, _reach(bus.front_low_outline())),
                 (sec.rear_low, drivable, rear_travel, rear_curv, _reach(bus.rear_low_outline() + shift)),
             ]
-        finer = _finer_by_reach(arcs, first, parts, tolerance)
+        finer, _ = _finer_by_reach(arcs, first, parts, tolerance)
         if finer is None or not _within_budget(arcs, np.minimum(step, finer)):
             break
         step = np.minimum(step, finer)
