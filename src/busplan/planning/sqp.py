@@ -41,7 +41,7 @@ from busplan.planning.rows import (
     set_trust,
     stop_rows,
 )
-from busplan.qp.problem import QPResult, quadratic_cost
+from busplan.qp.problem import BlockName, QPResult, quadratic_cost
 from busplan.qp.status import QPStatus
 from busplan.world.scenario import Scenario
 
@@ -177,9 +177,12 @@ def iterate(
     """One SQP iteration: CONVERGED, NEXT (go on), AGAIN (backed off; go on), or the
     :class:`Outcome` that ends the loop."""
     t_it = t3 = time.perf_counter()
+    lin: Linearisation | None = None
     while True:
-        lin = linearise(prob, state, t3, warm_anchors)
+        if lin is None:
+            lin = linearise(prob, state, t3, warm_anchors)
         if lin.closed and state.anchors is not None and state.anchors.narrow():
+            lin = None
             continue  # a span can close a corridor that the points' last ŝ alone does not (below)
         if lin.closed:
             return Outcome(PlanStatus.INFEASIBLE, lin.closed[0].text, tuple(lin.closed))
@@ -193,6 +196,7 @@ def iterate(
             # a span widened against a swing (anchors.py) takes the tightest bounds of two places
             # and can be what makes the QP infeasible: once more with every point's bounds read at
             # its last ŝ alone, so that no refusal is owed to the spans
+            lin = None
             continue
         if res.status.infeasible and prob.line_fallback and not state.line:
             # the projection's rows linearise the exact offsets, but far from the solution (a first
@@ -201,9 +205,11 @@ def iterate(
             # with them, so that no refusal is owed to the choice of partials (and none to the
             # clock: out of time, not converged)
             state.line = True
+            lin = None
             continue
         if not (res.status.infeasible and widen_stop(prob, state)):
             break
+        restop(prob, state, lin)  # only the stop rows' bounds change: no new linearisation
     if not res.status.solved:
         state.history.append(
             IterationRecord(math.nan, math.nan, math.nan, res.status, res.iterations, t3 - t_it)
@@ -303,6 +309,15 @@ def widen_stop(prob: Problem, state: SQPState) -> bool:
         return False
     state.stop_scale = wider
     return True
+
+
+def restop(prob: Problem, state: SQPState, lin: Linearisation) -> None:
+    """The stop rows' bounds of ``lin`` at the present widening (:func:`widen_stop`), in place; their
+    entries do not depend on it."""
+    stop = stop_rows(prob, state.z_bar, state.line, state.stop_scale)
+    if stop is not None:
+        rows = prob.structure.rows_of(BlockName.STOP)
+        lin.lower[rows], lin.upper[rows] = stop[1], stop[2]
 
 
 def back_off(prob: Problem, state: SQPState, res: QPResult) -> bool:
